@@ -1,0 +1,1 @@
+"""driver: see the README for what this package does."""

@@ -1,0 +1,1 @@
+"""env: see the README for what this package does."""

@@ -1,0 +1,1 @@
+"""planner: see the README for what this package does."""

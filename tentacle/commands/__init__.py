@@ -1,0 +1,1 @@
+"""Sub-commands of the ``tentacle`` command line, one module each."""
