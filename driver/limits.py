@@ -1,0 +1,190 @@
+"""Joint velocity, acceleration and jerk limits derived from the Dynamixel MX-64T servos.
+
+Paper section II-B: six MX-64T servos drive the joints through the coupled tendons, so the
+servo's ratings, derated, are mapped to the joints through the transmission ``phi = C q``.
+
+Derating (what we chose and why)
+--------------------------------
+The MX-64T is rated 63 rpm (6.60 rad/s) with no load at 12 V and 6.0 N m stall torque.
+A DC servo's speed falls roughly linearly with load torque, so at half the stall torque it
+runs at about half its no-load speed; the tendons add friction, the battery of a handheld
+arm sags below 12 V, and the servo's own position loop needs headroom to track a streamed
+goal. We therefore allow **50 % of the no-load speed: 31.5 rpm = 3.30 rad/s per motor**.
+The datasheet gives no acceleration or jerk; we choose them from time constants:
+full speed is reached in 0.2 s (**16.5 rad/s^2**) and full acceleration in 0.1 s
+(**165 rad/s^3**), gentle enough not to snap the tendons or excite the 3D-printed links.
+
+At the joints each bound is the most restrictive share over the motors whose tendon crosses
+that joint (:meth:`driver.transmission.Transmission.joint_rate_bound`): with the default
+equal pulleys motor 6 sees the sum of all six joints, so each joint gets one sixth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from driver.errors import DriverError
+from driver.transmission import Transmission
+
+MX64_NO_LOAD_RPM_12V = 63.0
+SPEED_DERATING = 0.5
+TIME_TO_FULL_SPEED_S = 0.4
+TIME_TO_FULL_ACCELERATION_S = 0.2
+
+# Relative tolerance when checking sampled trajectories against their limits: ruckig meets
+# its limits up to floating-point round-off, never by more.
+LIMIT_RTOL = 1e-6
+LIMIT_ATOL = 1e-9
+
+
+def _six_positive(x, name: str) -> tuple[float, ...]:
+    arr = np.asarray(x, dtype=float)
+    if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
+        raise ValueError(f"{name} must be 6 finite positive values, got {np.asarray(x).tolist()}")
+    return tuple(float(v) for v in arr)
+
+
+@dataclass(frozen=True)
+class MotorLimits:
+    """Rate limits at the motor shafts (after derating).
+
+    Parameters
+    ----------
+    velocity_rad_s, acceleration_rad_s2, jerk_rad_s3 : 6 floats each
+    """
+
+    velocity_rad_s: tuple[float, ...]
+    acceleration_rad_s2: tuple[float, ...]
+    jerk_rad_s3: tuple[float, ...]
+
+    def __post_init__(self):
+        object.__setattr__(self, "velocity_rad_s", _six_positive(self.velocity_rad_s, "velocity_rad_s"))
+        object.__setattr__(
+            self, "acceleration_rad_s2", _six_positive(self.acceleration_rad_s2, "acceleration_rad_s2")
+        )
+        object.__setattr__(self, "jerk_rad_s3", _six_positive(self.jerk_rad_s3, "jerk_rad_s3"))
+
+    @classmethod
+    def mx64(cls, derating: float = SPEED_DERATING) -> "MotorLimits":
+        """The MX-64T's limits with the derating explained in the module docstring."""
+        if not 0.0 < derating <= 1.0:
+            raise ValueError(f"derating must lie in (0, 1], got {derating}")
+        v = MX64_NO_LOAD_RPM_12V * 2.0 * np.pi / 60.0 * derating
+        a = v / TIME_TO_FULL_SPEED_S
+        j = a / TIME_TO_FULL_ACCELERATION_S
+        return cls((v,) * 6, (a,) * 6, (j,) * 6)
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Everything the time-parameterisation needs, at the joints.
+
+    Parameters
+    ----------
+    position_rad : 6 floats
+        Symmetric position limits ``|q_i| <= position_rad[i]`` (the arm's limits).
+    velocity_rad_s, acceleration_rad_s2, jerk_rad_s3 : 6 floats each
+    """
+
+    position_rad: tuple[float, ...]
+    velocity_rad_s: tuple[float, ...]
+    acceleration_rad_s2: tuple[float, ...]
+    jerk_rad_s3: tuple[float, ...]
+
+    def __post_init__(self):
+        for name in ("position_rad", "velocity_rad_s", "acceleration_rad_s2", "jerk_rad_s3"):
+            object.__setattr__(self, name, _six_positive(getattr(self, name), name))
+
+    @classmethod
+    def from_servos(
+        cls, arm, transmission: Transmission | None = None, motor: MotorLimits | None = None
+    ) -> "JointLimits":
+        """Joint limits from the arm's position limits and the servos' rate limits.
+
+        Parameters
+        ----------
+        arm : ik.arm.Arm
+            Gives the position limits (radians).
+        transmission : Transmission, optional
+            Default: equal pulleys.
+        motor : MotorLimits, optional
+            Default: :meth:`MotorLimits.mx64`.
+        """
+        transmission = transmission or Transmission()
+        motor = motor or MotorLimits.mx64()
+        return cls(
+            position_rad=tuple(arm.limits),
+            velocity_rad_s=tuple(transmission.joint_rate_bound(motor.velocity_rad_s)),
+            acceleration_rad_s2=tuple(transmission.joint_rate_bound(motor.acceleration_rad_s2)),
+            jerk_rad_s3=tuple(transmission.joint_rate_bound(motor.jerk_rad_s3)),
+        )
+
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0) -> "JointLimits":
+        """The same limits with the rate bounds multiplied by factors in (0, 1]."""
+        for f in (velocity, acceleration, jerk):
+            if not 0.0 < f <= 1.0:
+                raise ValueError(f"scale factors must lie in (0, 1], got {f}")
+        return JointLimits(
+            self.position_rad,
+            tuple(np.array(self.velocity_rad_s) * velocity),
+            tuple(np.array(self.acceleration_rad_s2) * acceleration),
+            tuple(np.array(self.jerk_rad_s3) * jerk),
+        )
+
+
+def _first_violation(values: np.ndarray, bound: np.ndarray) -> tuple[int, int] | None:
+    bad = np.abs(values) > bound * (1.0 + LIMIT_RTOL) + LIMIT_ATOL
+    if not bad.any():
+        return None
+    k, j = np.argwhere(bad)[0]
+    return int(k), int(j)
+
+
+def check_joint_samples(times_s, q, qd, qdd, limits: JointLimits) -> None:
+    """Raise ``DriverError`` (fault ``"joint_limit"``) at the first sample outside the limits.
+
+    Parameters
+    ----------
+    times_s : (N,) float, seconds
+    q, qd, qdd : (N, 6) float (rad, rad/s, rad/s^2)
+    limits : JointLimits
+    """
+    t = np.asarray(times_s, dtype=float)
+    for arr, bound, what, unit in (
+        (q, limits.position_rad, "position", "rad"),
+        (qd, limits.velocity_rad_s, "velocity", "rad/s"),
+        (qdd, limits.acceleration_rad_s2, "acceleration", "rad/s^2"),
+    ):
+        arr = np.asarray(arr, dtype=float)
+        hit = _first_violation(arr, np.asarray(bound))
+        if hit is not None:
+            k, j = hit
+            raise DriverError(
+                f"joint {j + 1} {what} {arr[k, j]:.4g} {unit} exceeds its limit {bound[j]:.4g} "
+                f"at t = {t[k]:.3f} s; nothing was sent",
+                fault="joint_limit",
+            )
+
+
+def check_motor_samples(times_s, ticks, tick_min, tick_max, servo_ids) -> None:
+    """Raise ``DriverError`` (fault ``"motor_limit"``) if a goal tick leaves the servo's range.
+
+    Parameters
+    ----------
+    times_s : (N,) float, seconds
+    ticks : (N, 6) int, goal ticks
+    tick_min, tick_max : int, the servo's allowed goal range in its operating mode
+    servo_ids : 6 ints, for the message
+    """
+    T = np.asarray(ticks)
+    bad = (T < tick_min) | (T > tick_max)
+    if bad.any():
+        k, i = (int(v) for v in np.argwhere(bad)[0])
+        raise DriverError(
+            f"servo {servo_ids[i]} (motor {i + 1}) goal {int(T[k, i])} ticks is outside its range "
+            f"[{tick_min}, {tick_max}] at t = {float(np.asarray(times_s)[k]):.3f} s; nothing was sent",
+            servo_id=int(servo_ids[i]),
+            fault="motor_limit",
+        )
