@@ -1,1 +1,37 @@
-"""driver: see the README for what this package does."""
+"""driver: from a planned joint path to six Dynamixel MX-64 servos (paper II-A.1, II-B)."""
+
+from driver.calibration import Calibration, calibrate, default_calibration_path
+from driver.errors import DriverError
+from driver.execute import ExecuteSettings, ExecutionResult, check_trajectory, execute, joint_positions
+from driver.limits import JointLimits, MotorLimits
+from driver.plan import Plan, load_plan
+from driver.timing import Trajectory, time_parameterize
+from driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
+from driver.dynamixel import ServoBus, ServoBusConfig
+from driver.simbus import SimulatedBus, SimulatedBusConfig
+
+__all__ = [
+    "Calibration",
+    "DriverError",
+    "ExecuteSettings",
+    "ExecutionResult",
+    "JointLimits",
+    "MotorLimits",
+    "Plan",
+    "ServoBus",
+    "ServoBusConfig",
+    "SimulatedBus",
+    "SimulatedBusConfig",
+    "Trajectory",
+    "Transmission",
+    "angle_from_ticks",
+    "calibrate",
+    "check_trajectory",
+    "coupling_from_pulleys",
+    "default_calibration_path",
+    "execute",
+    "joint_positions",
+    "load_plan",
+    "ticks_from_angle",
+    "time_parameterize",
+]

@@ -56,6 +56,7 @@ class SimulatedBusConfig:
     initial_ticks : tuple of int, encoder reading of each servo at start
     speed_rpm : float, the servos' top speed (no-load 63 rpm of the MX-64 at 12 V)
     position_gain_per_s : float, bandwidth of the servo's first-order position loop
+    model_number : int or None, report another model (to test the driver's model check)
     """
 
     protocol: int = 2
@@ -63,6 +64,7 @@ class SimulatedBusConfig:
     initial_ticks: tuple[int, ...] = DEFAULT_INITIAL_TICKS
     speed_rpm: float = NO_LOAD_RPM
     position_gain_per_s: float = POSITION_GAIN_PER_S
+    model_number: int | None = None
 
     def __post_init__(self):
         if self.protocol not in (1, 2):
@@ -334,6 +336,9 @@ class _Server:
             i: _Servo(i, ct, float(t), config.speed_rpm, config.position_gain_per_s)
             for i, t in zip(config.ids, config.initial_ticks)
         }
+        if config.model_number is not None:
+            for s in self.servos.values():
+                s.set(0, 2, config.model_number)
         self.decoder = P.Decoder(config.protocol)
         self.last = time.monotonic()
         self.packets = 0
@@ -366,7 +371,7 @@ class _Server:
         if inst == P.INST_PING:
             params = b""
             if proto == 2:
-                params = target.ct.model_number.to_bytes(2, "little") + bytes([target.mem[6]])
+                params = bytes(target.mem[0:2]) + bytes([target.mem[6]])
             self.send(target.status(target.error_byte(), params))
         elif inst == P.INST_READ:
             addr, n = self._addr_len(prm)
@@ -409,7 +414,7 @@ class _Server:
         if inst == P.INST_PING and proto == 2:
             for s in sorted(self.servos.values(), key=lambda s: s.id):
                 if not s.unplugged:
-                    self.send(s.status(s.error_byte(), s.ct.model_number.to_bytes(2, "little") + bytes([s.mem[6]])))
+                    self.send(s.status(s.error_byte(), bytes(s.mem[0:2]) + bytes([s.mem[6]])))
         elif inst == P.INST_WRITE:
             a = 1 if proto == 1 else 2
             addr = int.from_bytes(prm[:a], "little")
@@ -542,11 +547,12 @@ class SimulatedBus:
     def start(self) -> "SimulatedBus":
         """Start the server process and wait for its pty name (``self.port``).
 
-        The server is a fresh interpreter (``python -m driver.simbus``) talking to us over a
+        The server is a fresh interpreter running :func:`_main`, talking to us over a
         socket pair, so starting it never re-imports the caller's ``__main__``.
         """
         ours, theirs = socket.socketpair()
-        cmd = [sys.executable, "-m", "driver.simbus", str(theirs.fileno()), json.dumps(asdict(self.config))]
+        cmd = [sys.executable, "-c", "import sys; from driver.simbus import _main; _main(sys.argv[1:])",
+               str(theirs.fileno()), json.dumps(asdict(self.config))]
         root = str(Path(__file__).resolve().parent.parent)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
         self._proc = subprocess.Popen(cmd, pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
@@ -630,6 +636,3 @@ def _main(argv: list[str]) -> None:
     config = SimulatedBusConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in cfg.items()})
     _serve(Connection(fd), config)
 
-
-if __name__ == "__main__":
-    _main(sys.argv[1:])

@@ -69,7 +69,7 @@ def coupling_from_pulleys(ratios=None, signs=None) -> np.ndarray:
         s = np.broadcast_to(s, (6, 6))
     if r.shape != (6, 6) or s.shape != (6, 6):
         raise ValueError(f"ratios and signs must have shape (6,) or (6, 6), got {r.shape} and {s.shape}")
-    if not np.all(np.isfinite(r)) or np.any(np.tril(r) <= 0.0):
+    if not np.all(np.isfinite(r)) or np.any(r[np.tril_indices(6)] <= 0.0):
         raise ValueError("pulley ratios must be finite and positive")
     if not np.all(np.isin(s, (-1.0, 1.0))):
         raise ValueError("pulley signs must be +1 or -1")

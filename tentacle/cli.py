@@ -16,7 +16,7 @@ import sys
 from ik.errors import TentacleError
 
 # Sub-command modules, in the order `tentacle --help` lists them.
-COMMANDS = ["ik", "urdf"]
+COMMANDS = ["ik", "urdf", "execute", "calibrate", "servo"]
 
 
 def build_parser() -> argparse.ArgumentParser:
