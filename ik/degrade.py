@@ -1,0 +1,297 @@
+"""Graceful degradation of the IK (paper III-D), defined precisely.
+
+With yaw(d) = atan2(dy, dx) and pitch(d) = asin(dz) in the base frame (for a vertical d
+the yaw is taken as the azimuth of the target, matching the tip plane used by the IK):
+
+* level 4: the position is reached and one of yaw or pitch is kept exactly; the other
+  is moved by the smallest amount that makes the pose reachable; of the two options
+  the one with the smaller change (radians) wins.
+* level 3: the position is reached; the direction is the reachable direction nearest
+  the requested one.
+* level 2: the position is not reachable: q = (q1, 0, 0, q4, 0, 0) with q1, q4 within
+  limits minimising the distance from the tip to the target (closed form).
+
+Searches are scans at ``SCAN_STEP_RAD`` followed by bisection of the boundary to
+``BOUNDARY_TOL_RAD``, so a reachable interval narrower than the scan step can be missed;
+level 3 refines coarse candidates by a pattern search along the reachable boundary.
+All the searches call the exact level-5 test (``kernel.solve_pose`` with
+``first_only``): every degraded answer is a pose the analytic IK reaches.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ik import kernel
+
+SCAN_STEP_RAD = math.radians(0.5)
+BOUNDARY_TOL_RAD = 1e-10
+LEVEL3_GRID = (72, 36)  # yaw x pitch cells of the coarse level-3 search (5 degrees)
+LEVEL3_FINAL_STEP_RAD = math.radians(0.01)
+
+
+@njit(cache=True)
+def _dir(yaw, pitch):
+    c = math.cos(pitch)
+    return c * math.cos(yaw), c * math.sin(yaw), math.sin(pitch)
+
+
+@njit(cache=True)
+def reachable(L, M, px, py, pz, dx, dy, dz):
+    """True when the pose has at least one solution range (the level-5 test)."""
+    out = np.empty((kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
+    qout = np.empty((kernel.MAX_SOLUTIONS, 6))
+    return kernel.solve_pose(L, M, px, py, pz, dx, dy, dz, out, qout, True) != 0
+
+
+@njit(cache=True)
+def _reach_yp(L, M, px, py, pz, yaw, pitch):
+    dx, dy, dz = _dir(yaw, pitch)
+    return reachable(L, M, px, py, pz, dx, dy, dz)
+
+
+@njit(cache=True)
+def scan_keep_yaw(L, M, px, py, pz, yaw, pitch0, step, max_change):
+    """Smallest |pitch - pitch0| <= max_change reachable with the yaw kept.
+
+    Returns (found, pitch). Pitch stays within [-pi/2, pi/2].
+    """
+    half = 0.5 * math.pi
+    k = 1
+    while k * step <= max_change + step:
+        for sgn in (1.0, -1.0):
+            prev = pitch0 + sgn * (k - 1) * step
+            cand = pitch0 + sgn * k * step
+            if cand > half:
+                cand = half
+            if cand < -half:
+                cand = -half
+            if abs(cand - pitch0) > max_change or cand == prev:
+                continue
+            if _reach_yp(L, M, px, py, pz, yaw, cand):
+                lo = prev  # unreachable side
+                hi = cand
+                while abs(hi - lo) > BOUNDARY_TOL_RAD:
+                    mid = 0.5 * (lo + hi)
+                    if _reach_yp(L, M, px, py, pz, yaw, mid):
+                        hi = mid
+                    else:
+                        lo = mid
+                return True, hi
+        k += 1
+    return False, pitch0
+
+
+@njit(cache=True)
+def scan_keep_pitch(L, M, px, py, pz, yaw0, pitch, step, max_change):
+    """Smallest |yaw - yaw0| <= min(max_change, pi) reachable with the pitch kept."""
+    limit = min(max_change, math.pi)
+    k = 1
+    while k * step <= limit + step:
+        for sgn in (1.0, -1.0):
+            ch = min(k * step, limit)
+            prev_ch = (k - 1) * step
+            if ch <= prev_ch:
+                continue
+            cand = yaw0 + sgn * ch
+            if _reach_yp(L, M, px, py, pz, cand, pitch):
+                lo = yaw0 + sgn * prev_ch
+                hi = cand
+                while abs(hi - lo) > BOUNDARY_TOL_RAD:
+                    mid = 0.5 * (lo + hi)
+                    if _reach_yp(L, M, px, py, pz, mid, pitch):
+                        hi = mid
+                    else:
+                        lo = mid
+                return True, hi
+        k += 1
+    return False, yaw0
+
+
+@njit(cache=True)
+def _slerp(a, b, t):
+    """Point at fraction t along the great circle from unit a to unit b."""
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    dot = min(1.0, max(-1.0, dot))
+    om = math.acos(dot)
+    r = np.empty(3)
+    if om < 1e-12:
+        for i in range(3):
+            r[i] = a[i]
+        return r
+    so = math.sin(om)
+    wa = math.sin((1.0 - t) * om) / so
+    wb = math.sin(t * om) / so
+    for i in range(3):
+        r[i] = wa * a[i] + wb * b[i]
+    n = math.sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    for i in range(3):
+        r[i] /= n
+    return r
+
+
+@njit(cache=True)
+def _toward(L, M, p, c, d):
+    """Reachable point nearest d on the arc from reachable c to d (bisection)."""
+    if reachable(L, M, p[0], p[1], p[2], d[0], d[1], d[2]):
+        return d.copy()
+    lo = 0.0
+    hi = 1.0
+    dot = min(1.0, max(-1.0, c[0] * d[0] + c[1] * d[1] + c[2] * d[2]))
+    om = math.acos(dot)
+    while (hi - lo) * om > BOUNDARY_TOL_RAD:
+        mid = 0.5 * (lo + hi)
+        r = _slerp(c, d, mid)
+        if reachable(L, M, p[0], p[1], p[2], r[0], r[1], r[2]):
+            lo = mid
+        else:
+            hi = mid
+    return _slerp(c, d, lo)
+
+
+@njit(cache=True)
+def _angle(a, b):
+    dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+    return math.acos(min(1.0, max(-1.0, dot)))
+
+
+@njit(cache=True)
+def refine_direction(L, M, p, c, d, step0, final_step):
+    """Pattern search for the reachable direction nearest d, from reachable c."""
+    best = _toward(L, M, p, c, d)
+    best_ang = _angle(best, d)
+    step = step0
+    while step > final_step and best_ang > 0.0:
+        # two tangent directions at best
+        ax = np.array([0.0, 0.0, 1.0]) if abs(best[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
+        t1 = np.cross(best, ax)
+        t1 /= np.linalg.norm(t1)
+        t2 = np.cross(best, t1)
+        improved = False
+        for k in range(8):
+            a = 2.0 * math.pi * k / 8.0
+            cand = best * math.cos(step) + (t1 * math.cos(a) + t2 * math.sin(a)) * math.sin(step)
+            cand /= np.linalg.norm(cand)
+            if not reachable(L, M, p[0], p[1], p[2], cand[0], cand[1], cand[2]):
+                continue
+            cand = _toward(L, M, p, cand, d)
+            ang = _angle(cand, d)
+            if ang < best_ang - 1e-13:
+                best = cand
+                best_ang = ang
+                improved = True
+        if not improved:
+            step *= 0.5
+    return best
+
+
+@njit(cache=True)
+def coarse_directions(L, M, p, nyaw, npitch):
+    """Reachable directions on a yaw x pitch grid (cell centres); (k, 3)."""
+    out = np.empty((nyaw * npitch, 3))
+    k = 0
+    for i in range(nyaw):
+        yaw = -math.pi + (i + 0.5) * 2.0 * math.pi / nyaw
+        for j in range(npitch):
+            pitch = -0.5 * math.pi + (j + 0.5) * math.pi / npitch
+            dx, dy, dz = _dir(yaw, pitch)
+            if reachable(L, M, p[0], p[1], p[2], dx, dy, dz):
+                out[k, 0] = dx
+                out[k, 1] = dy
+                out[k, 2] = dz
+                k += 1
+    return out[:k]
+
+
+def yaw_pitch(p: np.ndarray, d: np.ndarray) -> tuple[float, float]:
+    """Yaw and pitch of a unit direction (yaw of a vertical d: the target's azimuth)."""
+    pitch = math.asin(max(-1.0, min(1.0, float(d[2]))))
+    if math.hypot(d[0], d[1]) > 1e-12:
+        yaw = math.atan2(d[1], d[0])
+    elif math.hypot(p[0], p[1]) > 1e-12:
+        yaw = math.atan2(p[1], p[0])
+    else:
+        yaw = 0.0
+    return yaw, pitch
+
+
+def direction_from(yaw: float, pitch: float) -> np.ndarray:
+    """Unit direction (3,) of a yaw and pitch."""
+    return np.array(_dir(yaw, pitch))
+
+
+def level4(L, M, p, d) -> np.ndarray | None:
+    """The level-4 direction, or None when neither yaw nor pitch can be kept."""
+    yaw, pitch = yaw_pitch(p, d)
+    ok_y, pitch_y = scan_keep_yaw(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD, math.pi)
+    change_y = abs(pitch_y - pitch) if ok_y else math.inf
+    ok_p, yaw_p = scan_keep_pitch(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD,
+                                  min(change_y, math.pi))
+    change_p = abs(yaw_p - yaw) if ok_p else math.inf
+    if not (ok_y or ok_p):
+        return None
+    if change_y <= change_p:
+        return direction_from(yaw, pitch_y)
+    return direction_from(yaw_p, pitch)
+
+
+def level3(L, M, p, d, warm: np.ndarray | None = None) -> np.ndarray | None:
+    """The reachable direction nearest d, or None when no direction reaches p."""
+    candidates = []
+    if warm is not None and reachable(L, M, p[0], p[1], p[2], warm[0], warm[1], warm[2]):
+        candidates.append(np.asarray(warm, dtype=float))
+    if not candidates:
+        grid = coarse_directions(L, M, p, *LEVEL3_GRID)
+        if grid.shape[0] == 0:
+            return None
+        # refine the few grid cells nearest d (distinct reachable regions compete)
+        order = np.argsort(-(grid @ d))
+        candidates = [grid[i] for i in order[:4]]
+    best, best_ang = None, math.inf
+    step0 = 2.0 * math.pi / LEVEL3_GRID[0]
+    for c in candidates:
+        r = refine_direction(L, M, p, c, d, step0, LEVEL3_FINAL_STEP_RAD)
+        ang = float(_angle(r, d))
+        if ang < best_ang:
+            best, best_ang = r, ang
+    return best
+
+
+def level2(arm_lengths: np.ndarray, limits: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Pointing configuration q = (q1, 0, 0, q4, 0, 0) with the tip nearest p (closed form).
+
+    With q2 = q3 = q5 = q6 = 0 the tip is (R1 + R2 cos q4) u + R2 sin q4 z with
+    R1 = a1 + a2 + a3, R2 = a4 + a5 + a6 and u at azimuth q1. For a fixed q4 the best
+    q1 points u toward the target's azimuth (or away, when R1 + R2 cos q4 < 0), clipped
+    to the limit; for a fixed q1 the squared distance is a sinusoid in q4, minimised by
+    the unconstrained angle clipped to the limit. Both candidates are compared.
+    """
+    a = arm_lengths
+    r1 = a[1] + a[2] + a[3]
+    r2 = a[4] + a[5] + a[6]
+    m1, m4 = limits[0], limits[3]
+    az = math.atan2(p[1], p[0]) if math.hypot(p[0], p[1]) > 0.0 else 0.0
+
+    def clip_circ(angle, m):
+        angle = math.atan2(math.sin(angle), math.cos(angle))
+        if abs(angle) <= m:
+            return angle
+        # nearest limit on the circle
+        d_pos = abs(math.atan2(math.sin(angle - m), math.cos(angle - m)))
+        d_neg = abs(math.atan2(math.sin(angle + m), math.cos(angle + m)))
+        return m if d_pos <= d_neg else -m
+
+    best_q, best_d = None, math.inf
+    for q1 in {clip_circ(az, m1), clip_circ(az + math.pi, m1)}:
+        u = np.array([math.cos(q1), math.sin(q1)])
+        rho = float(u @ p[:2])
+        q4 = clip_circ(math.atan2(p[2], rho - r1), m4)
+        tip = np.array([(r1 + r2 * math.cos(q4)) * u[0], (r1 + r2 * math.cos(q4)) * u[1],
+                        r2 * math.sin(q4)])
+        dist = float(np.linalg.norm(tip - p))
+        if dist < best_d:
+            best_q, best_d = np.array([q1, 0.0, 0.0, q4, 0.0, 0.0]), dist
+    return best_q

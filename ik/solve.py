@@ -1,0 +1,180 @@
+"""The analytic all-branch 5-DoF IK with graceful degradation (paper III).
+
+``solve(arm, position, direction)`` returns every solution range of the pose (III-C) or,
+when there is none, the degraded pose of III-D (see ``ik.degrade``) with its ranges.
+``solve_many`` runs the compiled kernel over a batch in one call.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+import math
+
+import numpy as np
+
+from ik import degrade, kernel
+from ik.arm import Arm
+from ik.result import IKResult, SolutionRange, _PoseContext
+
+log = logging.getLogger(__name__)
+
+_EMPTY_Q = np.zeros((0, 6))
+
+
+@functools.lru_cache(maxsize=64)
+def _params(lengths: tuple, limits: tuple) -> tuple[np.ndarray, np.ndarray, float]:
+    """Normalised lengths (so the kernel works with O(1) numbers), limits, scale (m)."""
+    scale = max(lengths)
+    L = np.array(lengths) / scale
+    L.setflags(write=False)
+    M = np.array(limits)
+    M.setflags(write=False)
+    return L, M, scale
+
+
+def _check_pose(position, direction) -> tuple[np.ndarray, np.ndarray]:
+    p = np.asarray(position, dtype=float)
+    d = np.asarray(direction, dtype=float)
+    if p.shape != (3,):
+        raise ValueError(f"position must have shape (3,), got {p.shape}")
+    if d.shape != (3,):
+        raise ValueError(f"direction must have shape (3,), got {d.shape}")
+    if not np.all(np.isfinite(p)):
+        raise ValueError(f"position must be finite, got {p.tolist()}")
+    if not np.all(np.isfinite(d)):
+        raise ValueError(f"direction must be finite, got {d.tolist()}")
+    n = float(np.linalg.norm(d))
+    if n < 1e-12:
+        raise ValueError(f"direction must be non-zero, got {d.tolist()}")
+    return p, d / n
+
+
+def _check_batch(positions, directions) -> tuple[np.ndarray, np.ndarray]:
+    P = np.asarray(positions, dtype=float)
+    D = np.asarray(directions, dtype=float)
+    if P.ndim != 2 or P.shape[1] != 3:
+        raise ValueError(f"positions must have shape (N, 3), got {P.shape}")
+    if D.shape != P.shape:
+        raise ValueError(f"directions must have shape {P.shape}, got {D.shape}")
+    bad = ~(np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(D), axis=1))
+    if bad.any():
+        raise ValueError(f"positions/directions must be finite; row {int(np.argmax(bad))} is not")
+    n = np.linalg.norm(D, axis=1)
+    if np.any(n < 1e-12):
+        raise ValueError(f"directions must be non-zero; row {int(np.argmax(n < 1e-12))} is zero")
+    return P, D / n[:, None]
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    # atan2 form: accurate for small and large angles alike
+    return float(math.atan2(np.linalg.norm(np.cross(a, b)), float(a @ b)))
+
+
+def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarray,
+            d: np.ndarray, p_req: np.ndarray, d_req: np.ndarray) -> IKResult:
+    L, M, scale = _params(arm.lengths, arm.limits)
+    ctx = _PoseContext(L, M, scale, p_n, d)
+    ranges = tuple(
+        SolutionRange(int(r[0]), int(r[1]), int(r[2]), float(r[3]) * scale,
+                      float(r[4]) * scale, ctx)
+        for r in rows
+    )
+    p = p_n * scale
+    return IKResult(level, Q, ranges, p, d, float(np.linalg.norm(p - p_req)),
+                    _angle(d, d_req), p_req, d_req)
+
+
+def _ranges_of(L, M, p_n, d):
+    out = np.empty((kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
+    qout = np.empty((kernel.MAX_SOLUTIONS, 6))
+    n = kernel.solve_pose(L, M, p_n[0], p_n[1], p_n[2], d[0], d[1], d[2], out, qout, False)
+    if n < 0:
+        raise RuntimeError(f"more than {kernel.MAX_SOLUTIONS} solution ranges for one pose")
+    return out[:n].copy(), qout[:n].copy()
+
+
+def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
+          warm_start: IKResult | None = None) -> IKResult:
+    """All IK solutions of a 5-DoF pose, degrading gracefully when it is out of reach.
+
+    Parameters
+    ----------
+    arm : Arm
+    position : (3,) float, metres, base frame
+        Requested tool-tip position.
+    direction : (3,) float, base frame
+        Requested end-effector direction (normalised here; must be non-zero).
+    degrade_to : int
+        Lowest level to degrade to, 2 (default) to 5. When the pose is not reached at
+        any allowed level the result has level 0 and no solution (``degrade_to=5`` is a
+        plain reachability test).
+    warm_start : IKResult, optional
+        The previous cycle's result (a control loop): its achieved direction seeds the
+        level-3 search.
+
+    Returns
+    -------
+    IKResult
+    """
+    if not isinstance(arm, Arm):
+        raise ValueError(f"arm must be an ik.Arm, got {type(arm).__name__}")
+    if degrade_to not in (2, 3, 4, 5):
+        raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {degrade_to!r}")
+    p, d = _check_pose(position, direction)
+    L, M, scale = _params(arm.lengths, arm.limits)
+    p_n = p / scale
+    rows, Q = _ranges_of(L, M, p_n, d)
+    if rows.shape[0] > 0:
+        return _result(arm, 5, rows, Q, p_n, d, p, d)
+    if degrade_to <= 4:
+        d4 = degrade.level4(L, M, p_n, d)
+        if d4 is not None:
+            rows, Q = _ranges_of(L, M, p_n, d4)
+            if rows.shape[0]:
+                return _result(arm, 4, rows, Q, p_n, d4, p, d)
+            log.warning("level-4 direction lost its ranges on re-solve; degrading further")
+    if degrade_to <= 3:
+        warm = None
+        if warm_start is not None and warm_start.level in (3, 4, 5):
+            warm = np.asarray(warm_start.direction, dtype=float)
+        d3 = degrade.level3(L, M, p_n, d, warm)
+        if d3 is not None:
+            rows, Q = _ranges_of(L, M, p_n, d3)
+            if rows.shape[0]:
+                return _result(arm, 3, rows, Q, p_n, d3, p, d)
+    if degrade_to > 2:
+        # Not reached at any allowed level: level 0, no solution, achieved = requested.
+        return IKResult(0, _EMPTY_Q, (), p, d, 0.0, 0.0, p, d)
+    q = degrade.level2(np.array(arm.lengths), M, p)
+    pos, dirn = arm.fk(q)
+    return IKResult(2, q[None, :], (), pos, dirn, float(np.linalg.norm(pos - p)),
+                    _angle(dirn, d), p, d)
+
+
+def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[IKResult]:
+    """``solve`` over a batch: (N, 3) positions and directions, one compiled call.
+
+    Poses that are out of reach are degraded one by one (as ``solve`` does).
+    """
+    if not isinstance(arm, Arm):
+        raise ValueError(f"arm must be an ik.Arm, got {type(arm).__name__}")
+    P, D = _check_batch(positions, directions)
+    L, M, scale = _params(arm.lengths, arm.limits)
+    N = P.shape[0]
+    Pn = np.ascontiguousarray(P / scale)
+    D = np.ascontiguousarray(D)
+    out = np.empty((N, kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
+    qout = np.empty((N, kernel.MAX_SOLUTIONS, 6))
+    counts = np.empty(N, dtype=np.int64)
+    kernel.solve_batch(L, M, Pn, D, out, qout, counts)
+    results = []
+    for i in range(N):
+        n = counts[i]
+        if n < 0:
+            raise RuntimeError(f"more than {kernel.MAX_SOLUTIONS} solution ranges for one pose")
+        if n > 0:
+            results.append(_result(arm, 5, out[i, :n], qout[i, :n], Pn[i], D[i], P[i], D[i]))
+        else:
+            results.append(solve(arm, P[i], D[i], degrade_to=degrade_to))
+    return results
