@@ -1,0 +1,19 @@
+"""Every numerical tolerance of the env package, named once (trimesh keeps its own the same way)."""
+
+#: Squared length (m^2) below which a segment counts as a point, and the relative size of
+#: the cross term below which two segments count as parallel.
+PARALLEL_EPS = 1e-18
+
+#: Margin (m) added to every pre-filter bound so that floating-point rounding in the
+#: vectorised bounds can never skip a pair that FCL would report as touching.
+PREFILTER_MARGIN_M = 1e-6
+
+#: Distance (m) under which the agreement tests treat a pair as touching and do not
+#: require the two checkers to agree (contact is where any two exact methods may differ).
+CONTACT_TOL_M = 1e-7
+
+#: Smallest total triangle area (m^2) of a usable mesh; below it the mesh is degenerate.
+MIN_MESH_AREA_M2 = 1e-12
+
+#: Direction vectors shorter than this (before normalising) are rejected.
+MIN_DIRECTION_NORM = 1e-9
