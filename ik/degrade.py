@@ -57,9 +57,10 @@ def _reach_yp(L, M, px, py, pz, yaw, pitch):
 def scan_keep_yaw(L, M, px, py, pz, yaw, pitch0, step, max_change):
     """Smallest |pitch - pitch0| <= max_change reachable with the yaw kept.
 
-    Returns (found, pitch). Pitch stays within [-pi/2, pi/2].
+    Returns (found, pitch). The pitch stays a hair inside +-pi/2: exactly vertical,
+    the direction would lose its yaw (and the IK would use the target's azimuth).
     """
-    half = 0.5 * math.pi
+    half = 0.5 * math.pi - 1e-9
     k = 1
     while k * step <= max_change + step:
         for sgn in (1.0, -1.0):
