@@ -19,6 +19,7 @@ from __future__ import annotations
 import logging
 import math
 import select
+import time
 from dataclasses import dataclass
 
 import dynamixel_sdk as sdk
@@ -42,6 +43,8 @@ DEFAULT_BAUD = 1_000_000
 DEFAULT_RETRIES = 3
 # Longest wait on the port's file descriptor between two polls of the SDK's receive loop.
 _READ_WAIT_S = 0.001
+# Wait before retrying a failed exchange, for a late reply to arrive and be discarded.
+_DRAIN_S = 0.005
 
 _P1_BITS = (
     (P.P1_ERR_OVERLOAD, "overload"),
@@ -197,7 +200,17 @@ class ServoBus:
         last = None
         corrupt = 0
         for attempt in range(self.config.retries):
-            result = fn()
+            if attempt:
+                self._drain()
+            try:
+                result = fn()
+            except (IndexError, TypeError) as exc:
+                # dynamixel-sdk indexes a reply without checking its length: a late reply
+                # to an earlier attempt, taken for this one, ends up here.
+                log.info("servo %d: %s got a malformed reply (%r), attempt %d/%d", dxl_id, what, exc,
+                         attempt + 1, self.config.retries)
+                corrupt += 1
+                continue
             comm, err = result[-2], result[-1]
             if comm == sdk.COMM_SUCCESS:
                 self._check_error(dxl_id, err)
@@ -223,6 +236,12 @@ class ServoBus:
             f"{self.config.retries} attempts); unplugged or powered off?",
             servo_id=dxl_id, fault="no_reply",
         )
+
+    def _drain(self) -> None:
+        """Let a late reply to a failed exchange arrive, then drop it, so a retry cannot take it
+        for its own reply."""
+        time.sleep(_DRAIN_S)
+        self._port.clearPort()
 
     def _check_error(self, dxl_id: int, error: int) -> None:
         if not error:
@@ -401,6 +420,8 @@ class ServoBus:
                     break  # the SDK's timeout has expired: the rest are re-read one by one
                 self._check_error(i, err)
                 values[i] = int.from_bytes(bytes(data[:size]), "little")
+        if len(values) < len(ids):
+            self._drain()
         for i in ids:
             if i not in values:
                 values[i] = self._read(i, addr, size, "present position")

@@ -1,0 +1,147 @@
+"""Executing trajectories on the simulated bus: checks before sending, tracking, faults, Ctrl-C."""
+
+import _thread
+import threading
+
+import numpy as np
+import pytest
+
+from driver import (
+    Calibration,
+    DriverError,
+    ExecuteSettings,
+    ServoBus,
+    Transmission,
+    calibrate,
+    execute,
+    joint_positions,
+    time_parameterize,
+)
+from tests.driver.conftest import always_valid
+
+
+def _short(plan, limits, mode="exact"):
+    """The example plan's first segment (about a second)."""
+    return time_parameterize(plan.path[:2], limits, mode, is_valid_many=always_valid)
+
+
+def test_executes_exact_and_blended_to_the_goal(bus, sim, plan, limits):
+    cal = calibrate(bus)
+    for mode in ("exact", "blended"):
+        traj = time_parameterize(plan.path, limits, mode, is_valid_many=always_valid)
+        res = execute(traj, bus, cal, is_valid_many=always_valid)
+        assert res.status == "completed"
+        assert res.n_cycles >= len(traj.times_s) and res.n_reads > 0
+        # One tick of quantisation per motor, seen through C^-1: well under half a degree.
+        assert np.all(res.final_error_rad < np.radians(0.5))
+        assert np.all(np.isfinite(res.tracking_error_max_rad))
+    assert all(s["torque"] for s in sim.state().values())  # at_end="hold"
+
+
+def test_release_at_end(bus, sim, plan, limits):
+    cal = calibrate(bus)
+    traj = _short(plan, limits)
+    execute(traj, bus, cal, settings=ExecuteSettings(at_end="release"), is_valid_many=always_valid)
+    assert not any(s["torque"] for s in sim.state().values())
+
+
+def test_refuses_without_calibration(bus, sim, plan, limits):
+    with pytest.raises(DriverError, match="calibrate") as exc:
+        execute(_short(plan, limits), bus, None, is_valid_many=always_valid)
+    assert exc.value.fault == "not_calibrated"
+    assert not any(s["torque"] for s in sim.state().values())
+
+
+def test_uncalibrated_when_told(bus, sim, plan, limits):
+    res = execute(_short(plan, limits), bus, None, is_valid_many=always_valid,
+                  settings=ExecuteSettings(allow_uncalibrated=True))
+    assert res.status == "completed"
+
+
+def test_approach_is_collision_checked_or_refused(bus, sim, plan, limits):
+    cal = calibrate(bus)  # the arm is at its zero pose, away from the plan's start
+    traj = _short(plan, limits)
+    with pytest.raises(DriverError, match="approach move is disabled") as exc:
+        execute(traj, bus, cal, settings=ExecuteSettings(approach=False))
+    assert exc.value.fault == "not_at_start"
+    with pytest.raises(DriverError, match="no collision checker"):
+        execute(traj, bus, cal)
+    with pytest.raises(DriverError, match="collides") as exc:
+        execute(traj, bus, cal, is_valid_many=lambda Q: np.linalg.norm(Q - 0.5 * plan.start, axis=1) > 0.02)
+    assert exc.value.fault == "collision"
+    assert not any(s["torque"] for s in sim.state().values())  # nothing was sent
+    res = execute(traj, bus, cal, is_valid_many=always_valid)
+    assert res.approach_duration_s > 0.0
+    assert np.allclose(joint_positions(bus, cal.apply(Transmission())), plan.path[1], atol=np.radians(0.5))
+
+
+def test_motor_limit_violation_is_refused_before_sending(sim, plan, limits):
+    with ServoBus(sim.port, protocol=sim.config.protocol, multi_turn=False) as b:
+        b.connect()
+        b.set_torque(False)
+        cal = Calibration(offsets_rad=(0.0,) * 6)
+        # Motor 6 turns by the sum of all joints: 6 x 0.6 rad = 206 deg, past tick 4095.
+        P = np.array([np.zeros(6), np.full(6, 0.6)])
+        traj = time_parameterize(P, limits)
+        before = sim.state()[1]["packets"]
+        with pytest.raises(DriverError, match="servo 6") as exc:
+            execute(traj, b, cal, is_valid_many=always_valid)
+        assert exc.value.fault == "motor_limit"
+        after = sim.state()[1]["packets"]
+        assert after == before  # refused before a single packet was sent
+        b.connect()  # no-op reconfiguration check
+    with ServoBus(sim.port, protocol=sim.config.protocol) as b:
+        b.connect()  # back to multi-turn for the next tests
+
+
+def test_a_servo_that_stops_answering_stops_the_motion(bus, sim, plan, limits):
+    cal = calibrate(bus)
+    traj = _short(plan, limits)
+    timer = threading.Timer(0.4, sim.inject, args=(4, "unplugged"))
+    timer.start()
+    try:
+        with pytest.raises(DriverError, match="servo 4") as exc:
+            execute(traj, bus, cal, is_valid_many=always_valid, settings=ExecuteSettings(on_fault="release"))
+    finally:
+        timer.cancel()
+    assert exc.value.fault == "no_reply" and exc.value.servo_id == 4
+    state = sim.state()
+    assert not any(state[i]["torque"] for i in (1, 2, 3, 5, 6))  # released the others
+
+
+def test_overload_during_motion(bus, sim, plan, limits):
+    cal = calibrate(bus)
+    traj = _short(plan, limits)
+    timer = threading.Timer(0.4, sim.inject, args=(2, "overload"))
+    timer.start()
+    try:
+        with pytest.raises(DriverError, match="servo 2 reports overload"):
+            execute(traj, bus, cal, is_valid_many=always_valid)
+    finally:
+        timer.cancel()
+
+
+def test_stuck_servo_is_a_tracking_fault(bus, sim, plan, limits):
+    cal = calibrate(bus)
+    sim.inject(1, "stuck")
+    with pytest.raises(DriverError, match="servo 1 lags") as exc:
+        execute(_short(plan, limits), bus, cal, is_valid_many=always_valid,
+                settings=ExecuteSettings(max_tracking_error_rad=0.05))
+    assert exc.value.fault == "tracking"
+
+
+def test_ctrl_c_brakes_and_holds(bus, sim, plan, limits):
+    cal = calibrate(bus)
+    traj = _short(plan, limits)
+    timer = threading.Timer(0.6, _thread.interrupt_main)
+    timer.start()
+    try:
+        res = execute(traj, bus, cal, is_valid_many=always_valid)
+    finally:
+        timer.cancel()
+    assert res.status == "interrupted"
+    state = sim.state()
+    assert all(s["torque"] for s in state.values())  # holding
+    goals = np.array([state[i]["goal_ticks"] for i in bus.config.ids])
+    lo, hi = bus.tick_range
+    assert np.all((goals >= lo) & (goals <= hi))
