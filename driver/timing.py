@@ -35,6 +35,9 @@ CHECK_RESOLUTION_RAD = 0.01
 # Consecutive waypoints closer than this are one waypoint (radians).
 DUPLICATE_TOL_RAD = 1e-9
 
+# Boundary velocities are kept this fraction inside the velocity limit.
+VELOCITY_MARGIN = 1.0 - 1e-9
+
 _OK = (ruckig.Result.Working, ruckig.Result.Finished)
 
 
@@ -135,6 +138,9 @@ class Trajectory:
 
 
 def _segment_input(q0, v0, q1, v1, limits: JointLimits) -> ruckig.InputParameter:
+    vmax = np.array(limits.velocity_rad_s) * VELOCITY_MARGIN  # ruckig rejects |v| == vmax + 1 ulp
+    v0 = np.clip(v0, -vmax, vmax)
+    v1 = np.clip(v1, -vmax, vmax)
     inp = ruckig.InputParameter(6)
     inp.current_position = list(q0)
     inp.current_velocity = list(v0)
@@ -161,7 +167,7 @@ def _solve_segment(otg, q0, v0, q1, v1, limits) -> tuple[ruckig.Trajectory | Non
     t0 = time.perf_counter()
     try:
         result = otg.calculate(inp, traj)
-    except RuntimeError as exc:  # ruckig raises on inputs it cannot handle
+    except (RuntimeError, ruckig.RuckigError) as exc:  # ruckig raises on inputs it cannot handle
         log.debug("ruckig raised on segment: %s", exc)
         return None, time.perf_counter() - t0
     elapsed = time.perf_counter() - t0

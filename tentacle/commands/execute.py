@@ -30,7 +30,7 @@ def _checker(plan):
     except ImportError as exc:
         return None, f"env is not available ({exc})"
     try:
-        scene = env.Scene.load(str(plan.scene)) if plan.scene is not None else env.Scene()
+        scene = env.Scene.load(str(plan.scene)) if plan.scene is not None else env.Scene(name="empty")
         checker = env.CollisionChecker(scene, plan.arm, model=plan.model)
     except Exception as exc:  # env's own errors: report and carry on without a checker
         return None, f"cannot load the scene ({type(exc).__name__}: {exc})"
