@@ -54,13 +54,35 @@ def _reach_yp(L, M, px, py, pz, yaw, pitch):
 
 
 @njit(cache=True)
+def position_possible(L, px, py, pz):
+    """A necessary condition for reaching p with any direction: J4 lies in the base
+    plane within a1 + a2 + a3 of J1, and T within a4 + a5 + a6 of J4."""
+    r_tip = L[4] + L[5] + L[6]
+    if abs(pz) > r_tip:
+        return False
+    return math.hypot(px, py) <= L[1] + L[2] + L[3] + math.sqrt(r_tip * r_tip - pz * pz)
+
+
+@njit(cache=True)
+def _base_of_yaw(L, M, px, py, yaw):
+    rbs = np.empty((2, 2, kernel.MAX_RANGES, 2))
+    cbs = np.zeros((2, 2), dtype=np.int64)
+    kernel.base_ranges_of_yaw(L, M, px, py, math.cos(yaw), math.sin(yaw), rbs, cbs)
+    return rbs, cbs
+
+
+@njit(cache=True)
 def scan_keep_yaw(L, M, px, py, pz, yaw, pitch0, step, max_change):
     """Smallest |pitch - pitch0| <= max_change reachable with the yaw kept.
 
     Returns (found, pitch). The pitch stays a hair inside +-pi/2: exactly vertical,
     the direction would lose its yaw (and the IK would use the target's azimuth).
+    Problem B depends on the yaw only, so it is solved once for the whole scan.
     """
     half = 0.5 * math.pi - 1e-9
+    rbs, cbs = _base_of_yaw(L, M, px, py, yaw)
+    if cbs.sum() == 0:
+        return False, pitch0
     k = 1
     while k * step <= max_change + step:
         for sgn in (1.0, -1.0):
@@ -72,12 +94,14 @@ def scan_keep_yaw(L, M, px, py, pz, yaw, pitch0, step, max_change):
                 cand = -half
             if abs(cand - pitch0) > max_change or cand == prev:
                 continue
-            if _reach_yp(L, M, px, py, pz, yaw, cand):
+            dx, dy, dz = _dir(yaw, cand)
+            if kernel.reachable_with_base(L, M, px, py, pz, dx, dy, dz, rbs, cbs):
                 lo = prev  # unreachable side
                 hi = cand
                 while abs(hi - lo) > BOUNDARY_TOL_RAD:
                     mid = 0.5 * (lo + hi)
-                    if _reach_yp(L, M, px, py, pz, yaw, mid):
+                    dx, dy, dz = _dir(yaw, mid)
+                    if kernel.reachable_with_base(L, M, px, py, pz, dx, dy, dz, rbs, cbs):
                         hi = mid
                     else:
                         lo = mid
@@ -135,15 +159,15 @@ def _slerp(a, b, t):
 
 
 @njit(cache=True)
-def _toward(L, M, p, c, d):
-    """Reachable point nearest d on the arc from reachable c to d (bisection)."""
+def _toward(L, M, p, c, d, tol):
+    """Reachable point nearest d on the arc from reachable c to d (bisection to tol rad)."""
     if reachable(L, M, p[0], p[1], p[2], d[0], d[1], d[2]):
         return d.copy()
     lo = 0.0
     hi = 1.0
     dot = min(1.0, max(-1.0, c[0] * d[0] + c[1] * d[1] + c[2] * d[2]))
     om = math.acos(dot)
-    while (hi - lo) * om > BOUNDARY_TOL_RAD:
+    while (hi - lo) * om > tol:
         mid = 0.5 * (lo + hi)
         r = _slerp(c, d, mid)
         if reachable(L, M, p[0], p[1], p[2], r[0], r[1], r[2]):
@@ -161,12 +185,16 @@ def _angle(a, b):
 
 @njit(cache=True)
 def refine_direction(L, M, p, c, d, step0, final_step):
-    """Pattern search for the reachable direction nearest d, from reachable c."""
-    best = _toward(L, M, p, c, d)
+    """Pattern search for the reachable direction nearest d, from reachable c.
+
+    Slide toward d (bisection), then probe 8 directions at ``step`` around the current
+    point, slide from each reachable probe, keep any improvement, halve the step when
+    none. Bisections are as fine as the step needs; the last one is to BOUNDARY_TOL_RAD.
+    """
+    best = _toward(L, M, p, c, d, 0.1 * step0)
     best_ang = _angle(best, d)
     step = step0
     while step > final_step and best_ang > 0.0:
-        # two tangent directions at best
         ax = np.array([0.0, 0.0, 1.0]) if abs(best[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
         t1 = np.cross(best, ax)
         t1 /= np.linalg.norm(t1)
@@ -178,7 +206,7 @@ def refine_direction(L, M, p, c, d, step0, final_step):
             cand /= np.linalg.norm(cand)
             if not reachable(L, M, p[0], p[1], p[2], cand[0], cand[1], cand[2]):
                 continue
-            cand = _toward(L, M, p, cand, d)
+            cand = _toward(L, M, p, cand, d, 0.1 * step)
             ang = _angle(cand, d)
             if ang < best_ang - 1e-13:
                 best = cand
@@ -186,7 +214,7 @@ def refine_direction(L, M, p, c, d, step0, final_step):
                 improved = True
         if not improved:
             step *= 0.5
-    return best
+    return _toward(L, M, p, best, d, BOUNDARY_TOL_RAD)
 
 
 @njit(cache=True)
@@ -196,10 +224,13 @@ def coarse_directions(L, M, p, nyaw, npitch):
     k = 0
     for i in range(nyaw):
         yaw = -math.pi + (i + 0.5) * 2.0 * math.pi / nyaw
+        rbs, cbs = _base_of_yaw(L, M, p[0], p[1], yaw)
+        if cbs.sum() == 0:
+            continue
         for j in range(npitch):
             pitch = -0.5 * math.pi + (j + 0.5) * math.pi / npitch
             dx, dy, dz = _dir(yaw, pitch)
-            if reachable(L, M, p[0], p[1], p[2], dx, dy, dz):
+            if kernel.reachable_with_base(L, M, p[0], p[1], p[2], dx, dy, dz, rbs, cbs):
                 out[k, 0] = dx
                 out[k, 1] = dy
                 out[k, 2] = dz
@@ -226,6 +257,8 @@ def direction_from(yaw: float, pitch: float) -> np.ndarray:
 
 def level4(L, M, p, d) -> np.ndarray | None:
     """The level-4 direction, or None when neither yaw nor pitch can be kept."""
+    if not position_possible(L, p[0], p[1], p[2]):
+        return None
     yaw, pitch = yaw_pitch(p, d)
     ok_y, pitch_y = scan_keep_yaw(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD, math.pi)
     change_y = abs(pitch_y - pitch) if ok_y else math.inf
@@ -241,6 +274,8 @@ def level4(L, M, p, d) -> np.ndarray | None:
 
 def level3(L, M, p, d, warm: np.ndarray | None = None) -> np.ndarray | None:
     """The reachable direction nearest d, or None when no direction reaches p."""
+    if not position_possible(L, p[0], p[1], p[2]):
+        return None
     candidates = []
     if warm is not None and reachable(L, M, p[0], p[1], p[2], warm[0], warm[1], warm[2]):
         candidates.append(np.asarray(warm, dtype=float))
@@ -251,14 +286,12 @@ def level3(L, M, p, d, warm: np.ndarray | None = None) -> np.ndarray | None:
         # refine the few grid cells nearest d (distinct reachable regions compete)
         order = np.argsort(-(grid @ d))
         candidates = [grid[i] for i in order[:4]]
-    best, best_ang = None, math.inf
     step0 = 2.0 * math.pi / LEVEL3_GRID[0]
-    for c in candidates:
-        r = refine_direction(L, M, p, c, d, step0, LEVEL3_FINAL_STEP_RAD)
-        ang = float(_angle(r, d))
-        if ang < best_ang:
-            best, best_ang = r, ang
-    return best
+    if len(candidates) > 1:
+        # a coarse slide toward d ranks the candidates; only the best is refined
+        slid = [_toward(L, M, p, c, d, 0.05 * step0) for c in candidates]
+        candidates = [min(slid, key=lambda v: float(_angle(v, d)))]
+    return refine_direction(L, M, p, candidates[0], d, 0.5 * step0, LEVEL3_FINAL_STEP_RAD)
 
 
 def level2(arm_lengths: np.ndarray, limits: np.ndarray, p: np.ndarray) -> np.ndarray:

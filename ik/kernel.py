@@ -95,8 +95,90 @@ def q_at(L, M, px, py, pz, dx, dy, dz, l3_sign, base_elbow, tip_elbow, s, q, tol
 
 
 @njit(cache=True)
+def tip_window(L, pz, dx, dy, dz, ux, uy):
+    """Where J4 can be at all for the tip section: its reach circle about J6 cut with L.
+
+    Returns (ok, s0, s1) in s (metres along L from F, normalised).
+    """
+    lpx, lpy, wx, wy, _ = tip_frame(L, pz, dx, dy, dz, ux, uy)
+    bq = wx * lpx + wy * lpy
+    disc = bq * bq - (lpx * lpx + lpy * lpy - (L[4] + L[5]) ** 2)
+    if disc < -1e-12:
+        return False, 0.0, 0.0
+    sq = math.sqrt(max(disc, 0.0))
+    return True, bq - sq, bq + sq  # s = -t_E
+
+
+@njit(cache=True)
+def base_ranges(L, M, px, py, ux, uy, s0, s1, rb, cb):
+    """Problem B for l3 along u, within s in [s0, s1]; intervals are written in t = s - a3."""
+    planar_ranges(L[0], L[1], L[2], L[3], M[0], M[1], M[2], px, py, ux, uy, math.atan2(uy, ux),
+                  s0 - L[3] - 1e-12, s1 - L[3] + 1e-12, rb, cb)
+
+
+@njit(cache=True)
+def merge_sign(L, M, px, py, pz, dx, dy, dz, sign, rb, cb, out, qout, count, first_only):
+    """Solve problem E within the hull of B's intervals and merge (III-C) for one l3 sign.
+
+    Appends the overlaps to out/qout from row ``count``; returns the new count, or -1
+    when more than MAX_SOLUTIONS would be needed.
+    """
+    if cb[0] + cb[1] == 0:
+        return count
+    hx, hy = horizontal(px, py, dx, dy)
+    ux = sign * hx
+    uy = sign * hy
+    smin = np.inf
+    smax = -np.inf
+    for ebi in range(2):
+        for i in range(cb[ebi]):
+            smin = min(smin, rb[ebi, i, 0] + L[3])
+            smax = max(smax, rb[ebi, i, 1] + L[3])
+    lpx, lpy, wx, wy, ge = tip_frame(L, pz, dx, dy, dz, ux, uy)
+    re = np.empty((2, MAX_RANGES, 2))
+    ce = np.zeros(2, dtype=np.int64)
+    planar_ranges(L[6], L[5], L[4], L[3], M[5], M[4], M[3], lpx, lpy, wx, wy, ge,
+                  -smax - 1e-12, -smin + 1e-12, re, ce)
+    q = np.empty(6)
+    for ebi in range(2):
+        eb = 1.0 - 2.0 * ebi
+        for eti in range(2):
+            et = 1.0 - 2.0 * eti
+            sei = 1 - eti  # tip elbow +1 means q5 > 0, i.e. the canonical tb < 0
+            for i in range(cb[ebi]):
+                b0 = rb[ebi, i, 0] + L[3]
+                b1 = rb[ebi, i, 1] + L[3]
+                for j in range(ce[sei]):
+                    e0 = -re[sei, j, 1]
+                    e1 = -re[sei, j, 0]
+                    lo = max(b0, e0)
+                    hi = min(b1, e1)
+                    if hi < lo - 1e-10:
+                        continue
+                    s = 0.5 * (lo + hi)
+                    if hi < lo:  # touching ends: a single point, kept if it is valid
+                        lo = s
+                        hi = s
+                    if not q_at(L, M, px, py, pz, dx, dy, dz, sign, eb, et, s, q, TOL_POINT):
+                        continue
+                    if count >= MAX_SOLUTIONS:
+                        return -1
+                    out[count, 0] = sign
+                    out[count, 1] = eb
+                    out[count, 2] = et
+                    out[count, 3] = lo
+                    out[count, 4] = hi
+                    for k in range(6):
+                        qout[count, k] = q[k]
+                    count += 1
+                    if first_only:
+                        return count
+    return count
+
+
+@njit(cache=True)
 def solve_pose(L, M, px, py, pz, dx, dy, dz, out, qout, first_only):
-    """All solution ranges of one pose; returns their count.
+    """All solution ranges of one pose; returns their count (-1: more than MAX_SOLUTIONS).
 
     out : (MAX_SOLUTIONS, 5) rows (l3_sign, base_elbow, tip_elbow, s_min, s_max)
     qout : (MAX_SOLUTIONS, 6) midpoint configurations
@@ -105,71 +187,43 @@ def solve_pose(L, M, px, py, pz, dx, dy, dz, out, qout, first_only):
     hx, hy = horizontal(px, py, dx, dy)
     rb = np.empty((2, MAX_RANGES, 2))
     cb = np.zeros(2, dtype=np.int64)
-    re = np.empty((2, MAX_RANGES, 2))
-    ce = np.zeros(2, dtype=np.int64)
-    q = np.empty(6)
     count = 0
     for si in range(2):
         sign = 1.0 - 2.0 * si
         ux = sign * hx
         uy = sign * hy
-        gb = math.atan2(uy, ux)
-        lpx, lpy, wx, wy, ge = tip_frame(L, pz, dx, dy, dz, ux, uy)
-        # Where can J4 be at all for the tip section (its reach circle about J6)?
-        # That window of s bounds problem B; B's valid hull then bounds problem E.
-        bq = wx * lpx + wy * lpy
-        disc = bq * bq - (lpx * lpx + lpy * lpy - (L[4] + L[5]) ** 2)
-        if disc < -1e-12:
+        # The tip section's reach bounds problem B; B's valid hull then bounds problem E.
+        ok, s0, s1 = tip_window(L, pz, dx, dy, dz, ux, uy)
+        if not ok:
             continue
-        sq = math.sqrt(max(disc, 0.0))
-        w0 = bq - sq - L[3]  # s = -t_E, and t_B = s - a3
-        w1 = bq + sq - L[3]
-        planar_ranges(L[0], L[1], L[2], L[3], M[0], M[1], M[2], px, py, ux, uy, gb,
-                      w0 - 1e-12, w1 + 1e-12, rb, cb)
-        if cb[0] + cb[1] == 0:
-            continue
-        smin = np.inf
-        smax = -np.inf
-        for ebi in range(2):
-            for i in range(cb[ebi]):
-                smin = min(smin, rb[ebi, i, 0] + L[3])
-                smax = max(smax, rb[ebi, i, 1] + L[3])
-        planar_ranges(L[6], L[5], L[4], L[3], M[5], M[4], M[3], lpx, lpy, wx, wy, ge,
-                      -smax - 1e-12, -smin + 1e-12, re, ce)
-        for ebi in range(2):
-            eb = 1.0 - 2.0 * ebi
-            for eti in range(2):
-                et = 1.0 - 2.0 * eti
-                sei = 1 - eti  # tip elbow +1 means q5 > 0, i.e. the canonical tb < 0
-                for i in range(cb[ebi]):
-                    b0 = rb[ebi, i, 0] + L[3]
-                    b1 = rb[ebi, i, 1] + L[3]
-                    for j in range(ce[sei]):
-                        e0 = -re[sei, j, 1]
-                        e1 = -re[sei, j, 0]
-                        lo = max(b0, e0)
-                        hi = min(b1, e1)
-                        if hi < lo - 1e-10:
-                            continue
-                        s = 0.5 * (lo + hi)
-                        if hi < lo:  # touching ends: a single point, kept if it is valid
-                            lo = s
-                            hi = s
-                        if not q_at(L, M, px, py, pz, dx, dy, dz, sign, eb, et, s, q, TOL_POINT):
-                            continue
-                        if count >= MAX_SOLUTIONS:
-                            return -1
-                        out[count, 0] = sign
-                        out[count, 1] = eb
-                        out[count, 2] = et
-                        out[count, 3] = lo
-                        out[count, 4] = hi
-                        for k in range(6):
-                            qout[count, k] = q[k]
-                        count += 1
-                        if first_only:
-                            return count
+        base_ranges(L, M, px, py, ux, uy, s0, s1, rb, cb)
+        count = merge_sign(L, M, px, py, pz, dx, dy, dz, sign, rb, cb, out, qout, count,
+                           first_only)
+        if count < 0 or (first_only and count > 0):
+            return count
     return count
+
+
+@njit(cache=True)
+def reachable_with_base(L, M, px, py, pz, dx, dy, dz, rbs, cbs):
+    """Level-5 test reusing problem B's intervals (rbs (2 signs, ...), cbs (2, 2)),
+    valid for every direction of the same yaw (B does not depend on the pitch)."""
+    out = np.empty((1, RANGE_FIELDS))
+    qout = np.empty((1, 6))
+    for si in range(2):
+        sign = 1.0 - 2.0 * si
+        if merge_sign(L, M, px, py, pz, dx, dy, dz, sign, rbs[si], cbs[si], out, qout, 0,
+                      True) > 0:
+            return True
+    return False
+
+
+@njit(cache=True)
+def base_ranges_of_yaw(L, M, px, py, hx, hy, rbs, cbs):
+    """Problem B for both l3 signs along h, over the whole line (for reachable_with_base)."""
+    for si in range(2):
+        sign = 1.0 - 2.0 * si
+        base_ranges(L, M, px, py, sign * hx, sign * hy, -np.inf, np.inf, rbs[si], cbs[si])
 
 
 @njit(cache=True)

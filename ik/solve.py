@@ -66,9 +66,12 @@ def _check_batch(positions, directions) -> tuple[np.ndarray, np.ndarray]:
     return P, D / n[:, None]
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
-    # atan2 form: accurate for small and large angles alike
-    return float(math.atan2(np.linalg.norm(np.cross(a, b)), float(a @ b)))
+def _angle(a, b) -> float:
+    """Angle between unit vectors (atan2 form: accurate for small and large angles)."""
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
 
 
 def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarray,
@@ -76,13 +79,13 @@ def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarr
     L, M, scale = _params(arm.lengths, arm.limits)
     ctx = _PoseContext(L, M, scale, p_n, d)
     ranges = tuple(
-        SolutionRange(int(r[0]), int(r[1]), int(r[2]), float(r[3]) * scale,
-                      float(r[4]) * scale, ctx)
-        for r in rows
+        SolutionRange(int(r[0]), int(r[1]), int(r[2]), r[3] * scale, r[4] * scale, ctx)
+        for r in rows.tolist()
     )
+    if level == 5:  # the requested pose itself
+        return IKResult(5, Q, ranges, p_req, d_req, 0.0, 0.0, p_req, d_req)
     p = p_n * scale
-    return IKResult(level, Q, ranges, p, d, float(np.linalg.norm(p - p_req)),
-                    _angle(d, d_req), p_req, d_req)
+    return IKResult(level, Q, ranges, p, d, math.dist(p, p_req), _angle(d, d_req), p_req, d_req)
 
 
 def _ranges_of(L, M, p_n, d):
