@@ -116,14 +116,15 @@ class Mesh(_Placed):
     vertices : (V, 3) float, metres, scaled, object frame
     faces : (F, 3) int
     source : str
-        Absolute path the mesh was read from (used to write ``file`` relative to a new YAML).
+        Absolute path the mesh was read from (used to write ``file`` relative to a new YAML);
+        two meshes compare equal when their source, scale and pose are.
     """
 
-    file: str = ""
+    file: str = field(default="", compare=False)
     scale: float = 1.0
     vertices: np.ndarray = field(default=None, compare=False, repr=False)
     faces: np.ndarray = field(default=None, compare=False, repr=False)
-    source: str = field(default="", compare=False, repr=False)
+    source: str = field(default="", repr=False)
     type = "mesh"
 
     def local_bounds(self):
