@@ -42,6 +42,12 @@ DEFAULT_INITIAL_TICKS = (2085, 1996, 2066, 2039, 2109, 2025)
 NO_LOAD_RPM = 63.0
 POSITION_GAIN_PER_S = 40.0
 _POLL_S = 0.002
+# The server process imports only this module and driver.protocol / driver.control_table:
+# an empty ``driver`` package stands in for driver/__init__.py (numpy, ruckig, the SDK).
+_BOOTSTRAP = (
+    "import sys, types; pkg = types.ModuleType('driver'); pkg.__path__ = [sys.argv[1]]; "
+    "sys.modules['driver'] = pkg; from driver.simbus import _main; _main(sys.argv[2:])"
+)
 _START_TIMEOUT_S = 20.0
 
 
@@ -547,11 +553,12 @@ class SimulatedBus:
     def start(self) -> "SimulatedBus":
         """Start the server process and wait for its pty name (``self.port``).
 
-        The server is a fresh interpreter running :func:`_main`, talking to us over a
+        The server is a fresh interpreter running :func:`_main` (without the driver
+        package's heavy imports), talking to us over a
         socket pair, so starting it never re-imports the caller's ``__main__``.
         """
         ours, theirs = socket.socketpair()
-        cmd = [sys.executable, "-c", "import sys; from driver.simbus import _main; _main(sys.argv[1:])",
+        cmd = [sys.executable, "-c", _BOOTSTRAP, str(Path(__file__).resolve().parent),
                str(theirs.fileno()), json.dumps(asdict(self.config))]
         root = str(Path(__file__).resolve().parent.parent)
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))

@@ -1,7 +1,8 @@
 """Time-parameterisation of a joint-space path with ruckig: exact (rest to rest) or blended.
 
 Issue 5 part 1. ``exact`` moves along each straight joint-space segment the planner validated
-(one phase-synchronised, jerk-limited ruckig trajectory per segment, from rest to rest);
+(one jerk-limited ruckig profile of the path parameter per segment, from rest to rest: the
+phase-synchronised motion, but exactly straight);
 ``blended`` passes through the inner waypoints without stopping and re-checks the timed
 motion densely, falling back to ``exact`` for the segments that leave free space.
 
@@ -161,7 +162,54 @@ def _segment_input(q0, v0, q1, v1, limits: JointLimits) -> ruckig.InputParameter
     return inp
 
 
+class _LineSegment:
+    """A rest-to-rest straight joint-space segment: a 1-DoF ruckig profile ``s(t)`` in [0, 1]
+    mapped to ``q0 + s (q1 - q0)``. Exactly straight, unlike 6-DoF phase synchronisation,
+    which ruckig silently relaxes to time synchronisation on some short segments."""
+
+    def __init__(self, q0, q1, profile: ruckig.Trajectory | None):
+        self.q0 = np.asarray(q0, dtype=float)
+        self.delta = np.asarray(q1, dtype=float) - self.q0
+        self.profile = profile
+        self.duration = 0.0 if profile is None else profile.duration
+
+    def at_time(self, t: float):
+        if self.profile is None:
+            return list(self.q0), [0.0] * 6, [0.0] * 6
+        (s,), (sd,), (sdd,) = self.profile.at_time(t)
+        return list(self.q0 + s * self.delta), list(sd * self.delta), list(sdd * self.delta)
+
+
+def _solve_line(q0, q1, limits: JointLimits, dt: float) -> tuple[_LineSegment | None, float]:
+    delta = np.abs(np.asarray(q1, float) - np.asarray(q0, float))
+    if not np.any(delta > 0.0):
+        return _LineSegment(q0, q1, None), 0.0
+    moving = delta > 0.0
+
+    def scalar(bound) -> float:  # the path-parameter limit that keeps every joint within its own
+        return float(np.min(np.asarray(bound)[moving] / delta[moving]))
+
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
+    inp.max_velocity = [scalar(limits.velocity_rad_s)]
+    inp.max_acceleration = [scalar(limits.acceleration_rad_s2)]
+    inp.max_jerk = [scalar(limits.jerk_rad_s3)]
+    inp.duration_discretization = ruckig.DurationDiscretization.Discrete
+    traj = ruckig.Trajectory(1)
+    t0 = time.perf_counter()
+    try:
+        result = ruckig.Ruckig(1, dt).calculate(inp, traj)
+    except (RuntimeError, ruckig.RuckigError) as exc:
+        log.debug("ruckig raised on a straight segment: %s", exc)
+        return None, time.perf_counter() - t0
+    elapsed = time.perf_counter() - t0
+    return (_LineSegment(q0, q1, traj) if result in _OK else None), elapsed
+
+
 def _solve_segment(otg, q0, v0, q1, v1, limits) -> tuple[ruckig.Trajectory | None, float]:
+    if not (np.any(v0) or np.any(v1)):
+        return _solve_line(q0, q1, limits, otg.delta_time)
     inp = _segment_input(q0, v0, q1, v1, limits)
     traj = ruckig.Trajectory(6)
     t0 = time.perf_counter()

@@ -15,9 +15,21 @@ from driver import (
     calibrate,
     execute,
     joint_positions,
+    ticks_from_angle,
     time_parameterize,
 )
 from tests.driver.conftest import always_valid
+
+
+def _place_at(sim, cal, q):
+    """Put the simulated arm at joint angles ``q`` (as if moved there by hand)."""
+    ticks = ticks_from_angle(cal.apply(Transmission()).motor_from_joint(q))
+    for sid, t in zip(sim.config.ids, ticks):
+        sim.set_position(sid, int(t))
+
+
+def _full(plan, limits):
+    return time_parameterize(plan.path, limits, "exact")
 
 
 def _short(plan, limits, mode="exact"):
@@ -40,8 +52,10 @@ def test_executes_exact_and_blended_to_the_goal(bus, sim, plan, limits):
 
 def test_release_at_end(bus, sim, plan, limits):
     cal = calibrate(bus)
+    _place_at(sim, cal, plan.start)
     traj = _short(plan, limits)
-    execute(traj, bus, cal, settings=ExecuteSettings(at_end="release"), is_valid_many=always_valid)
+    res = execute(traj, bus, cal, settings=ExecuteSettings(at_end="release"))  # no approach needed
+    assert res.approach_duration_s == 0.0
     assert not any(s["torque"] for s in sim.state().values())
 
 
@@ -53,8 +67,8 @@ def test_refuses_without_calibration(bus, sim, plan, limits):
 
 
 def test_uncalibrated_when_told(bus, sim, plan, limits):
-    res = execute(_short(plan, limits), bus, None, is_valid_many=always_valid,
-                  settings=ExecuteSettings(allow_uncalibrated=True))
+    _place_at(sim, Calibration(offsets_rad=(0.0,) * 6), plan.start)
+    res = execute(_short(plan, limits), bus, None, settings=ExecuteSettings(allow_uncalibrated=True))
     assert res.status == "completed"
 
 
@@ -96,7 +110,8 @@ def test_motor_limit_violation_is_refused_before_sending(sim, plan, limits):
 
 def test_a_servo_that_stops_answering_stops_the_motion(bus, sim, plan, limits):
     cal = calibrate(bus)
-    traj = _short(plan, limits)
+    _place_at(sim, cal, plan.start)
+    traj = _full(plan, limits)
     timer = threading.Timer(0.4, sim.inject, args=(4, "unplugged"))
     timer.start()
     try:
@@ -111,7 +126,8 @@ def test_a_servo_that_stops_answering_stops_the_motion(bus, sim, plan, limits):
 
 def test_overload_during_motion(bus, sim, plan, limits):
     cal = calibrate(bus)
-    traj = _short(plan, limits)
+    _place_at(sim, cal, plan.start)
+    traj = _full(plan, limits)
     timer = threading.Timer(0.4, sim.inject, args=(2, "overload"))
     timer.start()
     try:
@@ -123,6 +139,7 @@ def test_overload_during_motion(bus, sim, plan, limits):
 
 def test_stuck_servo_is_a_tracking_fault(bus, sim, plan, limits):
     cal = calibrate(bus)
+    _place_at(sim, cal, plan.start)
     sim.inject(1, "stuck")
     with pytest.raises(DriverError, match="servo 1 lags") as exc:
         execute(_short(plan, limits), bus, cal, is_valid_many=always_valid,
@@ -132,8 +149,9 @@ def test_stuck_servo_is_a_tracking_fault(bus, sim, plan, limits):
 
 def test_ctrl_c_brakes_and_holds(bus, sim, plan, limits):
     cal = calibrate(bus)
-    traj = _short(plan, limits)
-    timer = threading.Timer(0.6, _thread.interrupt_main)
+    _place_at(sim, cal, plan.start)
+    traj = _full(plan, limits)
+    timer = threading.Timer(0.5, _thread.interrupt_main)
     timer.start()
     try:
         res = execute(traj, bus, cal, is_valid_many=always_valid)

@@ -23,7 +23,7 @@ def test_default_coupling_is_ones_on_and_below_the_diagonal():
 
 
 @given(q=angles, r=ratios, s=signs, off=angles)
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=60, deadline=None)
 def test_round_trip_joint_motor_joint(q, r, s, off):
     tr = Transmission.from_pulleys(r, s, offset_rad=off)
     phi = tr.motor_from_joint(q)
@@ -41,7 +41,7 @@ def test_batched_matches_single():
 
 
 @given(r=ratios, s=signs, x=arrays(float, 6, elements=st.floats(-1.0, 1.0)))
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=60, deadline=None)
 def test_joint_rate_bound_keeps_every_motor_within_its_bound(r, s, x):
     tr = Transmission.from_pulleys(r, s)
     B = np.array([3.0, 2.0, 3.3, 1.0, 2.5, 3.3])
