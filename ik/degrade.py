@@ -33,13 +33,13 @@ LEVEL3_GRID = (72, 36)  # yaw x pitch cells of the coarse level-3 search (5 degr
 LEVEL3_FINAL_STEP_RAD = math.radians(0.01)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dir(yaw, pitch):
     c = math.cos(pitch)
     return c * math.cos(yaw), c * math.sin(yaw), math.sin(pitch)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reachable(L, M, px, py, pz, dx, dy, dz):
     """True when the pose has at least one solution range (the level-5 test)."""
     out = np.empty((kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
@@ -47,13 +47,13 @@ def reachable(L, M, px, py, pz, dx, dy, dz):
     return kernel.solve_pose(L, M, px, py, pz, dx, dy, dz, out, qout, True) != 0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reach_yp(L, M, px, py, pz, yaw, pitch):
     dx, dy, dz = _dir(yaw, pitch)
     return reachable(L, M, px, py, pz, dx, dy, dz)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def position_possible(L, px, py, pz):
     """A necessary condition for reaching p with any direction: J4 lies in the base
     plane within a1 + a2 + a3 of J1, and T within a4 + a5 + a6 of J4."""
@@ -63,7 +63,7 @@ def position_possible(L, px, py, pz):
     return math.hypot(px, py) <= L[1] + L[2] + L[3] + math.sqrt(r_tip * r_tip - pz * pz)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _base_of_yaw(L, M, px, py, yaw):
     rbs = np.empty((2, 2, kernel.MAX_RANGES, 2))
     cbs = np.zeros((2, 2), dtype=np.int64)
@@ -71,7 +71,7 @@ def _base_of_yaw(L, M, px, py, yaw):
     return rbs, cbs
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def scan_keep_yaw(L, M, px, py, pz, yaw, pitch0, step, max_change):
     """Smallest |pitch - pitch0| <= max_change reachable with the yaw kept.
 
@@ -110,7 +110,7 @@ def scan_keep_yaw(L, M, px, py, pz, yaw, pitch0, step, max_change):
     return False, pitch0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def scan_keep_pitch(L, M, px, py, pz, yaw0, pitch, step, max_change):
     """Smallest |yaw - yaw0| <= min(max_change, pi) reachable with the pitch kept."""
     limit = min(max_change, math.pi)
@@ -136,7 +136,7 @@ def scan_keep_pitch(L, M, px, py, pz, yaw0, pitch, step, max_change):
     return False, yaw0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _slerp(a, b, t):
     """Point at fraction t along the great circle from unit a to unit b."""
     dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -158,7 +158,7 @@ def _slerp(a, b, t):
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _toward(L, M, p, c, d, tol):
     """Reachable point nearest d on the arc from reachable c to d (bisection to tol rad)."""
     if reachable(L, M, p[0], p[1], p[2], d[0], d[1], d[2]):
@@ -177,13 +177,13 @@ def _toward(L, M, p, c, d, tol):
     return _slerp(c, d, lo)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _angle(a, b):
     dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     return math.acos(min(1.0, max(-1.0, dot)))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def refine_direction(L, M, p, c, d, step0, final_step):
     """Pattern search for the reachable direction nearest d, from reachable c.
 
@@ -217,7 +217,7 @@ def refine_direction(L, M, p, c, d, step0, final_step):
     return _toward(L, M, p, best, d, BOUNDARY_TOL_RAD)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coarse_directions(L, M, p, nyaw, npitch):
     """Reachable directions on a yaw x pitch grid (cell centres); (k, 3)."""
     out = np.empty((nyaw * npitch, 3))

@@ -25,7 +25,7 @@ MAX_SOLUTIONS = 64  # far above the 24 the paper bounds; the kernel never writes
 RANGE_FIELDS = 5  # l3_sign, base_elbow, tip_elbow, s_min, s_max
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def horizontal(px, py, dx, dy):
     """Unit horizontal direction h of L (see module docstring)."""
     n = math.hypot(dx, dy)
@@ -37,7 +37,7 @@ def horizontal(px, py, dx, dy):
     return 1.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tip_frame(L, pz, dx, dy, dz, ux, uy):
     """Canonical frame of problem E: returns (lpx, lpy, wx, wy, gamma).
 
@@ -58,7 +58,7 @@ def tip_frame(L, pz, dx, dy, dz, ux, uy):
     return lpx, lpy, wx, wy, math.atan2(wy, wx)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_at(L, M, px, py, pz, dx, dy, dz, l3_sign, base_elbow, tip_elbow, s, q, tol):
     """Write the configuration of branch (l3_sign, base_elbow, tip_elbow) at s into q.
 
@@ -94,7 +94,7 @@ def q_at(L, M, px, py, pz, dx, dy, dz, l3_sign, base_elbow, tip_elbow, s, q, tol
     return good
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def tip_window(L, pz, dx, dy, dz, ux, uy):
     """Where J4 can be at all for the tip section: its reach circle about J6 cut with L.
 
@@ -109,14 +109,14 @@ def tip_window(L, pz, dx, dy, dz, ux, uy):
     return True, bq - sq, bq + sq  # s = -t_E
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def base_ranges(L, M, px, py, ux, uy, s0, s1, rb, cb):
     """Problem B for l3 along u, within s in [s0, s1]; intervals are written in t = s - a3."""
     planar_ranges(L[0], L[1], L[2], L[3], M[0], M[1], M[2], px, py, ux, uy, math.atan2(uy, ux),
                   s0 - L[3] - 1e-12, s1 - L[3] + 1e-12, rb, cb)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def merge_sign(L, M, px, py, pz, dx, dy, dz, sign, rb, cb, out, qout, count, first_only):
     """Solve problem E within the hull of B's intervals and merge (III-C) for one l3 sign.
 
@@ -176,7 +176,7 @@ def merge_sign(L, M, px, py, pz, dx, dy, dz, sign, rb, cb, out, qout, count, fir
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_pose(L, M, px, py, pz, dx, dy, dz, out, qout, first_only):
     """All solution ranges of one pose; returns their count (-1: more than MAX_SOLUTIONS).
 
@@ -204,7 +204,7 @@ def solve_pose(L, M, px, py, pz, dx, dy, dz, out, qout, first_only):
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def reachable_with_base(L, M, px, py, pz, dx, dy, dz, rbs, cbs):
     """Level-5 test reusing problem B's intervals (rbs (2 signs, ...), cbs (2, 2)),
     valid for every direction of the same yaw (B does not depend on the pitch)."""
@@ -218,7 +218,7 @@ def reachable_with_base(L, M, px, py, pz, dx, dy, dz, rbs, cbs):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def base_ranges_of_yaw(L, M, px, py, hx, hy, rbs, cbs):
     """Problem B for both l3 signs along h, over the whole line (for reachable_with_base)."""
     for si in range(2):
@@ -226,7 +226,7 @@ def base_ranges_of_yaw(L, M, px, py, hx, hy, rbs, cbs):
         base_ranges(L, M, px, py, sign * hx, sign * hy, -np.inf, np.inf, rbs[si], cbs[si])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def solve_batch(L, M, P, D, out, qout, counts):
     """solve_pose over (N, 3) positions and directions (one core)."""
     for i in range(P.shape[0]):
@@ -234,7 +234,7 @@ def solve_batch(L, M, P, D, out, qout, counts):
                                out[i], qout[i], False)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def q_at_many(L, M, px, py, pz, dx, dy, dz, l3_sign, base_elbow, tip_elbow, S, Q):
     """q_at over an array of s; returns a (len(S),) bool validity mask."""
     ok = np.empty(S.shape[0], dtype=np.bool_)
@@ -244,7 +244,7 @@ def q_at_many(L, M, px, py, pz, dx, dy, dz, l3_sign, base_elbow, tip_elbow, S, Q
     return ok
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def fk_tip(L, q):
     """Tool-tip position and direction (normalised units) of one configuration."""
     a1 = q[0]

@@ -36,13 +36,13 @@ COLLISION_EPS = 1e-12  # segments closer than this (normalised length) collide
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wrap_angle(a):
     """Wrap an angle to [-pi, pi)."""
     return a - _TWO_PI * math.floor((a + math.pi) / _TWO_PI)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _pt_seg_d2(px, py, ax, ay, bx, by):
     vx = bx - ax
     vy = by - ay
@@ -61,7 +61,7 @@ def _pt_seg_d2(px, py, ax, ay, bx, by):
     return dx * dx + dy * dy
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def segments_collide(p1x, p1y, p2x, p2y, q1x, q1y, q2x, q2y):
     """True when two closed 2-D segments intersect or come closer than COLLISION_EPS."""
     rx = p2x - p1x
@@ -88,7 +88,7 @@ def segments_collide(p1x, p1y, p2x, p2y, q1x, q1y, q2x, q2y):
     return False
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def config(la, lb, px, py, gamma, sigma, tol):
     """Joint angles putting the end of link b at P with elbow sign sigma.
 
@@ -108,7 +108,7 @@ def config(la, lb, px, py, gamma, sigma, tol):
     return True, ta, tb, tc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def valid_at(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, t, sigma, tol):
     """Is the configuration at line parameter t with elbow sigma valid (limits, collisions)?"""
     px = lpx + t * wx
@@ -121,7 +121,7 @@ def valid_at(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, t, sigma, tol)
     return not _collides(af, la, lc, ta, px, py, wx, wy)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _collides(af, la, lc, ta, px, py, wx, wy):
     jbx = la * math.cos(ta)
     jby = la * math.sin(ta)
@@ -134,7 +134,7 @@ def _collides(af, la, lc, ta, px, py, wx, wy):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def valid_both(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, t, tol):
     """valid_at for both elbows at once (they share the reach and the tb limit)."""
     px = lpx + t * wx
@@ -170,7 +170,7 @@ def valid_both(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, t, tol):
     return res0, res1
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _add(ev, n, t, lo, hi, special=False):
     """Append event t if inside (lo, hi). ``special`` marks a tangency, where the
     configuration may be valid at that single point only (a zero-length range)."""
@@ -181,7 +181,7 @@ def _add(ev, n, t, lo, hi, special=False):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _line_circle(ev, n, lo, hi, lpx, lpy, wx, wy, cx, cy, radius):
     dx = lpx - cx
     dy = lpy - cy
@@ -198,7 +198,7 @@ def _line_circle(ev, n, lo, hi, lpx, lpy, wx, wy, cx, cy, radius):
     return n
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mul2(a0, a1, a2, b0, b1, b2, out):
     """out (5,) = (a0 x^2 + a1 x + a2)(b0 x^2 + b1 x + b2), highest power first."""
     out[0] = a0 * b0
@@ -208,7 +208,7 @@ def _mul2(a0, a1, a2, b0, b1, b2, out):
     out[4] = a2 * b2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _mul42(a, b0, b1, b2, out):
     """out (7,) = a (5,) times a quadratic."""
     for i in range(7):
@@ -219,7 +219,7 @@ def _mul42(a, b0, b1, b2, out):
         out[i + 2] += a[i] * b2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def collect_events(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, wlo, whi, ev):
     """Sorted, de-duplicated boundary events of the line parameter t.
 
@@ -354,7 +354,7 @@ def collect_events(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, wlo, whi
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def planar_ranges(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, wlo, whi, out, counts):
     """Valid intervals of t within the window [wlo, whi], for both elbows.
 

@@ -15,7 +15,7 @@ from numba import njit
 MAX_DEGREE = 8
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def polyval(c, n, x):
     """Evaluate ``c[0] x^n + ... + c[n]`` (Horner)."""
     v = c[0]
@@ -24,7 +24,7 @@ def polyval(c, n, x):
     return v
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _bracketed_root(c, n, a, b, fa, fb, rtol):
     """Root of p in [a, b] where p(a) = fa and p(b) = fb have opposite signs.
 
@@ -60,7 +60,7 @@ def _bracketed_root(c, n, a, b, fa, fb, rtol):
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def real_roots(coef, lo, hi, out, double_tol):
     """All real roots of a polynomial in ``[lo, hi]``.
 
