@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,12 +92,11 @@ class IKResult:
     ----------
     level : int
         5 pose reached; 4 position reached with yaw or pitch kept; 3 position reached
-        with the nearest reachable direction; 2 position out of reach (pointing).
+        with the nearest reachable direction; 2 position out of reach (pointing);
+        0 not reached at the levels allowed by ``solve(..., degrade_to=...)``.
     solutions : (n, 6) float, radians
         One configuration per range (its midpoint); for level 2 the single pointing
         configuration.
-    ranges : tuple of SolutionRange
-        Every valid range of the achieved pose (empty for level 2).
     position, direction : (3,) float
         The pose actually achieved (metres; unit vector). Solutions and ranges belong
         to it.
@@ -106,17 +106,31 @@ class IKResult:
         Angle between the requested and the achieved direction.
     requested_position, requested_direction : (3,) float
         The pose asked for (direction normalised).
+    ranges : tuple of SolutionRange
+        Every valid range of the achieved pose, in the order of ``solutions`` (empty for
+        level 2). Built on first access from ``range_table``.
+    range_table : (n, 5) float
+        Rows (l3_sign, base_elbow, tip_elbow, s_min, s_max), metres.
     """
 
     level: int
     solutions: np.ndarray
-    ranges: tuple
     position: np.ndarray
     direction: np.ndarray
     position_error: float
     direction_error: float
     requested_position: np.ndarray
     requested_direction: np.ndarray
+    range_table: np.ndarray
+    _ctx: _PoseContext | None = field(default=None, repr=False)
+
+    @functools.cached_property
+    def ranges(self) -> tuple:
+        ctx = self._ctx
+        return tuple(
+            SolutionRange(int(r[0]), int(r[1]), int(r[2]), r[3], r[4], ctx)
+            for r in self.range_table.tolist()
+        )
 
     @property
     def reached(self) -> bool:

@@ -15,7 +15,7 @@ import numpy as np
 
 from ik import degrade, kernel
 from ik.arm import Arm
-from ik.result import IKResult, SolutionRange, _PoseContext
+from ik.result import IKResult, _PoseContext
 
 log = logging.getLogger(__name__)
 
@@ -78,14 +78,17 @@ def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarr
             d: np.ndarray, p_req: np.ndarray, d_req: np.ndarray) -> IKResult:
     L, M, scale = _params(arm.lengths, arm.limits)
     ctx = _PoseContext(L, M, scale, p_n, d)
-    ranges = tuple(
-        SolutionRange(int(r[0]), int(r[1]), int(r[2]), r[3] * scale, r[4] * scale, ctx)
-        for r in rows.tolist()
-    )
+    table = rows.copy()
+    table[:, 3:] *= scale
     if level == 5:  # the requested pose itself
-        return IKResult(5, Q, ranges, p_req, d_req, 0.0, 0.0, p_req, d_req)
+        return IKResult(5, Q, p_req, d_req, 0.0, 0.0, p_req, d_req, table, ctx)
     p = p_n * scale
-    return IKResult(level, Q, ranges, p, d, math.dist(p, p_req), _angle(d, d_req), p_req, d_req)
+    return IKResult(level, Q, p, d, math.dist(p, p_req), _angle(d, d_req), p_req, d_req, table,
+                    ctx)
+
+
+_NO_RANGES = np.zeros((0, kernel.RANGE_FIELDS))
+_CHUNK = 4096  # poses per kernel call in solve_many (bounds the scratch memory)
 
 
 def _ranges_of(L, M, p_n, d):
@@ -148,11 +151,11 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
                 return _result(arm, 3, rows, Q, p_n, d3, p, d)
     if degrade_to > 2:
         # Not reached at any allowed level: level 0, no solution, achieved = requested.
-        return IKResult(0, _EMPTY_Q, (), p, d, 0.0, 0.0, p, d)
+        return IKResult(0, _EMPTY_Q, p, d, 0.0, 0.0, p, d, _NO_RANGES)
     q = degrade.level2(np.array(arm.lengths), M, p)
     pos, dirn = arm.fk(q)
-    return IKResult(2, q[None, :], (), pos, dirn, float(np.linalg.norm(pos - p)),
-                    _angle(dirn, d), p, d)
+    return IKResult(2, q[None, :], pos, dirn, float(np.linalg.norm(pos - p)),
+                    _angle(dirn, d), p, d, _NO_RANGES)
 
 
 def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[IKResult]:
@@ -164,20 +167,24 @@ def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[
         raise ValueError(f"arm must be an ik.Arm, got {type(arm).__name__}")
     P, D = _check_batch(positions, directions)
     L, M, scale = _params(arm.lengths, arm.limits)
-    N = P.shape[0]
     Pn = np.ascontiguousarray(P / scale)
     D = np.ascontiguousarray(D)
-    out = np.empty((N, kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
-    qout = np.empty((N, kernel.MAX_SOLUTIONS, 6))
-    counts = np.empty(N, dtype=np.int64)
-    kernel.solve_batch(L, M, Pn, D, out, qout, counts)
     results = []
-    for i in range(N):
-        n = counts[i]
-        if n < 0:
+    append = results.append
+    for c0 in range(0, P.shape[0], _CHUNK):
+        c1 = min(c0 + _CHUNK, P.shape[0])
+        out = np.empty((c1 - c0, kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
+        qout = np.empty((c1 - c0, kernel.MAX_SOLUTIONS, 6))
+        counts = np.empty(c1 - c0, dtype=np.int64)
+        kernel.solve_batch(L, M, Pn[c0:c1], D[c0:c1], out, qout, counts)
+        if np.any(counts < 0):
             raise RuntimeError(f"more than {kernel.MAX_SOLUTIONS} solution ranges for one pose")
-        if n > 0:
-            results.append(_result(arm, 5, out[i, :n], qout[i, :n], Pn[i], D[i], P[i], D[i]))
-        else:
-            results.append(solve(arm, P[i], D[i], degrade_to=degrade_to))
+        out[:, : counts.max(initial=0), 3:] *= scale
+        for k, n in enumerate(counts.tolist()):
+            i = c0 + k
+            if n > 0:
+                append(IKResult(5, qout[k, :n], P[i], D[i], 0.0, 0.0, P[i], D[i], out[k, :n],
+                                _PoseContext(L, M, scale, Pn[i], D[i])))
+            else:
+                append(solve(arm, P[i], D[i], degrade_to=degrade_to))
     return results
