@@ -1,0 +1,64 @@
+"""``tentacle view plan.json | SCENE.yaml``: the interactive 3-D viewer in a local web page."""
+
+from __future__ import annotations
+
+
+def add_content_arguments(p) -> None:
+    """The file, --target and the carved-link flags, shared with ``tentacle render``."""
+    p.add_argument("file", help="a plan (plan.json) or a scene (SCENE.yaml)")
+    p.add_argument("--target", metavar="NAME",
+                   help="scene target whose IK branches are shown (default: the plan's "
+                   "target, else the scene's first)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--carved", action="store_true",
+                   help="draw the carved link meshes (carved now with the defaults)")
+    g.add_argument("--links", metavar="DIR",
+                   help="draw carved links from l0.stl..l6.stl in DIR (tentacle carve --out)")
+    g.add_argument("--capsules", action="store_true",
+                   help="draw capsule links even when the plan used carved ones")
+
+
+def load_content(args):
+    from tentacle.content import load
+
+    carved = True if args.carved else (False if args.capsules else None)
+    return load(args.file, target=args.target, links=args.links, carved=carved)
+
+
+def register(sub) -> None:
+    p = sub.add_parser("view", help="interactive 3-D viewer of a scene, its IK or a plan",
+                       description="Start a local web viewer (viser) of a scene or a plan: "
+                       "obstacles, targets, every IK solution as a ghost arm with L, the "
+                       "base and tip planes and a slider per range, and a plan's animated "
+                       "motion. Works offline; stop with Ctrl-C.")
+    add_content_arguments(p)
+    p.add_argument("--port", type=int, default=8080, help="TCP port (default 8080)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to bind (default 127.0.0.1: this machine only)")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import time
+
+    if not 0 < args.port < 65536:
+        raise ValueError(f"--port must be in 1..65535, got {args.port}")
+    content = load_content(args)
+    from tentacle.viewer import Viewer
+
+    try:
+        viewer = Viewer(content, host=args.host, port=args.port)
+    except OSError as exc:
+        raise OSError(f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}") from exc
+    what = f"target {content.target_name}" if content.target_name else "no target"
+    if content.ik is not None:
+        what += f" (IK level {content.ik.level}, {len(content.ik.ghosts)} solutions)"
+    if content.plan is not None:
+        what += f", plan {content.plan.status}"
+    print(f"viewing {content.name}: {what}")
+    print(f"open {viewer.url}  (Ctrl-C to stop)", flush=True)
+    try:
+        while True:
+            time.sleep(1.0)
+    finally:
+        viewer.close()
