@@ -1,8 +1,12 @@
 """ik: the arm model and the analytic all-branch 5-DoF IK with graceful degradation."""
 
-from ik.arm import Arm
-from ik.errors import TentacleError
-from ik.result import IKResult, SolutionRange
-from ik.solve import solve, solve_many
+from ik import jitcache
+
+jitcache.refresh()  # before the jitted modules load their cached code
+
+from ik.arm import Arm  # noqa: E402
+from ik.errors import TentacleError  # noqa: E402
+from ik.result import IKResult, SolutionRange  # noqa: E402
+from ik.solve import solve, solve_many  # noqa: E402
 
 __all__ = ["Arm", "IKResult", "SolutionRange", "TentacleError", "solve", "solve_many"]
