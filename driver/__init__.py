@@ -9,8 +9,24 @@ from driver.timing import Trajectory, time_parameterize
 from driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
 from driver.dynamixel import ServoBus, ServoBusConfig
 from driver.simbus import SimulatedBus, SimulatedBusConfig
+from driver.handmotion import BaseMotion, HandMotionSettings, load_base_motion, synthetic_hand_motion
+from driver.guidance import Guidance, GuidanceSettings, guidance_search
+from driver.tracking import RECORD_DTYPE, TrackSettings, TrackingResult, TrackingSummary, branch_of, track
 
 __all__ = [
+    "BaseMotion",
+    "Guidance",
+    "GuidanceSettings",
+    "HandMotionSettings",
+    "RECORD_DTYPE",
+    "TrackSettings",
+    "TrackingResult",
+    "TrackingSummary",
+    "branch_of",
+    "guidance_search",
+    "load_base_motion",
+    "synthetic_hand_motion",
+    "track",
     "Calibration",
     "DriverError",
     "ExecuteSettings",

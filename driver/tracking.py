@@ -1,0 +1,570 @@
+"""Handheld tracking: keep the tool on an inspection pose while the hand moves the base, and
+guide the user when the pose leaves the arm's reach (paper I and III-D; issue 8).
+
+Every cycle of :func:`track`: read the base pose, express the target in the base frame,
+solve the IK with graceful degradation, pick the configuration nearest the current one on
+the same branch, reject collisions (with the base where it is now), and hand it to
+ruckig's online mode as the new target; the jerk-limited output goes to the servos or to
+the recording.
+"""
+
+from __future__ import annotations
+
+import csv
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import ruckig
+
+import ik
+from driver.errors import DriverError
+from driver.guidance import GuidanceSettings, GuidanceTracker
+from driver.handmotion import BaseMotion
+from driver.limits import JointLimits
+from driver.transmission import Transmission, ticks_from_angle
+
+log = logging.getLogger(__name__)
+
+LEVELS = (5, 4, 3, 2, 0)
+#: Fields of one cycle's record (structured dtype of ``TrackingResult.records``).
+RECORD_DTYPE = np.dtype([
+    ("time_s", "f8"),
+    ("level", "i1"),  # level of the IK of this cycle's target (0: nothing reached, held)
+    ("position_error_m", "f8"),  # tool tip of the commanded q vs the target
+    ("direction_error_rad", "f8"),  # tool direction of the commanded q vs the target
+    ("ik_position_error_m", "f8"),  # the IK's achieved pose vs the target (degradation)
+    ("ik_direction_error_rad", "f8"),
+    ("q", "f8", (6,)),  # commanded (ruckig output), rad
+    ("qd", "f8", (6,)),  # rad/s
+    ("qdd", "f8", (6,)),  # rad/s^2
+    ("q_target", "f8", (6,)),  # the IK configuration given to ruckig, rad
+    ("branch", "i1", (3,)),  # (l3_sign, base_elbow, tip_elbow) of q_target; zeros at level 2
+    ("branch_kept", "?"),  # the previous cycle's branch was still available
+    ("collision_rejected", "i2"),  # candidates rejected by the checker this cycle
+    ("held", "?"),  # no valid candidate: the previous target was kept
+    ("reused_direction", "?"),  # level 3 from the previous cycle's direction (see TrackSettings)
+    ("cycle_compute_s", "f8"),  # wall-clock compute time of the cycle, seconds
+    ("cycle_cpu_s", "f8"),  # CPU time of the cycle (this thread), seconds: immune to contention
+    ("guidance_m", "f8", (3,)),  # base move to get back to level 5, world frame, metres
+    ("base_position_m", "f8", (3,)),  # base origin in the world
+])
+
+
+@dataclass(frozen=True)
+class TrackSettings:
+    """How to track.
+
+    Attributes
+    ----------
+    degrade_to : int, lowest IK level used (2-5)
+    level3_refresh_cycles : int
+        At level 3 the full nearest-direction search costs ~5 ms; for up to this many cycles
+        after one, the loop first tries the previous cycle's achieved direction (world frame)
+        as a level-5 pose (~50 us) and, when reachable, uses it (``reused_direction``). 1
+        means always run the full search.
+    candidates_per_range : int, extra s samples per same-branch range tried when the nearest
+        candidate collides
+    check_collisions : bool, reject colliding targets (needs the checker)
+    velocity_feedforward : bool
+        Give ruckig the target's joint velocity (finite differences, low-passed with
+        ``feedforward_time_constant_s`` and clipped to 90 % of the limits) rather than zero,
+        so slow drift is followed without lag.
+    feedforward_time_constant_s : float, seconds
+    jump_rad : float, radians, a target step above which the feed-forward is reset
+    guidance : GuidanceSettings
+    """
+
+    degrade_to: int = 2
+    level3_refresh_cycles: int = 10
+    candidates_per_range: int = 4
+    check_collisions: bool = True
+    velocity_feedforward: bool = True
+    feedforward_time_constant_s: float = 0.1
+    jump_rad: float = 0.05
+    guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
+
+    def __post_init__(self):
+        if self.degrade_to not in (2, 3, 4, 5):
+            raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {self.degrade_to!r}")
+        if self.level3_refresh_cycles < 1 or self.candidates_per_range < 0:
+            raise ValueError("level3_refresh_cycles must be >= 1 and candidates_per_range >= 0")
+        if not self.feedforward_time_constant_s > 0.0:
+            raise ValueError("feedforward_time_constant_s must be positive")
+
+
+@dataclass(frozen=True)
+class TrackingSummary:
+    """Figures of a tracking run.
+
+    Attributes
+    ----------
+    duration_s : float, seconds tracked
+    n_cycles : int
+    time_at_level_s : dict int -> float, seconds at each IK level (5, 4, 3, 2, 0)
+    position_error_m, direction_error_rad : dict str -> float
+        Percentiles ("p50", "p90", "p99", "max") of the commanded tool's error, all cycles.
+    position_error_level5_m : dict str -> float, the same at level 5 only (NaN if none)
+    branch_switches : int, branch changes between consecutive cycles that both had ranges
+    unforced_branch_switches : int, those made while the old branch was still available
+        (only when its candidates collided)
+    cycle_compute_s : dict str -> float, percentiles of the per-cycle compute time
+    cycle_compute_degraded_s : dict str -> float, the same over cycles below level 5
+    cycle_cpu_s : dict str -> float, percentiles of the per-cycle CPU time (the machine's
+        other load inflates the wall-clock figures, not these)
+    n_held : int, cycles with no valid candidate (target kept)
+    n_collision_rejected : int, candidates rejected by the checker
+    n_late_cycles : int, real-time runs: cycles that started more than half a period late
+    """
+
+    duration_s: float
+    n_cycles: int
+    time_at_level_s: dict
+    position_error_m: dict
+    direction_error_rad: dict
+    position_error_level5_m: dict
+    branch_switches: int
+    unforced_branch_switches: int
+    cycle_compute_s: dict
+    cycle_compute_degraded_s: dict
+    cycle_cpu_s: dict
+    n_held: int
+    n_collision_rejected: int
+    n_late_cycles: int
+
+
+def _percentiles(x) -> dict:
+    x = np.asarray(x, dtype=float)
+    if x.size == 0:
+        return {k: math.nan for k in ("p50", "p90", "p99", "max")}
+    p = np.percentile(x, [50, 90, 99])
+    return {"p50": float(p[0]), "p90": float(p[1]), "p99": float(p[2]), "max": float(x.max())}
+
+
+def summarize(records: np.ndarray, rate_hz: float, n_late: int = 0) -> TrackingSummary:
+    """The :class:`TrackingSummary` of a structured array of ``RECORD_DTYPE`` records."""
+    dt = 1.0 / rate_hz
+    lev = records["level"]
+    br = records["branch"]
+    ranged = np.any(br != 0, axis=1)
+    both = ranged[1:] & ranged[:-1]
+    changed = np.any(br[1:] != br[:-1], axis=1) & both
+    unforced = changed & records["branch_kept"][1:]
+    return TrackingSummary(
+        duration_s=len(records) * dt,
+        n_cycles=len(records),
+        time_at_level_s={L: float(np.sum(lev == L) * dt) for L in LEVELS},
+        position_error_m=_percentiles(records["position_error_m"]),
+        direction_error_rad=_percentiles(records["direction_error_rad"]),
+        position_error_level5_m=_percentiles(records["position_error_m"][lev == 5]),
+        branch_switches=int(changed.sum()),
+        unforced_branch_switches=int(unforced.sum()),
+        cycle_compute_s=_percentiles(records["cycle_compute_s"]),
+        cycle_compute_degraded_s=_percentiles(records["cycle_compute_s"][lev != 5]),
+        cycle_cpu_s=_percentiles(records["cycle_cpu_s"]),
+        n_held=int(records["held"].sum()),
+        n_collision_rejected=int(records["collision_rejected"].sum()),
+        n_late_cycles=int(n_late),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingResult:
+    """What a tracking run did.
+
+    Attributes
+    ----------
+    status : {"completed", "interrupted"}
+    records : structured array of ``RECORD_DTYPE``, one row per cycle
+    summary : TrackingSummary
+    rate_hz : float
+    realtime : bool, cycles were paced by the wall clock (a bus was driven)
+    """
+
+    status: str
+    records: np.ndarray
+    summary: TrackingSummary
+    rate_hz: float
+    realtime: bool
+
+    def save_csv(self, path) -> Path:
+        """Write the records as a flat CSV (vectors as ``name_0 .. name_k`` columns)."""
+        path = Path(path)
+        names, cols = [], []
+        for name in RECORD_DTYPE.names:
+            a = self.records[name]
+            if a.ndim == 1:
+                names.append(name)
+                cols.append(a)
+            else:
+                for k in range(a.shape[1]):
+                    names.append(f"{name}_{k}")
+                    cols.append(a[:, k])
+        with path.open("w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(names)
+            for row in zip(*(c.tolist() for c in cols)):
+                w.writerow(row)
+        log.info("wrote %d tracking records to %s", len(self.records), path)
+        return path
+
+
+# -- configurations, branches and the moving base -----------------------------------------
+
+def _horizontal(p, d) -> np.ndarray:
+    """Unit horizontal direction h of the IK's line L (as ik.kernel.horizontal)."""
+    n = math.hypot(d[0], d[1])
+    if n > 1e-12:
+        return np.array([d[0] / n, d[1] / n])
+    n = math.hypot(p[0], p[1])
+    if n > 1e-12:
+        return np.array([p[0] / n, p[1] / n])
+    return np.array([1.0, 0.0])
+
+
+def branch_of(arm, q, position, direction) -> tuple[tuple[int, int, int], float]:
+    """The branch of ``q`` with respect to a pose, and its range parameter.
+
+    Parameters
+    ----------
+    arm : ik.Arm
+    q : (6,) float, radians
+    position, direction : (3,) float, the pose in the base frame (metres, unit)
+
+    Returns
+    -------
+    branch : (l3_sign, base_elbow, tip_elbow), as ``ik.SolutionRange.branch``
+    s : float, metres, the position of joint 4 along L from the target's foot, positive
+        along l3 (``SolutionRange.at(s)`` gives back ``q`` when ``q`` is on that range)
+    """
+    q = np.asarray(q, dtype=float)
+    h = _horizontal(position, direction)
+    psi = q[0] + q[1] + q[2]
+    u = np.array([math.cos(psi), math.sin(psi)])
+    sign = 1 if float(u @ h) >= 0.0 else -1
+    j4 = arm.joint_points(q)[4]
+    s = float((j4[:2] - np.asarray(position, float)[:2]) @ (sign * h))
+    return (sign, 1 if q[1] > 0.0 else -1, 1 if q[4] > 0.0 else -1), s
+
+
+class _MovedBaseChecker:
+    """Checks configurations with the base at a given pose, with one checker built once.
+
+    ``env.CollisionChecker`` takes its base pose from the scene when it is built (building
+    one costs the FCL objects of the whole scene). Every pose it computes goes through its
+    ``_T_world_base``, so this sets that for the duration of a call and restores it: the
+    cheapest correct option until the checker accepts a base pose per call.
+    """
+
+    def __init__(self, checker):
+        self.checker = checker
+
+    def is_valid_many(self, Q, T_world_base) -> np.ndarray:
+        c = self.checker
+        saved = c._T_world_base
+        c._T_world_base = np.asarray(T_world_base, dtype=float)
+        try:
+            return c.is_valid_many(Q)
+        finally:
+            c._T_world_base = saved
+
+
+def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):
+    """Candidate targets, best first, and whether the previous branch is available.
+
+    Same-branch ranges first, by distance from the current s to the range; with ``full``
+    (needed when the first candidate collides, or there is no same-branch range) then a
+    few samples along them by |s - s_current| and every other range's nearest point by
+    joint distance. Level 2: the single pointing configuration.
+    """
+    if result.level == 2 or not result.ranges:
+        return [(result.solutions[0], (0, 0, 0))], False
+    p, d = result.position, result.direction
+    h = _horizontal(p, d)
+    j4 = arm.joint_points(q_prev)[4]
+    along = float((j4[:2] - p[:2]) @ h)
+    same, other = [], []
+    for r in result.ranges:
+        s = along * r.l3_sign
+        sc = min(max(s, r.s_min), r.s_max)
+        (same if r.branch == branch_prev else other).append((abs(s - sc), r, s, sc))
+    same.sort(key=lambda x: x[0])
+    out = [(r.at(sc), r.branch) for _, r, s, sc in same]
+    if out and not full:
+        return out, True
+    if n_extra and same:
+        extra = [(abs(x - s), r, x) for _, r, s, sc in same
+                 for x in np.linspace(r.s_min, r.s_max, n_extra)]
+        extra.sort(key=lambda e: e[0])
+        out.extend((r.at(x), r.branch) for _, r, x in extra)
+    others = []
+    for _, r, s, sc in other:
+        q = r.at(sc)
+        others.append((float(np.linalg.norm(q - q_prev)), q, r.branch))
+    others.sort(key=lambda x: x[0])
+    out.extend((q, b) for _, q, b in others)
+    return out, bool(same)
+
+
+def _angle(a, b) -> float:
+    """Angle between unit vectors, radians (atan2 form, accurate near 0 and pi)."""
+    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
+    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
+    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
+
+
+# -- the loop ------------------------------------------------------------------------------
+
+class _Loop:
+    """One tracking run's state (kept out of :func:`track` for readability)."""
+
+    def __init__(self, arm, target, motion, rate_hz, limits, settings, checker, q0):
+        self.arm = arm
+        self.p_world = np.asarray(target.position, dtype=float)
+        self.d_world = np.asarray(target.direction, dtype=float)
+        self.motion = motion
+        self.dt = 1.0 / rate_hz
+        self.limits = limits
+        self.s = settings
+        self.checker = checker
+        self.guide = GuidanceTracker(arm, settings.guidance)
+        self.q_prev = None if q0 is None else np.asarray(q0, dtype=float)
+        self.branch_prev = None
+        self.prev_result = None
+        self.level3_dir_world = None
+        self.level3_age = 0
+        self.ff = np.zeros(6)
+        self.vmax = np.array(limits.velocity_rad_s)
+        self.otg = ruckig.Ruckig(6, self.dt)
+        self.inp = ruckig.InputParameter(6)
+        self.out = ruckig.OutputParameter(6)
+        self.inp.max_velocity = list(limits.velocity_rad_s)
+        self.inp.max_acceleration = list(limits.acceleration_rad_s2)
+        self.inp.max_jerk = list(limits.jerk_rad_s3)
+        self.qmax = np.array(limits.position_rad)
+        self.started = False
+
+    def _solve(self, p, d, R):
+        s = self.s
+        if s.degrade_to <= 3 and self.level3_dir_world is not None \
+                and self.level3_age < s.level3_refresh_cycles:
+            r = ik.solve(self.arm, p, d, degrade_to=max(s.degrade_to, 4))
+            if r.level:
+                return r, r.level, r.direction_error, False
+            d3 = R.T @ self.level3_dir_world
+            r3 = ik.solve(self.arm, p, d3, degrade_to=5)
+            if r3.level == 5:
+                self.level3_age += 1
+                return r3, 3, _angle(d3, d), True
+        r = ik.solve(self.arm, p, d, degrade_to=s.degrade_to, warm_start=self.prev_result)
+        self.level3_dir_world = R @ r.direction if r.level == 3 else None
+        self.level3_age = 1
+        return r, r.level, r.direction_error, False
+
+    def cycle(self, t: float, rec) -> None:
+        t_start = time.perf_counter()
+        cpu_start = time.thread_time()
+        T = self.motion.pose(t)
+        R, b = T[:3, :3], T[:3, 3]
+        p = R.T @ (self.p_world - b)
+        d = R.T @ self.d_world
+        result, level, ik_dir_err, reused = self._solve(p, d, R)
+        if not reused:
+            self.prev_result = result
+        q_ref = self.q_prev if self.q_prev is not None else np.zeros(6)
+        rejected = 0
+        chosen = None
+        kept = False
+        if level:
+            first = self.q_prev is None
+            cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
+                                      self.s.candidates_per_range, full=first)
+            if first:  # first cycle: nearest to the initial guess, any branch
+                cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
+            if self.checker is None:
+                chosen = cands[0]
+            elif self.checker.is_valid_many(cands[0][0][None], T)[0]:
+                chosen = cands[0]
+            else:
+                rejected = 1
+                if not first:
+                    cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
+                                              self.s.candidates_per_range, full=True)
+                Q = np.array([c[0] for c in cands[1:]]).reshape(-1, 6)
+                ok = self.checker.is_valid_many(Q, T) if len(Q) else np.zeros(0, bool)
+                if ok.any():
+                    rejected += int(np.argmax(ok))
+                    chosen = cands[1 + int(np.argmax(ok))]
+                else:
+                    rejected += len(Q)
+        held = chosen is None
+        if held:
+            if self.q_prev is None:
+                raise DriverError("no collision-free IK solution of the target at the start",
+                                  fault="collision")
+            q_t, branch = self.q_prev, (self.branch_prev or (0, 0, 0))
+        else:
+            q_t, branch = chosen
+        q_t = np.clip(q_t, -self.qmax, self.qmax)
+        # feed-forward velocity of the target
+        if self.q_prev is not None and self.s.velocity_feedforward and not held:
+            step = q_t - self.q_prev
+            if np.max(np.abs(step)) > self.s.jump_rad:
+                self.ff[:] = 0.0
+            else:
+                a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
+                self.ff += a * (step / self.dt - self.ff)
+        elif held:
+            self.ff[:] = 0.0
+        if not self.started:
+            q_start = q_t if self.q_prev is None else self.q_prev
+            self.inp.current_position = list(q_start)
+            self.inp.current_velocity = [0.0] * 6
+            self.inp.current_acceleration = [0.0] * 6
+            self.started = True
+        self.inp.target_position = list(q_t)
+        self.inp.target_velocity = list(np.clip(self.ff, -0.9 * self.vmax, 0.9 * self.vmax))
+        res = self.otg.update(self.inp, self.out)
+        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+            raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
+        q_cmd = np.array(self.out.new_position)
+        qd = np.array(self.out.new_velocity)
+        qdd = np.array(self.out.new_acceleration)
+        self.out.pass_to_input(self.inp)
+        pointing = result.requested_position - result.position if level == 2 else None
+        guidance = self.guide.update(level, pointing, p, d, T) if level else np.zeros(3)
+        p_cmd, d_cmd = self.arm.fk(q_cmd)
+        rec["time_s"] = t
+        rec["level"] = level
+        rec["position_error_m"] = float(np.linalg.norm(p_cmd - p))
+        rec["direction_error_rad"] = _angle(d_cmd, d)
+        rec["ik_position_error_m"] = result.position_error
+        rec["ik_direction_error_rad"] = ik_dir_err
+        rec["q"], rec["qd"], rec["qdd"], rec["q_target"] = q_cmd, qd, qdd, q_t
+        rec["branch"] = branch
+        rec["branch_kept"] = kept and branch == self.branch_prev
+        rec["collision_rejected"] = rejected
+        rec["held"] = held
+        rec["reused_direction"] = reused
+        rec["guidance_m"] = guidance
+        rec["base_position_m"] = b
+        self.q_prev = q_t
+        if branch != (0, 0, 0):
+            self.branch_prev = branch
+        rec["cycle_compute_s"] = time.perf_counter() - t_start
+        rec["cycle_cpu_s"] = time.thread_time() - cpu_start
+
+
+def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
+          duration_s: float | None = None, arm=None, limits: JointLimits | None = None,
+          settings: TrackSettings | None = None, checker=None, q0=None,
+          bus=None, calibration=None, transmission: Transmission | None = None,
+          on_cycle: Callable[[np.void], None] | None = None) -> TrackingResult:
+    """Keep the tool on ``target`` while the base follows ``base_motion``.
+
+    Parameters
+    ----------
+    scene : env.Scene
+        The obstacles; its base pose is ignored (the motion gives it).
+    target : env.Target or str
+        The inspection pose (world frame), or its name in the scene.
+    base_motion : BaseMotion
+        ``T_world_base`` over time (see ``driver.handmotion``); the run starts at its first
+        sample.
+    rate_hz : float, control rate (default 200 Hz)
+    duration_s : float, optional, default the motion's duration
+    arm : ik.Arm, optional (default ``ik.Arm()``)
+    limits : JointLimits, optional, default ``JointLimits.from_servos(arm)``
+    settings : TrackSettings, optional
+    checker : env.CollisionChecker, optional
+        Default: one built for ``scene`` and ``arm`` (capsules); it is used with the base
+        where the motion puts it.
+    q0 : (6,) float, optional
+        The arm's configuration at the start (simulated time; default: on the target,
+        i.e. the first cycle's chosen solution). With a bus it is read from the servos.
+    bus : driver.ServoBus, optional
+        When given, the loop runs in real time and streams every commanded q to it.
+    calibration : driver.Calibration, optional; needed with a bus
+    transmission : Transmission, optional (default equal pulleys)
+    on_cycle : callable, optional, called with each cycle's record (e.g. live display)
+
+    Returns
+    -------
+    TrackingResult
+        ``status`` is ``"interrupted"`` after Ctrl-C (then the records so far).
+
+    Raises
+    ------
+    DriverError
+        No collision-free solution at the start, ruckig failure, a servo fault.
+    """
+    import env
+
+    arm = arm or ik.Arm()
+    if isinstance(target, str):
+        target = scene.target(target)
+    if not isinstance(base_motion, BaseMotion):
+        raise ValueError(f"base_motion must be a driver.BaseMotion, got {type(base_motion).__name__}")
+    if not (math.isfinite(rate_hz) and rate_hz > 0.0):
+        raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
+    settings = settings or TrackSettings()
+    limits = limits or JointLimits.from_servos(arm, transmission)
+    if duration_s is None:
+        duration_s = base_motion.duration_s
+    if not (math.isfinite(duration_s) and duration_s > 0.0):
+        raise ValueError(f"duration_s must be positive, got {duration_s!r}")
+    if settings.check_collisions and checker is None:
+        checker = env.CollisionChecker(scene, arm)
+    moved = _MovedBaseChecker(checker) if (settings.check_collisions and checker) else None
+    tr = transmission or Transmission()
+    if bus is not None:
+        from driver.execute import joint_positions
+
+        if calibration is None:
+            raise DriverError("tracking on servos needs a calibration", fault="not_calibrated")
+        calibration.check_ids(bus.config.ids)
+        tr = calibration.apply(tr)
+        if not bus.connected:
+            bus.connect()
+        q0 = joint_positions(bus, tr)
+    loop = _Loop(arm, target, base_motion, rate_hz, limits, settings, moved, q0)
+    n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
+    records = np.zeros(n, dtype=RECORD_DTYPE)
+    t0 = base_motion.start_s
+    status = "completed"
+    n_late = 0
+    k = 0
+    if bus is not None:
+        bus.set_torque(True)
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n):
+            if bus is not None:
+                deadline = wall0 + k * loop.dt
+                now = time.perf_counter()
+                if deadline > now:
+                    time.sleep(deadline - now)
+                elif now - deadline > 0.5 * loop.dt:
+                    n_late += 1
+                t = t0 + (time.perf_counter() - wall0)
+            else:
+                t = t0 + k * loop.dt
+            loop.cycle(t, records[k])
+            if bus is not None:
+                bus.write_goals(ticks_from_angle(tr.motor_from_joint(records[k]["q"])))
+            if on_cycle is not None:
+                on_cycle(records[k])
+        k = n
+    except KeyboardInterrupt:
+        log.warning("tracking interrupted after %d cycles", k)
+        status = "interrupted"
+    records = records[:k]
+    summary = summarize(records, rate_hz, n_late)
+    log.info("tracked %.2f s: %.2f s at level 5, p99 cycle %.2f ms", summary.duration_s,
+             summary.time_at_level_s[5], 1e3 * summary.cycle_compute_s["p99"])
+    return TrackingResult(status, records, summary, float(rate_hz), bus is not None)
