@@ -73,7 +73,8 @@ class TrackSettings:
     velocity_feedforward : bool
         Give ruckig the target's joint velocity (finite differences, low-passed with
         ``feedforward_time_constant_s`` and clipped to 90 % of the limits) rather than zero,
-        so slow drift is followed without lag.
+        so slow drift is followed without lag. Off by default: with the servo-derived
+        limits it made the level-5 error worse in every synthetic-hand case we tried.
     feedforward_time_constant_s : float, seconds
     jump_rad : float, radians, a target step above which the feed-forward is reset
     guidance : GuidanceSettings
@@ -83,7 +84,7 @@ class TrackSettings:
     level3_refresh_cycles: int = 10
     candidates_per_range: int = 4
     check_collisions: bool = True
-    velocity_feedforward: bool = True
+    velocity_feedforward: bool = False
     feedforward_time_constant_s: float = 0.1
     jump_rad: float = 0.05
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
@@ -293,7 +294,7 @@ def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):
         sc = min(max(s, r.s_min), r.s_max)
         (same if r.branch == branch_prev else other).append((abs(s - sc), r, s, sc))
     same.sort(key=lambda x: x[0])
-    out = [(r.at(sc), r.branch) for _, r, s, sc in same]
+    out = [(_joint_nearest(r, sc, q_prev), r.branch) for _, r, s, sc in same]
     if out and not full:
         return out, True
     if n_extra and same:
@@ -308,6 +309,26 @@ def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):
     others.sort(key=lambda x: x[0])
     out.extend((q, b) for _, q, b in others)
     return out, bool(same)
+
+
+def _joint_nearest(r, s0: float, q_prev, n: int = 17) -> np.ndarray:
+    """The configuration of range ``r`` nearest ``q_prev`` in joint space (grid, then a
+    finer grid around the best), starting from the nearest-s point ``s0``.
+
+    On a redundant range the nearest s keeps joint 4 still along L but can swing the other
+    joints; the joint-nearest point moves the servos least, which is what the jerk- and
+    velocity-limited servos can follow.
+    """
+    if r.s_max - r.s_min <= 1e-9:
+        return r.at(s0)
+    S = np.append(np.linspace(r.s_min, r.s_max, n), s0)
+    Q = r.at_many(S)
+    k = int(np.argmin(np.sum((Q - q_prev) ** 2, axis=1)))
+    h = (r.s_max - r.s_min) / (n - 1)
+    S2 = np.linspace(S[k] - h, S[k] + h, 9)
+    Q2 = r.at_many(S2)
+    k2 = int(np.argmin(np.sum((Q2 - q_prev) ** 2, axis=1)))
+    return Q2[k2] if np.sum((Q2[k2] - q_prev) ** 2) < np.sum((Q[k] - q_prev) ** 2) else Q[k]
 
 
 def _angle(a, b) -> float:

@@ -1,0 +1,156 @@
+"""``tentacle track SCENE.yaml --target NAME``: hold the tool on a target while the base moves
+(a recorded or synthetic hand), print the guidance live and a summary at the end."""
+
+from __future__ import annotations
+
+import math
+
+GUIDANCE_PRINT_PERIOD_S = 0.5  # how often a degraded spell's guidance is printed
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("track", help="track a target with the arm while the base moves in the hand")
+    p.add_argument("scene", help="scene YAML file")
+    p.add_argument("--target", required=True, help="name of the scene target to hold")
+    p.add_argument("--motion", default="synthetic",
+                   help="base motion: a CSV (time_s,x_m,y_m,z_m[,roll_rad,pitch_rad,yaw_rad]) or "
+                        "'synthetic' (default)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the synthetic hand (default 1)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds to track (default 10 for synthetic, the file's span for a CSV)")
+    p.add_argument("--rate", type=float, default=200.0, help="control rate in Hz (default 200)")
+    p.add_argument("--port", default=None,
+                   help="servo bus: a serial device or 'sim'; without it the loop runs in simulated time")
+    p.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="Dynamixel protocol (default 2)")
+    p.add_argument("--baud", type=int, default=1_000_000, help="baud rate (default 1000000)")
+    p.add_argument("--ids", default="1,2,3,4,5,6", help="servo ids of joints 1-6 (default 1,2,3,4,5,6)")
+    p.add_argument("--calibration", default=None, help="calibration file (default: the one `tentacle "
+                   "calibrate` writes; with --port sim the simulated arm is calibrated at power-up)")
+    p.add_argument("--no-collisions", action="store_true", help="do not check the targets for collisions")
+    p.add_argument("--out", default=None, help="write every cycle's record to this CSV")
+    p.add_argument("--png", default=None, help="plot the error, the level and the guidance over time")
+    p.set_defaults(func=run)
+
+
+def _direction_words(v) -> str:
+    names = (("+x", "-x"), ("+y", "-y"), ("+z", "-z"))
+    k = max(range(3), key=lambda i: abs(v[i]))
+    return names[k][0 if v[k] > 0 else 1]
+
+
+def _plot(result, path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    r = result.records
+    t = r["time_s"] - r["time_s"][0]
+    fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    ax[0].plot(t, 1e3 * r["position_error_m"], lw=0.8, label="tool position error")
+    ax[0].plot(t, 1e3 * r["ik_position_error_m"], lw=0.8, label="IK (degradation) error")
+    ax[0].set_ylabel("mm")
+    ax[0].legend(loc="upper right")
+    ax[1].step(t, r["level"], where="post")
+    ax[1].set_ylabel("IK level")
+    ax[1].set_yticks([0, 2, 3, 4, 5])
+    ax[2].plot(t, 1e3 * np.linalg.norm(r["guidance_m"], axis=1), lw=0.8)
+    ax[2].set_ylabel("guidance (mm)")
+    ax[2].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def run(args) -> int:
+    import numpy as np
+
+    import env
+    from driver import (
+        Calibration,
+        DriverError,
+        TrackSettings,
+        calibrate,
+        default_calibration_path,
+        load_base_motion,
+        synthetic_hand_motion,
+        track,
+    )
+
+    scene = env.Scene.load(args.scene)
+    target = scene.target(args.target)
+    if args.motion == "synthetic":
+        duration = 10.0 if args.duration is None else args.duration
+        motion = synthetic_hand_motion(scene.T_world_base, duration, np.random.default_rng(args.seed))
+    else:
+        motion = load_base_motion(args.motion, scene.T_world_base)
+        duration = motion.duration_s if args.duration is None else args.duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration must be positive, got {duration}")
+    settings = TrackSettings(check_collisions=not args.no_collisions)
+    last_print = [-math.inf]
+
+    def show(rec) -> None:
+        t = float(rec["time_s"])
+        if rec["level"] == 5:
+            if last_print[0] > -math.inf:
+                print(f"t = {t:6.2f} s  back at level 5")
+                last_print[0] = -math.inf
+            return
+        if t - last_print[0] < GUIDANCE_PRINT_PERIOD_S:
+            return
+        last_print[0] = t
+        g = rec["guidance_m"]
+        dist = float(np.linalg.norm(g))
+        if dist > 0:
+            u = g / dist
+            print(f"t = {t:6.2f} s  level {rec['level']}: move the base {100 * dist:.1f} cm "
+                  f"toward {_direction_words(u)} ({u[0]:+.2f}, {u[1]:+.2f}, {u[2]:+.2f}) world")
+        else:
+            print(f"t = {t:6.2f} s  level {rec['level']}: searching where to move")
+
+    kwargs = dict(duration_s=duration, rate_hz=args.rate, settings=settings, on_cycle=show)
+    try:
+        if args.port is None:
+            result = track(scene, target, motion, **kwargs)
+        else:
+            from tentacle.commands.servo import open_bus
+
+            with open_bus(args) as (bus, sim):
+                bus.connect()
+                if args.calibration or sim is None:
+                    calibration = Calibration.load(args.calibration or default_calibration_path())
+                else:
+                    calibration = calibrate(bus)
+                    print("simulated arm calibrated at power-up (it starts at its zero pose)")
+                result = track(scene, target, motion, bus=bus, calibration=calibration, **kwargs)
+    except DriverError as exc:
+        print(f"tentacle track: stopped: {exc}")
+        return 2
+    s = result.summary
+    mode = "real time on the servos" if result.realtime else "simulated time"
+    print(f"tracked {s.duration_s:.2f} s at {result.rate_hz:g} Hz ({s.n_cycles} cycles, {mode}"
+          + (f", {s.n_late_cycles} late" if result.realtime else "") + ")")
+    print("time at level:  " + "  ".join(f"{L}: {s.time_at_level_s[L]:.2f} s" for L in (5, 4, 3, 2, 0)
+                                          if s.time_at_level_s[L] > 0 or L == 5))
+    pe, p5, de = s.position_error_m, s.position_error_level5_m, s.direction_error_rad
+    print(f"tool position error (mm), all cycles: p50 {1e3 * pe['p50']:.2f}  p90 {1e3 * pe['p90']:.2f}  "
+          f"p99 {1e3 * pe['p99']:.2f}  max {1e3 * pe['max']:.2f}")
+    if not math.isnan(p5["p50"]):
+        print(f"tool position error (mm), level 5:    p50 {1e3 * p5['p50']:.2f}  p90 {1e3 * p5['p90']:.2f}  "
+              f"p99 {1e3 * p5['p99']:.2f}  max {1e3 * p5['max']:.2f}")
+    print(f"tool direction error (deg): p50 {math.degrees(de['p50']):.2f}  p90 {math.degrees(de['p90']):.2f}  "
+          f"p99 {math.degrees(de['p99']):.2f}  max {math.degrees(de['max']):.2f}")
+    print(f"branch switches: {s.branch_switches} ({s.unforced_branch_switches} while the branch was "
+          f"still available); held cycles: {s.n_held}; colliding candidates rejected: {s.n_collision_rejected}")
+    c, u = s.cycle_compute_s, s.cycle_cpu_s
+    print(f"cycle compute (ms): p50 {1e3 * c['p50']:.2f}  p90 {1e3 * c['p90']:.2f}  p99 {1e3 * c['p99']:.2f}  "
+          f"max {1e3 * c['max']:.2f}  (CPU p99 {1e3 * u['p99']:.2f})")
+    if args.out:
+        result.save_csv(args.out)
+        print(f"wrote {args.out}")
+    if args.png:
+        _plot(result, args.png)
+        print(f"wrote {args.png}")
+    return 0 if result.status == "completed" else 130
