@@ -1,0 +1,148 @@
+"""Tracking speed and quality: cycle compute time at 200 Hz (degraded solves included) and the
+tool position error at level 5 under a synthetic hand (issue 8 part 4).
+
+Run as ``python -m benchmarks.tracking_speed [--out DIR] [--seeds N] [--duration S]``. Writes
+``tracking_speed.csv``: one flat row per trial (scene x motion x seed), units in the column
+names, and ``tracking_cycles.csv``: pooled per-cycle compute times per motion (for the
+pooled percentiles printed at the end).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+import env
+import ik
+from driver import HandMotionSettings, JointLimits, TrackSettings, synthetic_hand_motion, track
+
+SCENE = Path(__file__).resolve().parent.parent / "examples" / "scenes" / "cavity-01.yaml"
+TARGET = "back-0"
+MOTIONS = {
+    # tremor and drift only: what the servos face while the user holds still
+    "tremor": HandMotionSettings(moves_per_s=0.0),
+    # the default hand: drift, tremor and occasional 2-6 cm moves
+    "hand": HandMotionSettings(),
+    # a restless hand: frequent 5-12 cm moves that leave the reach (degraded solves)
+    "restless": HandMotionSettings(moves_per_s=0.5, move_m=(0.05, 0.12)),
+}
+
+
+def free_copy(scene: env.Scene) -> env.Scene:
+    """The same target and base without obstacles (isolates the servo limits)."""
+    return env.Scene(name=scene.name + "-free", base_position=scene.base_position,
+                     base_rpy=scene.base_rpy, targets=scene.targets)
+
+
+def _pct(x, q) -> float:
+    x = np.asarray(x, dtype=float)
+    return float(np.percentile(x, q)) if x.size else math.nan
+
+
+def trackable_amplitudes(limits: JointLimits, f_hz: float) -> dict:
+    """Largest joint sinusoid amplitude (rad) at f_hz each rate limit allows (joint 1)."""
+    w = 2.0 * math.pi * f_hz
+    return {
+        "velocity": limits.velocity_rad_s[0] / w,
+        "acceleration": limits.acceleration_rad_s2[0] / w ** 2,
+        "jerk": limits.jerk_rad_s3[0] / w ** 3,
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--rate", type=float, default=200.0)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    base_scene = env.Scene.load(SCENE)
+    scenes = {"cavity-01": base_scene, "cavity-01-free": free_copy(base_scene)}
+    arm = ik.Arm()
+    limits = JointLimits.from_servos(arm)
+    # warm the compiled kernels (first calls load numba's cache)
+    track(base_scene, TARGET, synthetic_hand_motion(base_scene.T_world_base, 0.5,
+                                                    np.random.default_rng(99), MOTIONS["restless"]))
+    rows = []
+    pooled: dict[str, list] = {}
+    for scene_name, scene in scenes.items():
+        for motion_name, hs in MOTIONS.items():
+            for seed in range(args.seeds):
+                motion = synthetic_hand_motion(scene.T_world_base, args.duration,
+                                               np.random.default_rng(seed), hs)
+                t0 = time.perf_counter()
+                r = track(scene, TARGET, motion, rate_hz=args.rate, settings=TrackSettings())
+                wall = time.perf_counter() - t0
+                rec = r.records[1:]  # the first cycle includes one-off set-up (ranges, checker)
+                lev = rec["level"]
+                c = rec["cycle_compute_s"] * 1e3
+                u = rec["cycle_cpu_s"] * 1e3
+                e5 = rec["position_error_m"][lev == 5] * 1e3
+                d5 = np.degrees(rec["direction_error_rad"][lev == 5])
+                pooled.setdefault(motion_name, []).append(np.stack([lev, c, u], axis=1))
+                s = r.summary
+                rows.append({
+                    "scene": scene_name, "motion": motion_name, "seed": seed,
+                    "rate_hz": args.rate, "duration_s": s.duration_s, "n_cycles": s.n_cycles,
+                    "wall_s": round(wall, 3),
+                    **{f"time_level{L}_s": s.time_at_level_s[L] for L in (5, 4, 3, 2, 0)},
+                    "cycle_p50_ms": _pct(c, 50), "cycle_p99_ms": _pct(c, 99), "cycle_max_ms": float(c.max()),
+                    "cycle_cpu_p50_ms": _pct(u, 50), "cycle_cpu_p99_ms": _pct(u, 99),
+                    "cycle_degraded_p50_ms": _pct(c[lev != 5], 50),
+                    "cycle_degraded_p99_ms": _pct(c[lev != 5], 99),
+                    "cycle_degraded_cpu_p99_ms": _pct(u[lev != 5], 99),
+                    "n_degraded_cycles": int(np.sum(lev != 5)),
+                    "pos_err_l5_p50_mm": _pct(e5, 50), "pos_err_l5_p90_mm": _pct(e5, 90),
+                    "pos_err_l5_p99_mm": _pct(e5, 99),
+                    "dir_err_l5_p50_deg": _pct(d5, 50), "dir_err_l5_p99_deg": _pct(d5, 99),
+                    "branch_switches": s.branch_switches,
+                    "unforced_branch_switches": s.unforced_branch_switches,
+                    "n_collision_rejected": s.n_collision_rejected, "n_held": s.n_held,
+                    "qd_max_rad_s": float(np.abs(rec["qd"]).max()),
+                    "qd_at_limit_fraction": float(np.mean(np.any(
+                        np.abs(rec["qd"]) > 0.99 * np.array(limits.velocity_rad_s), axis=1))),
+                })
+                row = rows[-1]
+                print(f"{scene_name:15s} {motion_name:8s} seed {seed}: L5 {row['time_level5_s']:5.2f} s, "
+                      f"cycle p50 {row['cycle_p50_ms']:.2f} p99 {row['cycle_p99_ms']:.2f} ms "
+                      f"(cpu p99 {row['cycle_cpu_p99_ms']:.2f}), degraded p99 {row['cycle_degraded_p99_ms']:.2f} ms "
+                      f"(n {row['n_degraded_cycles']}), err L5 p50 {row['pos_err_l5_p50_mm']:.2f} "
+                      f"p99 {row['pos_err_l5_p99_mm']:.2f} mm", flush=True)
+    path = out / "tracking_speed.csv"
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    cyc = out / "tracking_cycles.csv"
+    with cyc.open("w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["motion", "level", "cycle_compute_ms", "cycle_cpu_ms"])
+        for name, arrs in pooled.items():
+            for a in arrs:
+                for lev, c, u in a.tolist():
+                    w.writerow([name, int(lev), f"{c:.4f}", f"{u:.4f}"])
+    print(f"wrote {path} and {cyc}")
+    for name, arrs in pooled.items():
+        a = np.vstack(arrs)
+        deg = a[a[:, 0] != 5]
+        print(f"pooled {name:8s}: cycle p50 {_pct(a[:, 1], 50):.2f} p99 {_pct(a[:, 1], 99):.2f} ms, "
+              f"cpu p99 {_pct(a[:, 2], 99):.2f} ms; degraded cycles {len(deg)}: p99 {_pct(deg[:, 1], 99):.2f} ms "
+              f"(cpu {_pct(deg[:, 2], 99):.2f})")
+    for f_hz in (1.0, 10.0):
+        amp = trackable_amplitudes(limits, f_hz)
+        print(f"largest joint sinusoid at {f_hz:g} Hz: velocity {amp['velocity']:.2e} rad, "
+              f"acceleration {amp['acceleration']:.2e} rad, jerk {amp['jerk']:.2e} rad")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
