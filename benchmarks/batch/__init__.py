@@ -1,0 +1,10 @@
+"""Batch planning benchmarks: strategies x planners x scenes, in OMPL's log format (issue 6)."""
+
+from benchmarks.batch.config import BenchConfig, ConfigError, load_config, parse_config
+from benchmarks.batch.runner import BatchOutcome, RunStore, Sandbox, expand, run_batch
+from benchmarks.batch.trial import COLUMNS, STATUSES, Run
+
+__all__ = [
+    "COLUMNS", "STATUSES", "BatchOutcome", "BenchConfig", "ConfigError", "Run", "RunStore",
+    "Sandbox", "expand", "load_config", "parse_config", "run_batch",
+]

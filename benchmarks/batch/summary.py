@@ -1,0 +1,180 @@
+"""Summaries of benchmark rows: the flat CSV, a Markdown table and matplotlib plots (issue 6, section 2).
+
+The table has one line per planner x strategy x family: runs, success rate, median and
+90th-percentile time to a solution (``total_time_s``: IK, goal selection, planning,
+simplification and the dense re-check, over solved runs) and median simplified path length.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+
+from benchmarks.batch.trial import COLUMNS
+
+
+def write_csv(rows: list[dict], path) -> Path:
+    """One flat row per run, columns :data:`benchmarks.batch.trial.COLUMNS` (units in names)."""
+    path = Path(path)
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(COLUMNS), extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: _csv_value(r.get(k)) for k in COLUMNS})
+    return path
+
+
+def _csv_value(v):
+    if isinstance(v, float):
+        return "" if not math.isfinite(v) else f"{v:.6g}"
+    return v
+
+
+def _num(rows, key) -> np.ndarray:
+    vals = [r.get(key) for r in rows]
+    return np.array([v for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)
+                     and math.isfinite(v)], float)
+
+
+def group_stats(rows: list[dict]) -> dict:
+    """Statistics of a group of runs: n, success rate, time median/p90 (solved), length median."""
+    solved = [r for r in rows if r.get("solved")]
+    t = _num(solved, "total_time_s")
+    length = _num(solved, "path_length_rad")
+    dur = _num(solved, "trajectory_blended_s")
+    return {
+        "n": len(rows),
+        "solved": len(solved),
+        "success": len(solved) / len(rows) if rows else float("nan"),
+        "time_median_s": float(np.median(t)) if len(t) else float("nan"),
+        "time_p90_s": float(np.percentile(t, 90)) if len(t) else float("nan"),
+        "length_median_rad": float(np.median(length)) if len(length) else float("nan"),
+        "blended_median_s": float(np.median(dur)) if len(dur) else float("nan"),
+        "failed": sum(r.get("status") in ("error", "crash", "killed") for r in rows),
+    }
+
+
+def _ordered(values, order=None):
+    vals = list(dict.fromkeys(values))
+    if order:
+        vals.sort(key=lambda v: order.index(v) if v in order else len(order))
+    return vals
+
+
+def _fmt(x, spec):
+    return "–" if not (isinstance(x, (int, float)) and math.isfinite(x)) else format(x, spec)
+
+
+def markdown_summary(rows: list[dict], title: str, planners=None, strategies=None,
+                     families=None) -> str:
+    """The Markdown summary: per-family tables, then overall per planner x strategy."""
+    planners = _ordered((r["planner"] for r in rows), planners)
+    strategies = _ordered((r["strategy"] for r in rows), strategies)
+    families = _ordered((r["family"] for r in rows), families)
+    head = ("| planner | strategy | runs | success | median time (s) | p90 time (s) "
+            "| median path length (rad) | median blended duration (s) | failed |\n"
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    out = [f"# {title}", "",
+           f"{len(rows)} runs. Times are `total_time_s` (IK, goal selection, planning, "
+           "simplification, re-check) over solved runs; path length is the simplified "
+           "joint-space length; blended duration is the driver's blended trajectory. "
+           "*failed* counts runs that raised, crashed or were killed.", ""]
+
+    def table(sub):
+        lines = [head]
+        for p in planners:
+            for s in strategies:
+                g = [r for r in sub if r["planner"] == p and r["strategy"] == s]
+                if not g:
+                    continue
+                st = group_stats(g)
+                lines.append(
+                    f"| {p} | {s} | {st['n']} | {100 * st['success']:.0f} % "
+                    f"| {_fmt(st['time_median_s'], '.3f')} | {_fmt(st['time_p90_s'], '.3f')} "
+                    f"| {_fmt(st['length_median_rad'], '.2f')} "
+                    f"| {_fmt(st['blended_median_s'], '.2f')} | {st['failed']} |")
+        return lines
+
+    for fam in families:
+        out += [f"## {fam}", "", *table([r for r in rows if r["family"] == fam]), ""]
+    out += ["## all families", "", *table(rows), ""]
+    out += ["## success rate by strategy and family (all planners)", "",
+            "| strategy | " + " | ".join(families) + " | all |",
+            "|---|" + "---:|" * (len(families) + 1)]
+    for s in strategies:
+        cells = []
+        for fam in families + [None]:
+            g = [r for r in rows if r["strategy"] == s and (fam is None or r["family"] == fam)]
+            cells.append(f"{100 * group_stats(g)['success']:.0f} %" if g else "–")
+        out.append(f"| {s} | " + " | ".join(cells) + " |")
+    out.append("")
+    statuses = _ordered(r["status"] for r in rows)
+    out += ["## statuses", "", "| status | runs |", "|---|---:|"]
+    out += [f"| {s} | {sum(r['status'] == s for r in rows)} |" for s in statuses]
+    return "\n".join(out) + "\n"
+
+
+def plot_success(rows: list[dict], path, planners=None, strategies=None, families=None) -> Path:
+    """Grouped bars: success rate per family and strategy, one panel per planner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    planners = _ordered((r["planner"] for r in rows), planners)
+    strategies = _ordered((r["strategy"] for r in rows), strategies)
+    families = _ordered((r["family"] for r in rows), families)
+    fig, axes = plt.subplots(len(planners), 1, figsize=(10, 2.6 * len(planners)),
+                             sharex=True, squeeze=False)
+    w = 0.8 / len(strategies)
+    x = np.arange(len(families))
+    for ax, p in zip(axes[:, 0], planners):
+        for i, s in enumerate(strategies):
+            vals = []
+            for f in families:
+                g = [r for r in rows if r["planner"] == p and r["strategy"] == s and r["family"] == f]
+                vals.append(100 * group_stats(g)["success"] if g else 0.0)
+            ax.bar(x + (i - (len(strategies) - 1) / 2) * w, vals, w, label=s)
+        ax.set_ylabel("success (%)")
+        ax.set_ylim(0, 105)
+        ax.set_title(p, fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    axes[-1, 0].set_xticks(x, families)
+    axes[0, 0].legend(ncol=len(strategies), fontsize=8, loc="lower center",
+                      bbox_to_anchor=(0.5, 1.12))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
+
+
+def plot_times(rows: list[dict], path, planners=None, strategies=None) -> Path:
+    """Box plots of the time to a solution (solved runs, log scale) per strategy and planner."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    planners = _ordered((r["planner"] for r in rows), planners)
+    strategies = _ordered((r["strategy"] for r in rows), strategies)
+    fig, axes = plt.subplots(1, len(planners), figsize=(4.2 * len(planners), 4),
+                             sharey=True, squeeze=False)
+    for ax, p in zip(axes[0], planners):
+        data = [_num([r for r in rows if r["planner"] == p and r["strategy"] == s
+                      and r.get("solved")], "total_time_s") for s in strategies]
+        data = [d if len(d) else np.array([np.nan]) for d in data]
+        ax.boxplot(data, whis=(10, 90), showfliers=True, flierprops={"markersize": 2})
+        ax.set_xticks(range(1, len(strategies) + 1), strategies, rotation=35, ha="right",
+                      fontsize=8)
+        ax.set_yscale("log")
+        ax.set_title(p, fontsize=10)
+        ax.grid(axis="y", alpha=0.3)
+    axes[0, 0].set_ylabel("time to a solution, total_time_s (s)")
+    fig.suptitle("time distributions of solved runs (whiskers p10-p90)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)
