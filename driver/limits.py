@@ -11,12 +11,13 @@ runs at about half its no-load speed; the tendons add friction, the battery of a
 arm sags below 12 V, and the servo's own position loop needs headroom to track a streamed
 goal. We therefore allow **50 % of the no-load speed: 31.5 rpm = 3.30 rad/s per motor**.
 The datasheet gives no acceleration or jerk; we choose them from time constants:
-full speed is reached in 0.2 s (**16.5 rad/s^2**) and full acceleration in 0.1 s
-(**165 rad/s^3**), gentle enough not to snap the tendons or excite the 3D-printed links.
+full speed is reached in 0.4 s (**8.25 rad/s^2**) and full acceleration in 0.2 s
+(**41.3 rad/s^3**), gentle enough not to snap the tendons or excite the 3D-printed links.
 
 At the joints each bound is the most restrictive share over the motors whose tendon crosses
 that joint (:meth:`driver.transmission.Transmission.joint_rate_bound`): with the default
-equal pulleys motor 6 sees the sum of all six joints, so each joint gets one sixth.
+equal pulleys motor 6 sees the sum of all six joints, so each joint gets one sixth:
+0.55 rad/s, 1.38 rad/s^2 and 6.9 rad/s^3.
 """
 
 from __future__ import annotations
