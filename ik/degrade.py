@@ -29,8 +29,9 @@ from ik import kernel
 
 SCAN_STEP_RAD = math.radians(0.5)
 BOUNDARY_TOL_RAD = 1e-10
-LEVEL3_GRID = (72, 36)  # yaw x pitch cells of the coarse level-3 search (5 degrees)
-LEVEL3_FINAL_STEP_RAD = math.radians(0.01)
+LEVEL3_GRID = (48, 24)  # yaw x pitch cells of the coarse level-3 search (7.5 degrees)
+LEVEL3_FINAL_STEP_RAD = math.radians(0.05)
+LEVEL3_WARM_STEP_RAD = math.radians(0.5)  # first probe radius around a warm start
 
 
 @njit(cache=True, error_model="numpy")
@@ -178,6 +179,31 @@ def _toward(L, M, p, c, d, tol):
 
 
 @njit(cache=True, error_model="numpy")
+def _slide(L, M, p, c, d, near_ang, tol):
+    """Like _toward, but first bisects only the stretch of the arc down to ``near_ang``
+    from d: a probe next to the current best rarely slides further, and the short
+    bisection is what makes the pattern search cheap. When the point at ``near_ang`` is
+    reachable too, the whole arc is bisected."""
+    ang_c = _angle(c, d)
+    if near_ang <= 0.0 or ang_c <= near_ang:
+        return _toward(L, M, p, c, d, tol)
+    f_near = (ang_c - near_ang) / ang_c
+    r = _slerp(c, d, f_near)
+    if reachable(L, M, p[0], p[1], p[2], r[0], r[1], r[2]):
+        return _toward(L, M, p, r, d, tol)
+    lo = 0.0
+    hi = f_near
+    while (hi - lo) * ang_c > tol:
+        mid = 0.5 * (lo + hi)
+        r = _slerp(c, d, mid)
+        if reachable(L, M, p[0], p[1], p[2], r[0], r[1], r[2]):
+            lo = mid
+        else:
+            hi = mid
+    return _slerp(c, d, lo)
+
+
+@njit(cache=True, error_model="numpy")
 def _angle(a, b):
     dot = a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
     return math.acos(min(1.0, max(-1.0, dot)))
@@ -206,7 +232,7 @@ def refine_direction(L, M, p, c, d, step0, final_step):
             cand /= np.linalg.norm(cand)
             if not reachable(L, M, p[0], p[1], p[2], cand[0], cand[1], cand[2]):
                 continue
-            cand = _toward(L, M, p, cand, d, 0.1 * step)
+            cand = _slide(L, M, p, cand, d, best_ang - 2.0 * step, 0.1 * step)
             ang = _angle(cand, d)
             if ang < best_ang - 1e-13:
                 best = cand
@@ -287,6 +313,9 @@ def level3(L, M, p, d, warm: np.ndarray | None = None) -> np.ndarray | None:
         order = np.argsort(-(grid @ d))
         candidates = [grid[i] for i in order[:4]]
     step0 = 2.0 * math.pi / LEVEL3_GRID[0]
+    if warm is not None and len(candidates) == 1:
+        return refine_direction(L, M, p, candidates[0], d, LEVEL3_WARM_STEP_RAD,
+                                LEVEL3_FINAL_STEP_RAD)
     if len(candidates) > 1:
         # a coarse slide toward d ranks the candidates; only the best is refined
         slid = [_toward(L, M, p, c, d, 0.05 * step0) for c in candidates]
