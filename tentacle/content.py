@@ -11,7 +11,7 @@ from __future__ import annotations
 import functools
 import json
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -265,6 +265,15 @@ def _vec(data, key, n, path) -> np.ndarray:
     return a
 
 
+def goal_branch(q, view: IKView) -> tuple[int, int, int]:
+    """The IK branch (l3_sign, base_elbow, tip_elbow) a configuration ``q`` (6,) lies on."""
+    q = np.asarray(q, float)
+    psi = q[0] + q[1] + q[2]
+    h_base = view.T_world_base[:3, :3].T @ view.h_world
+    l3 = 1 if np.cos(psi) * h_base[0] + np.sin(psi) * h_base[1] >= 0 else -1
+    return (l3, 1 if q[1] > 0 else -1, 1 if q[4] > 0 else -1)
+
+
 def _goal_source(data, goal) -> str | None:
     if goal is None:
         return None
@@ -505,6 +514,9 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
     if tp is not None:
         R, t0 = T[:3, :3], T[:3, 3]
         view = ik_view(arm, R.T @ (tp - t0), R.T @ td, T)
+    if plan is not None and view is not None and plan.goal is not None \
+            and plan.goal_source is None:
+        plan = replace(plan, goal_source=f"a sample of {branch_label(goal_branch(plan.goal, view))}")
     want_carved = bool(links) or (carved if carved is not None else model == "carved")
     meshes = None
     if want_carved:
