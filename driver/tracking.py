@@ -253,25 +253,14 @@ def branch_of(arm, q, position, direction) -> tuple[tuple[int, int, int], float]
 
 
 class _MovedBaseChecker:
-    """Checks configurations with the base at a given pose, with one checker built once.
-
-    ``env.CollisionChecker`` takes its base pose from the scene when it is built (building
-    one costs the FCL objects of the whole scene). Every pose it computes goes through its
-    ``_T_world_base``, so this sets that for the duration of a call and restores it: the
-    cheapest correct option until the checker accepts a base pose per call.
-    """
+    """Checks configurations with the base at a given pose, with one checker built once
+    (building one costs the FCL objects of the whole scene)."""
 
     def __init__(self, checker):
         self.checker = checker
 
     def is_valid_many(self, Q, T_world_base) -> np.ndarray:
-        c = self.checker
-        saved = c._T_world_base
-        c._T_world_base = np.asarray(T_world_base, dtype=float)
-        try:
-            return c.is_valid_many(Q)
-        finally:
-            c._T_world_base = saved
+        return self.checker.is_valid_many(Q, T_world_base=T_world_base)
 
 
 def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):

@@ -202,11 +202,29 @@ class _CheckerBase:
         Q, _ = _check_q(q)
         return bool(self.is_valid_many(Q)[0])
 
-    def is_valid_many(self, Q) -> np.ndarray:
-        """(N,) bool validity of (N, 6) configurations (limits and collisions)."""
+    def is_valid_many(self, Q, T_world_base=None) -> np.ndarray:
+        """(N,) bool validity of (N, 6) configurations (limits and collisions).
+
+        Parameters
+        ----------
+        Q : (N, 6) float, radians
+        T_world_base : (4, 4) float, optional
+            Check with the arm's base at this pose instead of the scene's (the handheld
+            base moves with the user's hand); the scene's objects stay where they are.
+        """
         Q, _ = _check_q(Q, "Q")
         self._states += Q.shape[0]
-        return self._valid_many(Q)
+        if T_world_base is None:
+            return self._valid_many(Q)
+        T = np.asarray(T_world_base, dtype=float)
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ValueError(f"T_world_base must be a finite (4, 4) transform, got shape {T.shape}")
+        saved = self._T_world_base
+        self._T_world_base = T
+        try:
+            return self._valid_many(Q)
+        finally:
+            self._T_world_base = saved
 
     def check_motion(self, q0, q1, resolution: float = 0.01) -> float | None:
         """First invalid fraction of the straight joint-space motion ``q0 -> q1``.

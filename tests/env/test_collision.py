@@ -169,3 +169,21 @@ def test_stats_and_input_checks(arm, scene):
         chk.check_motions(np.zeros((2, 6)), np.zeros((3, 6)))
     with pytest.raises(ValueError):
         CollisionChecker(scene, arm, model="spheres")
+
+
+def test_a_moved_base_per_call_agrees_with_a_checker_built_there(scene, arm):
+    from env.geometry import transform_from_pose
+
+    rng = np.random.default_rng(9)
+    checker = CollisionChecker(scene, arm)
+    Q = rng.uniform(-1.5, 1.5, (60, 6))
+    for _ in range(3):
+        pos = np.array(scene.base_position) + rng.normal(0.0, 0.03, 3)
+        rpy = np.array(scene.base_rpy) + rng.normal(0.0, 0.2, 3)
+        fresh = CollisionChecker(scene.replace(base_position=tuple(pos), base_rpy=tuple(rpy)), arm)
+        np.testing.assert_array_equal(
+            checker.is_valid_many(Q, T_world_base=transform_from_pose(pos, rpy)),
+            fresh.is_valid_many(Q))
+    np.testing.assert_array_equal(checker.is_valid_many(Q), CollisionChecker(scene, arm).is_valid_many(Q))
+    with pytest.raises(ValueError, match="T_world_base"):
+        checker.is_valid_many(Q, T_world_base=np.eye(3))
