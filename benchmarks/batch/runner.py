@@ -144,6 +144,7 @@ class RunStore:
         rows: dict[str, dict] = {}
         if not self.path.is_file():
             return rows
+        self._drop_torn_tail()
         with open(self.path) as f:
             for n, line in enumerate(f, 1):
                 line = line.strip()
@@ -156,6 +157,16 @@ class RunStore:
                     continue
                 rows[row["run_id"]] = row
         return rows
+
+    def _drop_torn_tail(self) -> None:
+        """Cut an unterminated last line (a write killed midway) so appends start clean."""
+        with open(self.path, "rb+") as f:
+            data = f.read()
+            if data and not data.endswith(b"\n"):
+                keep = data.rfind(b"\n") + 1
+                log.warning("%s: dropping a torn last row (%d bytes)", self.path,
+                            len(data) - keep)
+                f.truncate(keep)
 
     def append(self, row: dict) -> None:
         line = json.dumps(row, default=_jsonable) + "\n"
@@ -320,6 +331,11 @@ def _dask_execute(run: Run, scene_dict: dict, timeout_s: float) -> dict:
     return _DASK_SANDBOXES.get().run(run, scene_dict, timeout_s)
 
 
+def _close_dask_sandboxes() -> None:
+    """Run on every Dask worker at the end of a batch: stop its sandbox processes."""
+    _DASK_SANDBOXES.close()
+
+
 # ---------------------------------------------------------------------------------------
 # The batch
 # ---------------------------------------------------------------------------------------
@@ -443,8 +459,9 @@ def _run_dask(config, todo, scenes, scheduler: str, record) -> None:
     from distributed import Client, as_completed
 
     timeout = config.hard_timeout_s
-    with Client(scheduler, set_as_default=False) as client:
-        scattered = {k: client.scatter(v, broadcast=True) for k, v in scenes.items()
+    with Client(scheduler) as client:
+        # a list of one: scattering a dict would scatter its values under its own keys
+        scattered = {k: client.scatter([v], broadcast=True)[0] for k, v in scenes.items()
                      if any(r.scene == k for r in todo)}
         by_key = {}
         futures = []
@@ -469,7 +486,7 @@ def _run_dask(config, todo, scenes, scheduler: str, record) -> None:
         finally:
             client.cancel([f for f in futures if not f.done()])
             try:  # stop the sandbox processes held by the Dask workers
-                client.run(_DASK_SANDBOXES.close)
+                client.run(_close_dask_sandboxes)
             except Exception:  # noqa: BLE001 - best effort on a cluster going away
                 log.debug("could not close the workers' sandboxes", exc_info=True)
 

@@ -1,0 +1,249 @@
+"""The batch benchmark end to end: local pool, Dask LocalCluster, OMPL's database, resume, faults."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sqlite3
+
+import pytest
+import yaml
+
+from benchmarks.batch import ConfigError, load_config, parse_config, run_batch
+from benchmarks.batch.report import statistics_script, write_reports
+
+TINY = {
+    "name": "tiny",
+    "seed": 3,
+    "time_limit_s": 0.1,
+    "targets": "first",
+    "scenes": {"families": ["occluded", "pipes"], "seeds": [0]},
+    "planners": ["RRTConnect", {"name": "PRM", "params": {"max_nearest_neighbors": 8}}],
+    "strategies": ["nearest", "all-ranges"],
+    "settings": {"stop_at_first_solution": True, "simplify_time_s": 0.02},
+    "clearance_samples": 2,
+    "timeout": {"factor": 2, "slack_s": 25},
+}
+N_TINY = 2 * 2 * 2  # scenes x planners x strategies
+
+
+def tiny(tmp_path, **changes):
+    data = json.loads(json.dumps(TINY))
+    data.update(changes)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return load_config(path)
+
+
+@pytest.fixture(scope="module")
+def local_batch(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("local")
+    config = tiny(tmp)
+    out = tmp / "out"
+    outcome = run_batch(config, out, workers=2)
+    files = write_reports(config, outcome.rows, out)
+    return config, out, outcome, files
+
+
+def test_local_pool_runs_every_run_and_writes_every_output(local_batch):
+    config, out, outcome, files = local_batch
+    assert outcome.total == outcome.executed == N_TINY and outcome.skipped == 0
+    assert outcome.failed == 0
+    for name in ("runs.csv", "summary.md", "success.png", "times.png", "benchmark.db"):
+        assert (out / name).is_file(), name
+    rows = list(csv.DictReader(open(out / "runs.csv")))
+    assert len(rows) == N_TINY
+    assert {r["strategy"] for r in rows} == {"nearest", "all-ranges"}
+    assert any(r["solved"] == "True" for r in rows)
+    for r in rows:
+        assert r["status"] in ("solved", "no_goal", "timeout", "invalid_path")
+        if r["solved"] == "True":
+            assert float(r["trajectory_exact_s"]) >= float(r["trajectory_blended_s"]) > 0
+            assert float(r["clearance_min_m"]) >= 0
+            assert float(r["path_length_rad"]) <= float(r["path_length_raw_rad"]) + 1e-9
+    md = (out / "summary.md").read_text()
+    assert "| RRTConnect | all-ranges |" in md and "## occluded" in md
+
+
+def test_runs_are_reproducible_from_their_seeds(local_batch, tmp_path):
+    config, out, outcome, _ = local_batch
+    from benchmarks.batch.runner import expand, scene_dicts
+
+    again = expand(config, scene_dicts(config, tmp_path))
+    assert [r.run_id for r in again] == [r["run_id"] for r in outcome.rows]
+    assert [r.seed for r in again] == [r["seed"] for r in outcome.rows]
+    assert len({r.seed for r in again}) == len(again)
+
+
+def test_ompl_script_ingests_the_logs(local_batch, tmp_path):
+    """OMPL's own ompl_benchmark_statistics turns the logs into the Planner Arena database."""
+    import subprocess
+
+    config, out, outcome, _ = local_batch
+    cmd = statistics_script()
+    assert cmd is not None, "ompl_benchmark_statistics is installed by the ompl package"
+    logs = sorted((out / "ompl").glob("*.log"))
+    assert [p.stem for p in logs] == ["tiny-occluded", "tiny-pipes"]
+    db = tmp_path / "b.db"
+    subprocess.run([*cmd, "-d", str(db), *map(str, logs)], check=True, capture_output=True)
+    con = sqlite3.connect(db)
+    exps = con.execute("SELECT name, runcount, timelimit, seed, version, family "
+                       "FROM experiments ORDER BY name").fetchall()
+    assert exps == [("tiny-occluded", 1, 0.1, "3", "OMPL " + _ompl_version(), "occluded"),
+                    ("tiny-pipes", 1, 0.1, "3", "OMPL " + _ompl_version(), "pipes")]
+    names = {n for (n,) in con.execute("SELECT name FROM plannerConfigs")}
+    assert names == {"geometric_RRTConnect[nearest]", "geometric_RRTConnect[all-ranges]",
+                     "geometric_PRM[nearest,max_nearest_neighbors=8]",
+                     "geometric_PRM[all-ranges,max_nearest_neighbors=8]"}
+    cols = {c[1] for c in con.execute("PRAGMA table_info(runs)")}
+    for c in ("time", "solved", "status", "simplification_time", "solution_length",
+              "simplified_solution_length", "solution_clearance", "collision_checks",
+              "ik_time", "goal_time", "goals_offered", "goals_valid", "ik_level",
+              "trajectory_exact_duration", "trajectory_blended_duration", "scene", "target"):
+        assert c in cols, c
+    assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == N_TINY
+    n_solved = sum(bool(r["solved"]) for r in outcome.rows)
+    assert con.execute("SELECT SUM(solved) FROM runs").fetchone()[0] == n_solved
+    enum = [d for (d,) in con.execute("SELECT description FROM enums WHERE name='status' "
+                                      "ORDER BY value")]
+    assert enum[0] == "Exact solution" and "Crash" in enum
+    # the views Planner Arena reads were computed
+    assert con.execute("SELECT COUNT(*) FROM bestPlannerConfigs").fetchone()[0] >= 1
+
+
+def _ompl_version():
+    from importlib.metadata import version
+
+    return version("ompl")
+
+
+def test_resume_skips_finished_runs(local_batch, tmp_path):
+    import shutil
+
+    config, out, outcome, _ = local_batch
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    lines = (copy / "runs.jsonl").read_text().splitlines()
+    # keep 5 rows and a torn sixth, as after a kill in the middle of a write
+    (copy / "runs.jsonl").write_text("\n".join(lines[:5]) + "\n" + lines[5][:20])
+    again = run_batch(config, copy, workers=1)
+    assert again.skipped == 5 and again.executed == N_TINY - 5
+    assert [r["run_id"] for r in again.rows] == [r["run_id"] for r in outcome.rows]
+    done = run_batch(config, copy, workers=1)
+    assert done.executed == 0 and done.skipped == N_TINY
+
+
+def test_failing_runs_are_recorded_and_the_batch_goes_on(tmp_path, monkeypatch):
+    """A crashed worker, a hung one and a run that raises each become a row."""
+    # RRTConnect[nearest] segfaults its worker; PRM[nearest] hangs past the hard timeout;
+    # PRM gets a parameter it does not have (every PRM run raises).
+    monkeypatch.setenv("TENTACLE_BENCH_FAULT", "crash:RRTConnect[nearest]")
+    config = tiny(tmp_path, scenes={"families": ["occluded"], "seeds": [0]},
+                  planners=["RRTConnect", {"name": "PRM", "params": {"no_such_param": 1}}],
+                  timeout={"factor": 1, "slack_s": 15})
+    outcome = run_batch(config, tmp_path / "out", workers=1)
+    by = {r["label"]: r for r in outcome.rows}
+    assert len(by) == 4 and outcome.failed == 3
+    crash = by["geometric_RRTConnect[nearest]"]
+    assert crash["status"] == "crash" and "signal 11" in crash["reason"]
+    assert by["geometric_RRTConnect[all-ranges]"]["status"] in ("solved", "timeout", "no_goal")
+    err = by["geometric_PRM[nearest,no_such_param=1]"]
+    assert err["status"] == "error" and "no_such_param" in err["reason"]
+    # a hang is killed at the hard timeout
+    monkeypatch.setenv("TENTACLE_BENCH_FAULT", "hang:RRTConnect[all-ranges]")
+    config2 = tiny(tmp_path, seed=4, scenes={"families": ["occluded"], "seeds": [0]},
+                   planners=["RRTConnect"], timeout={"factor": 1, "slack_s": 15})
+    outcome2 = run_batch(config2, tmp_path / "out2", workers=1)
+    by2 = {r["label"]: r for r in outcome2.rows}
+    killed = by2["geometric_RRTConnect[all-ranges]"]
+    assert killed["status"] == "killed" and "hard timeout" in killed["reason"]
+    assert by2["geometric_RRTConnect[nearest]"]["status"] in ("solved", "timeout", "no_goal")
+    # failures are in the OMPL log as unsolved runs with their status
+    write_reports(config, outcome.rows, tmp_path / "out")
+    con = sqlite3.connect(tmp_path / "out" / "benchmark.db")
+    statuses = {s for (s,) in con.execute("SELECT status FROM runs")}
+    assert {6, 5} <= statuses  # crash, error in the STATUSES enum
+
+
+def test_dask_local_cluster(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    config = tiny(tmp_path, scenes={"families": ["occluded"], "seeds": [0, 1]},
+                  planners=["RRTConnect"])
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=50) as cluster:
+        outcome = run_batch(config, tmp_path / "out", scheduler=cluster.scheduler_address)
+    assert outcome.executed == outcome.total == 4 and outcome.failed == 0
+    workers = {r["worker"] for r in outcome.rows}
+    assert all(w for w in workers)
+    files = write_reports(config, outcome.rows, tmp_path / "out")
+    assert (tmp_path / "out" / "benchmark.db") in files
+
+
+def test_cli_runs_a_config_and_rejects_a_bad_one(tmp_path, capsys):
+    from tentacle.cli import main
+
+    data = dict(TINY, scenes={"families": ["occluded"], "seeds": [0]}, planners=["RRTConnect"],
+                strategies=["all-ranges"])
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(data))
+    assert main(["bench", str(cfg), "-o", str(tmp_path / "o"), "--no-progress", "-j", "1"]) == 0
+    assert (tmp_path / "o" / "summary.md").is_file()
+    assert main(["bench", str(cfg), "-o", str(tmp_path / "o"), "--report-only", "--no-db"]) == 0
+    assert "1 of 1 runs" in capsys.readouterr().out
+    cfg.write_text(yaml.safe_dump(dict(data, strategies=["nearest", "closest"])))
+    assert main(["bench", str(cfg), "-o", str(tmp_path / "o")]) == 1
+    assert "strategies[1]" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("change, key", [
+    ({"planners": ["RRTConnect", "RRTSpeedy"]}, "planners[1].name"),
+    ({"planners": [{"name": "PRM", "parms": {}}]}, "planners[0].parms"),
+    ({"planners": [{"name": "PRM", "params": {"k": [1]}}]}, "planners[0].params.k"),
+    ({"strategies": ["nearest", "closest"]}, "strategies[1]"),
+    ({"scenes": {"families": ["shelf", "kitchen"]}}, "scenes.families[1]"),
+    ({"scenes": {"families": ["shelf"], "seeds": [0, -1]}}, "scenes.seeds[1]"),
+    ({"scenes": {"families": ["shelf"], "seeds": {"begin": 0}}}, "scenes.seeds.begin"),
+    ({"scenes": {"families": ["shelf"], "params": {"pipes": {}}}}, "scenes.params.pipes"),
+    ({"scenes": {"files": ["missing.yaml"]}}, "scenes.files[0]"),
+    ({"scenes": {"famlies": ["shelf"]}}, "scenes.famlies"),
+    ({"time_limit_s": 0}, "time_limit_s"),
+    ({"time_limit_s": "fast"}, "time_limit_s"),
+    ({"repeats": 0}, "repeats"),
+    ({"seed": 1.5}, "seed"),
+    ({"targets": "some"}, "targets"),
+    ({"settings": {"simplfy": True}}, "settings.simplfy"),
+    ({"settings": {"time_limit_s": 1}}, "settings.time_limit_s"),
+    ({"settings": {"range_batch": 0}}, "settings"),
+    ({"timeout": {"factor": 0.5}}, "timeout.factor"),
+    ({"experiment_per": "scene"}, "experiment_per"),
+    ({"model": "spheres"}, "model"),
+    ({"colour": "red"}, "colour"),
+])
+def test_bad_config_entries_name_the_key(change, key):
+    data = dict(TINY, **change)
+    with pytest.raises(ConfigError) as exc:
+        parse_config(data, source="bad.yaml")
+    assert f"bad.yaml: {key}:" in str(exc.value)
+
+
+def test_missing_required_keys_and_bad_yaml(tmp_path):
+    for k in ("scenes", "planners", "strategies"):
+        data = {kk: v for kk, v in TINY.items() if kk != k}
+        with pytest.raises(ConfigError, match=f"{k}: missing"):
+            parse_config(data)
+    p = tmp_path / "x.yaml"
+    p.write_text("planners: [RRTConnect\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(p)
+    with pytest.raises(ConfigError, match="cannot read"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_shipped_configs_parse():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2] / "benchmarks" / "configs"
+    head = load_config(root / "headline.yaml")
+    assert len(head.scenes) == 100 and len(head.strategies) == 6
+    assert {p.name for p in head.planners} >= {"RRTConnect", "BITstar", "PRM"}
+    load_config(root / "smoke.yaml")
