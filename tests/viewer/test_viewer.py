@@ -2,12 +2,8 @@
 
 from __future__ import annotations
 
-import re
-import shutil
-import socket
-import subprocess
-import tempfile
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -17,19 +13,9 @@ pytest.importorskip("viser")
 
 from tentacle import content as content_mod  # noqa: E402
 from tentacle.viewer import Viewer  # noqa: E402
+from tests.viewer.cdp import free_port  # noqa: E402
 
 CHROMIUM = Path("/usr/bin/chromium")
-CHROMIUM_FLAGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
-    "--window-size=1024,768", "--virtual-time-budget=5000",
-]
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module")
@@ -104,38 +90,43 @@ def test_scene_without_plan_has_no_playback(tmp_path):
         v.close()
 
 
-def _chromium(url: str, *extra: str) -> subprocess.CompletedProcess:
-    with tempfile.TemporaryDirectory() as profile:
-        return subprocess.run([str(CHROMIUM), *CHROMIUM_FLAGS, f"--user-data-dir={profile}",
-                               *extra, url], capture_output=True, text=True, timeout=120)
+def _drawn_fraction(shot) -> tuple[float, np.ndarray]:
+    """Fraction of the 3-D view (below the notification, left of the control panel) that
+    differs from its background colour, and that part of the screenshot."""
+    import matplotlib.image
+
+    img = matplotlib.image.imread(str(shot))[..., :3]
+    assert img.shape[:2] == (768, 1024)
+    view = img[160:740, 60:600]
+    background = np.median(view.reshape(-1, 3), axis=0)
+    return float((np.abs(view - background).max(axis=2) > 0.08).mean()), view
 
 
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Chromium is not installed at "
                     "/usr/bin/chromium (apt-get install chromium); the browser smoke test "
                     "needs it")
 def test_page_renders_in_headless_chromium(viewer, tmp_path):
-    shot = tmp_path / "viewer.png"
-    run = _chromium(viewer.url, f"--screenshot={shot}", "--dump-dom")
-    assert shot.exists(), run.stderr[-2000:]
-    assert viewer.connected.is_set(), "the page never opened a websocket to the viewer"
-    import matplotlib.image
+    from tests.viewer.cdp import chromium_page
 
-    img = matplotlib.image.imread(str(shot))[..., :3]
-    assert img.shape[:2] == (768, 1024)
-    # The 3-D view: below the notification and left of the control panel.
-    view = img[160:740, 60:600]
-    background = np.median(view.reshape(-1, 3), axis=0)
-    drawn = np.abs(view - background).max(axis=2) > 0.08
-    assert drawn.mean() > 0.03, f"3-D view looks blank ({drawn.mean():.1%} drawn)"
-    assert view.std() > 0.02
-
-    dom = re.sub(r"<(script|style)\b.*?</\1>", "", run.stdout, flags=re.S)
-    text = {t.strip() for t in re.sub(r"<[^>]+>", "\n", dom).split("\n") if t.strip()}
-    # The page built its scene tree and the control panel from what the server sent.
-    assert "Scene tree" in text, sorted(text)[:50]
     c = viewer.content
-    for i in range(len(c.ik.ranges)):
-        assert any(t.startswith(f"r{i} l3") for t in text), f"no slider for range {i}"
-    for label in (f"IK of {c.target_name}", "time (s)", "play / pause",
-                  "show ghosts and ranges"):
-        assert label in text, label
+    labels = [f"IK of {c.target_name}", "time (s)", "play / pause", "show ghosts and ranges",
+              "Scene tree"] + [f"r{i} l3" for i in range(len(c.ik.ranges))]
+    shot = tmp_path / "viewer.png"
+    with chromium_page(str(CHROMIUM), viewer.url) as page:
+        text = page.wait_for_text(labels)
+        viewer.connected.wait(timeout=30)
+        # The client fades the scene in; shoot until it has settled (or a deadline).
+        end = time.monotonic() + 60.0
+        while True:
+            page.screenshot(shot)
+            drawn, view = _drawn_fraction(shot)
+            if drawn > 0.03 or time.monotonic() > end:
+                break
+            time.sleep(1.0)
+    assert viewer.connected.is_set(), "the page never opened a websocket to the viewer"
+    # The page built its scene tree and the control panel from what the server sent.
+    for label in labels:
+        assert label in text, f"{label!r} not on the page: {text[:500]!r}"
+    assert view.shape == (580, 540, 3)
+    assert drawn > 0.03, f"3-D view looks blank ({drawn:.1%} drawn)"
+    assert view.std() > 0.02
