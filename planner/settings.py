@@ -1,0 +1,114 @@
+"""Planner settings and every numerical tolerance of the planner package, named once.
+
+``PlanSettings`` gathers the knobs of ``planner.plan`` that are not the problem itself
+(resolutions, simplification, goal sampling, the numeric baseline's budget).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+#: Default largest step of any one joint (radians) between two consecutive configurations
+#: checked along an edge (env.CollisionChecker's ``resolution``). At 0.05 m links the
+#: tool tip moves at most ~6 mm between checks; the dense re-check catches the rest.
+DEFAULT_RESOLUTION_RAD = 0.02
+
+#: The returned path is re-checked at ``resolution_rad / DENSE_FACTOR``: finer than the
+#: planner's own edge checks, so a path that slipped between two checked states is caught.
+DENSE_FACTOR = 4
+
+#: Distance (radians) within which a state counts as one of the offered goal states.
+#: Goal states enter the planners exactly, so this only absorbs floating-point copies.
+GOAL_THRESHOLD_RAD = 1e-9
+
+#: Largest FK error (metres, unit vector components) for a goal to count as reaching the
+#: achieved pose; the numeric baseline must converge to it as well.
+POSE_TOLERANCE_M = 1e-6
+DIRECTION_TOLERANCE = 1e-6
+
+#: Slack on joint limits (radians) when checking a path: OMPL interpolation and the IK's
+#: clipping can land a hair outside a bound that the configuration touches.
+LIMIT_SLACK_RAD = 1e-9
+
+
+def _frozen_params(params: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]:
+    if params is None:
+        return ()
+    if isinstance(params, tuple):
+        params = dict(params)
+    if not isinstance(params, Mapping):
+        raise ValueError(f"planner_params must be a mapping name -> value, got {type(params)}")
+    for k in params:
+        if not isinstance(k, str):
+            raise ValueError(f"planner parameter names must be strings, got {k!r}")
+    return tuple(sorted(params.items()))
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """How ``planner.plan`` plans, beyond the problem (scene, target, start).
+
+    Attributes
+    ----------
+    time_limit_s : float, seconds
+        Wall-clock budget of OMPL's ``solve``. Optimising planners use all of it unless
+        ``stop_at_first_solution``; IK, goal selection and simplification are extra and
+        reported separately.
+    resolution_rad : float, radians
+        Largest step of any one joint between configurations checked on an edge.
+    simplify : bool
+        Run OMPL's path simplifier (shortcutting, smoothing, better goal) after solving.
+    simplify_time_s : float, seconds
+        Budget of the simplifier.
+    stop_at_first_solution : bool
+        Stop optimising planners at their first exact solution instead of using the whole
+        time limit. Feasibility planners always stop at their first solution.
+    planner_params : tuple of (name, value)
+        OMPL parameters of the planner by their declared name (``range``, ``goal_bias``,
+        ``rewire_factor``...). Accepts a mapping; stored sorted as pairs to stay hashable.
+    edge_validity : bool
+        OMPL's state checks test only the joint limits and collisions are left to the
+        batched edge checks, which include both ends of every edge (see
+        ``planner.ompl_setup.joint_problem``). Halves the calls into the checker.
+    range_batch : int
+        Configurations drawn (and checked in one batch) per range when the all-ranges
+        goal region refills a branch.
+    range_probe : int
+        Draws per range before planning to decide whether a range can serve as goal.
+    materialised_per_range : int
+        Goal states drawn per range for planners that cannot use a Python goal region
+        (PRM and FMT families, BIT*): the region is offered to them as fixed states.
+    numeric_attempts : int
+        Random restarts of the numeric (least-squares) baseline before giving up.
+    """
+
+    time_limit_s: float = 1.0
+    resolution_rad: float = DEFAULT_RESOLUTION_RAD
+    simplify: bool = True
+    simplify_time_s: float = 0.1
+    stop_at_first_solution: bool = False
+    planner_params: tuple = field(default=())
+    edge_validity: bool = True
+    range_batch: int = 16
+    range_probe: int = 32
+    materialised_per_range: int = 8
+    numeric_attempts: int = 100
+
+    def __post_init__(self):
+        object.__setattr__(self, "planner_params", _frozen_params(self.planner_params))
+        for name in ("time_limit_s", "resolution_rad", "simplify_time_s"):
+            v = getattr(self, name)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+            object.__setattr__(self, name, float(v))
+        for name in ("range_batch", "range_probe", "materialised_per_range", "numeric_attempts"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+
+    @property
+    def dense_resolution_rad(self) -> float:
+        """Resolution (radians) of the final re-check of the returned path."""
+        return self.resolution_rad / DENSE_FACTOR
