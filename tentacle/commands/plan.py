@@ -1,0 +1,137 @@
+"""``tentacle plan``: plan a collision-free path to a scene target or a pose, write plan.json.
+
+Exit codes: 0 solved, 2 not solved (the reason in one line), 1 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+DEGREES_PER_RADIAN = 57.29577951308232
+
+
+def register(sub) -> None:
+    from tentacle.commands.ik import add_arm_arguments
+
+    p = sub.add_parser(
+        "plan", help="plan a collision-free joint path to a target (OMPL)",
+        description="Plan from the scene's start to a configuration reaching a target, "
+        "using every analytic IK branch and range as goals. Writes plan.json "
+        "(schema tentacle.plan/1) and optionally a PNG.")
+    p.add_argument("scene", help="scene YAML file")
+    which = p.add_mutually_exclusive_group(required=True)
+    which.add_argument("--target", metavar="NAME", help="a target of the scene")
+    which.add_argument("--pose", type=float, nargs=6, metavar=("X", "Y", "Z", "DX", "DY", "DZ"),
+                       help="tool-tip position (m) and direction, world frame")
+    which.add_argument("--all", action="store_true",
+                       help="plan every target of the scene and print a table (plan files "
+                       "OUT-STEM-TARGET.json)")
+    p.add_argument("--planner", default="RRTConnect",
+                   help="OMPL planner: RRTConnect (default), RRT, RRTstar, InformedRRTstar, "
+                   "SORRTstar, BITstar, AORRTC, PRM, PRMstar, KPIECE1, BKPIECE1, LBKPIECE1, "
+                   "FMT, BFMT")
+    p.add_argument("--strategy", default="all-ranges",
+                   help="goal selection: all-ranges (default), all-midpoints, nearest, "
+                   "clearance, random-one, numeric")
+    p.add_argument("--time", type=float, default=1.0, metavar="SECONDS",
+                   help="planning time limit in seconds (default 1.0)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: unseeded)")
+    p.add_argument("--model", default="capsules", help="collision model: capsules or carved")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE",
+                   help="OMPL planner parameter, e.g. range=0.5 (repeatable)")
+    p.add_argument("--first-solution", action="store_true",
+                   help="optimising planners stop at their first solution")
+    p.add_argument("--out", default="plan.json", help="plan file to write (default plan.json)")
+    p.add_argument("--png", help="also write a picture of the plan here")
+    add_arm_arguments(p)
+    p.set_defaults(func=run)
+
+
+def _params(pairs) -> dict:
+    out = {}
+    for item in pairs or []:
+        if "=" not in item:
+            raise ValueError(f"--param wants NAME=VALUE, got {item!r}")
+        k, v = item.split("=", 1)
+        low = v.strip().lower()
+        if low in ("true", "false"):
+            out[k] = low == "true"
+        else:
+            try:
+                out[k] = int(v)
+            except ValueError:
+                try:
+                    out[k] = float(v)
+                except ValueError:
+                    raise ValueError(f"--param {k}: {v!r} is not a number or true/false") from None
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import env
+    import planner
+    from tentacle.commands.ik import arm_from_args
+
+    arm = arm_from_args(args)
+    scene = env.Scene.load(args.scene)
+    if args.time <= 0:
+        raise ValueError(f"--time must be positive, got {args.time}")
+    if args.target is not None:
+        target = args.target
+    elif args.pose is not None:
+        target = (args.pose[:3], args.pose[3:])
+    rng = np.random.default_rng(args.seed)
+    settings = planner.PlanSettings(stop_at_first_solution=args.first_solution)
+    params = _params(args.param)
+
+    def one(target):
+        return planner.plan(scene, target, planner=args.planner, strategy=args.strategy,
+                            time_limit_s=args.time, rng=rng, arm=arm, model=args.model,
+                            settings=settings, planner_params=params)
+
+    if args.all:
+        return _run_all(args, scene, one)
+    result = one(target)
+    planner.write_plan(result, args.out, scene_path=args.scene, seed=args.seed)
+    s = result.statistics
+    name = result.target_name or "pose"
+    if result.solved:
+        print(f"{name}: solved, level {result.level}, {result.planner}/{result.strategy}, "
+              f"{len(result.path)} waypoints, {s.path_length_rad:.3f} rad "
+              f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
+              f"{s.goals_offered} goals offered -> {args.out}")
+    if args.png:
+        from planner.render import render_plan
+
+        render_plan(result, scene, args.png)
+        print(f"picture -> {args.png}")
+    if not result.solved:
+        print(f"{name}: not solved ({result.status}): {result.reason} -> {args.out}")
+        return 2
+    return 0
+
+
+def _run_all(args, scene, one) -> int:
+    """Every target of the scene: one plan file each and a table."""
+    from pathlib import Path
+
+    import planner
+
+    if not scene.targets:
+        raise ValueError(f"scene {scene.name!r} has no targets")
+    out = Path(args.out)
+    print(f"{'target':18s} {'level':>5s} {'strategy':11s} {'status':13s} {'plan ms':>8s} "
+          f"{'length rad':>10s}")
+    solved = 0
+    for t in scene.targets:
+        r = one(t.name)
+        planner.write_plan(r, out.with_name(f"{out.stem}-{t.name}.json"),
+                           scene_path=args.scene, seed=args.seed)
+        solved += r.solved
+        length = f"{r.statistics.path_length_rad:10.3f}" if r.solved else f"{'-':>10s}"
+        print(f"{t.name:18s} {r.level:>5d} {r.strategy:11s} {r.status!s:13s} "
+              f"{r.statistics.planning_time_s * 1e3:8.1f} {length}")
+    print(f"{solved}/{len(scene.targets)} solved")
+    return 0 if solved == len(scene.targets) else 2
