@@ -146,7 +146,13 @@ def segment_segment_distance(p0, p1, q0, q1) -> np.ndarray:
     s = np.where(~a_ok, 0.0, s)
     cp = p0 + s[..., None] * d1
     cq = q0 + t[..., None] * d2
-    return np.linalg.norm(cp - cq, axis=-1)
+    dist = np.linalg.norm(cp - cq, axis=-1)
+    # A degenerate segment was taken as its first end; its other end may be nearer.
+    if np.any(~a_ok):
+        dist = np.where(~a_ok, np.minimum(dist, point_segment_distance(p1, q0, q1)), dist)
+    if np.any(~e_ok):
+        dist = np.where(~e_ok, np.minimum(dist, point_segment_distance(q1, p0, p1)), dist)
+    return dist
 
 
 def point_box_distance(p, half_extents) -> np.ndarray:
