@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import math
+
 import numpy as np
+from numba import njit
 
 from ik.arm import Arm, _as_q
 
@@ -20,6 +23,61 @@ LINK_NAMES = tuple(f"l{k}" for k in range(N_LINKS))
 SELF_PAIRS = tuple((i, j) for i in range(N_LINKS) for j in range(i + 2, N_LINKS))
 #: Capsule radius of every link unless told otherwise (issue 3).
 DEFAULT_RADIUS_M = 0.008
+
+
+@njit(cache=True, error_model="numpy")
+def _link_frames(a, Q, T):
+    """Compiled body of :func:`link_transforms` (per-call numpy overhead dominated the
+    planner's edge checks)."""
+    for i in range(Q.shape[0]):
+        for k in range(N_LINKS):
+            for r in range(4):
+                for c in range(4):
+                    T[i, k, r, c] = 0.0
+            T[i, k, 3, 3] = 1.0
+        # l0: from B0 = (-a0, 0, 0), identity rotation
+        T[i, 0, 0, 0] = 1.0
+        T[i, 0, 1, 1] = 1.0
+        T[i, 0, 2, 2] = 1.0
+        T[i, 0, 0, 3] = -a[0]
+        x = 0.0
+        y = 0.0
+        ang = 0.0
+        for k in range(1, 4):  # l1..l3 in the base plane, origin at J1..J3
+            ang += Q[i, k - 1]
+            c = math.cos(ang)
+            s = math.sin(ang)
+            T[i, k, 0, 0] = c
+            T[i, k, 0, 1] = -s
+            T[i, k, 1, 0] = s
+            T[i, k, 1, 1] = c
+            T[i, k, 2, 2] = 1.0
+            T[i, k, 0, 3] = x
+            T[i, k, 1, 3] = y
+            x += a[k] * c
+            y += a[k] * s
+        cp = math.cos(ang)
+        sp = math.sin(ang)
+        z = 0.0
+        phi = 0.0
+        for k in range(4, 7):  # l4..l6 in the tip plane, origin at J4..J6
+            phi += Q[i, k - 1]
+            c = math.cos(phi)
+            s = math.sin(phi)
+            T[i, k, 0, 0] = c * cp  # x = cos(phi) u + sin(phi) z
+            T[i, k, 1, 0] = c * sp
+            T[i, k, 2, 0] = s
+            T[i, k, 0, 1] = -s * cp  # y = axis x x
+            T[i, k, 1, 1] = -s * sp
+            T[i, k, 2, 1] = c
+            T[i, k, 0, 2] = sp  # axis = u x z
+            T[i, k, 1, 2] = -cp
+            T[i, k, 0, 3] = x
+            T[i, k, 1, 3] = y
+            T[i, k, 2, 3] = z
+            x += a[k] * c * cp
+            y += a[k] * c * sp
+            z += a[k] * s
 
 
 def link_transforms(arm: Arm, q) -> np.ndarray:
@@ -38,30 +96,8 @@ def link_transforms(arm: Arm, q) -> np.ndarray:
         joints 4-6, about which a positive angle raises the tip), with y = z x x.
     """
     Q, single = _as_q(q)
-    n = Q.shape[0]
-    pts = arm.joint_points(Q)
-    T = np.zeros((n, N_LINKS, 4, 4))
-    T[:, :, 3, 3] = 1.0
-    T[:, :, :3, 3] = pts[:, :N_LINKS]
-    T[:, 0, :3, :3] = np.eye(3)
-    ang = np.cumsum(Q[:, :3], axis=1)
-    for k in range(1, 4):
-        c, s = np.cos(ang[:, k - 1]), np.sin(ang[:, k - 1])
-        T[:, k, 0, 0], T[:, k, 0, 1] = c, -s
-        T[:, k, 1, 0], T[:, k, 1, 1] = s, c
-        T[:, k, 2, 2] = 1.0
-    psi = ang[:, 2]
-    u = np.stack([np.cos(psi), np.sin(psi), np.zeros(n)], axis=1)
-    zhat = np.array([0.0, 0.0, 1.0])
-    axis = np.stack([np.sin(psi), -np.cos(psi), np.zeros(n)], axis=1)  # u x z
-    phi = np.cumsum(Q[:, 3:], axis=1)
-    for k in range(4, 7):
-        c, s = np.cos(phi[:, k - 4]), np.sin(phi[:, k - 4])
-        x = c[:, None] * u + s[:, None] * zhat
-        y = np.cross(axis, x)
-        T[:, k, :3, 0] = x
-        T[:, k, :3, 1] = y
-        T[:, k, :3, 2] = axis
+    T = np.empty((Q.shape[0], N_LINKS, 4, 4))
+    _link_frames(np.asarray(arm.lengths, dtype=float), np.ascontiguousarray(Q), T)
     return T[0] if single else T
 
 

@@ -99,3 +99,27 @@ def test_point_cylinder_distance_cases():
     assert np.isclose(point_cylinder_distance([0, 0, 0.3], 0.1, 0.2), 0.2)
     assert np.isclose(point_cylinder_distance([0.4, 0, 0.5], 0.1, 0.2), 0.5)
     assert np.isclose(point_cylinder_distance([0, 0, 0], 0.1, 0.2), -0.1)
+
+
+def test_link_frames_follow_the_chain():
+    from hypothesis import given, settings, strategies as st
+
+    import ik
+    from env.links import link_transforms
+
+    @settings(max_examples=40, deadline=None)
+    @given(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6),
+           st.lists(st.floats(0.02, 0.09), min_size=7, max_size=7))
+    def check(q, lengths):
+        arm = ik.Arm(lengths=tuple(lengths))
+        T = link_transforms(arm, np.array(q))
+        pts = arm.joint_points(np.array(q))
+        np.testing.assert_allclose(T[:, :3, 3], pts[:7], atol=1e-12)  # origin at point k
+        for k in range(7):
+            R = T[k, :3, :3]
+            np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-12)
+            assert np.linalg.det(R) > 0
+            # x runs along the link, to the next chain point
+            np.testing.assert_allclose(pts[k] + lengths[k] * R[:, 0], pts[k + 1], atol=1e-12)
+
+    check()
