@@ -25,9 +25,16 @@ sysdeps:
 test: $(STAMP) sysdeps
 	$(PY) -m pytest -q
 
+# Solve one pose, generate a scene, plan every target, draw one plan and execute it on
+# the simulated servo bus (both through the real Dynamixel SDK).
 demo: $(STAMP)
+	mkdir -p $(DEMO)
 	$(VENV)/bin/tentacle ik 0.12 0.10 0.08 0 0 1
-	$(VENV)/bin/tentacle ik 0.0 0.0 0.5 1 0 0
+	$(VENV)/bin/tentacle scene generate clutter --seed 1 -o $(DEMO)/clutter.yaml
+	$(VENV)/bin/tentacle plan $(DEMO)/clutter.yaml --all --seed 1 --out $(DEMO)/plan.json
+	$(VENV)/bin/tentacle render $(DEMO)/plan-t0.json -o $(DEMO)/plan-t0.png
+	$(VENV)/bin/tentacle execute $(DEMO)/plan-t0.json --port sim --mode blended
+	@echo "demo outputs in $(DEMO)/ (scene, plans, picture); try: $(VENV)/bin/tentacle view $(DEMO)/plan-t0.json"
 
 clean:
 	rm -rf $(VENV) .pytest_cache out
