@@ -31,6 +31,19 @@ def object_mesh(o):
     return m
 
 
+def fit_axes(ax, points) -> None:
+    """Equal-aspect 3-D limits around (N, 3) points (1 cm margin), axes labelled in metres."""
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    c, r = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) + 0.01
+    ax.set_xlim(c[0] - r, c[0] + r)
+    ax.set_ylim(c[1] - r, c[1] + r)
+    ax.set_zlim(c[2] - r, c[2] + r)
+    ax.set_box_aspect((1, 1, 1))
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+
+
 def render_scene(scene: Scene, path, arm=None, configurations=(), title=None,
                  elev=22.0, azim=-60.0) -> None:
     """Write a PNG of ``scene`` with the start and optional extra configurations.
@@ -79,16 +92,7 @@ def render_scene(scene: Scene, path, arm=None, configurations=(), title=None,
         ax.quiver(*(p - 0.04 * d), *(0.04 * d), color="tab:red", arrow_length_ratio=0.35)
         ax.scatter(*p, color="tab:red", s=8)
         pts_all.append(p[None])
-    pts = np.vstack(pts_all)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    c, r = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) + 0.01
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    fit_axes(ax, np.vstack(pts_all))
     ax.view_init(elev=elev, azim=azim)
     ax.set_title(title or f"{scene.name}: {len(scene.objects)} objects, "
                  f"{len(scene.targets)} targets", fontsize=10)

@@ -160,14 +160,9 @@ def _slerp(a, b, t):
 
 
 @njit(cache=True, error_model="numpy")
-def _toward(L, M, p, c, d, tol):
-    """Reachable point nearest d on the arc from reachable c to d (bisection to tol rad)."""
-    if reachable(L, M, p[0], p[1], p[2], d[0], d[1], d[2]):
-        return d.copy()
-    lo = 0.0
-    hi = 1.0
-    dot = min(1.0, max(-1.0, c[0] * d[0] + c[1] * d[1] + c[2] * d[2]))
-    om = math.acos(dot)
+def _bisect_arc(L, M, p, c, d, lo, hi, om, tol):
+    """Largest reachable fraction in [lo, hi) of the arc c -> d (om rad long), to tol rad;
+    the point at fraction lo must be reachable and the one at hi not."""
     while (hi - lo) * om > tol:
         mid = 0.5 * (lo + hi)
         r = _slerp(c, d, mid)
@@ -176,6 +171,14 @@ def _toward(L, M, p, c, d, tol):
         else:
             hi = mid
     return _slerp(c, d, lo)
+
+
+@njit(cache=True, error_model="numpy")
+def _toward(L, M, p, c, d, tol):
+    """Reachable point nearest d on the arc from reachable c to d (bisection to tol rad)."""
+    if reachable(L, M, p[0], p[1], p[2], d[0], d[1], d[2]):
+        return d.copy()
+    return _bisect_arc(L, M, p, c, d, 0.0, 1.0, _angle(c, d), tol)
 
 
 @njit(cache=True, error_model="numpy")
@@ -191,16 +194,7 @@ def _slide(L, M, p, c, d, near_ang, tol):
     r = _slerp(c, d, f_near)
     if reachable(L, M, p[0], p[1], p[2], r[0], r[1], r[2]):
         return _toward(L, M, p, r, d, tol)
-    lo = 0.0
-    hi = f_near
-    while (hi - lo) * ang_c > tol:
-        mid = 0.5 * (lo + hi)
-        r = _slerp(c, d, mid)
-        if reachable(L, M, p[0], p[1], p[2], r[0], r[1], r[2]):
-            lo = mid
-        else:
-            hi = mid
-    return _slerp(c, d, lo)
+    return _bisect_arc(L, M, p, c, d, 0.0, f_near, ang_c, tol)
 
 
 @njit(cache=True, error_model="numpy")

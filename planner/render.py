@@ -48,7 +48,7 @@ def render_plan(result, scene, path, title: str | None = None, elev: float = 22.
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from env.render import object_mesh
+    from env.render import fit_axes, object_mesh
     from planner.plan import densify
 
     arm = result.arm
@@ -94,16 +94,7 @@ def render_plan(result, scene, path, title: str | None = None, elev: float = 22.
         ax.scatter(*p, color=color, s=10, label=label)
         pts_all.append(np.asarray(p)[None])
 
-    pts = np.vstack(pts_all)
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    c, r = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) + 0.01
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    fit_axes(ax, np.vstack(pts_all))
     ax.view_init(elev=elev, azim=azim)
     s = result.statistics
     ax.set_title(title or (f"{result.target_name or 'pose'}: {result.status}, level "

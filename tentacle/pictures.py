@@ -60,7 +60,7 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
     from matplotlib.lines import Line2D
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from env.render import object_mesh
+    from env.render import fit_axes, object_mesh
 
     fig = plt.figure(figsize=(w / _DPI, h / _DPI), dpi=_DPI)
     ax = fig.add_axes([0.0, 0.0, 0.78, 0.92], projection="3d")
@@ -126,16 +126,7 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
                   arrow_length_ratio=0.35, lw=1.5 if shown else 1.0)
         ax.scatter(*p, color=_TARGET, s=10 if shown else 5)
         pts.append(np.stack([p, p - L * d]))
-    allp = np.vstack(pts)
-    lo, hi = allp.min(axis=0), allp.max(axis=0)
-    c, r = 0.5 * (lo + hi), 0.5 * float(np.max(hi - lo)) + 0.01
-    ax.set_xlim(c[0] - r, c[0] + r)
-    ax.set_ylim(c[1] - r, c[1] + r)
-    ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.set_zlabel("z (m)")
+    fit_axes(ax, np.vstack(pts))
     ax.tick_params(labelsize=7)
     ax.view_init(elev=VIEWS[view][0], azim=VIEWS[view][1])
     handles, _ = ax.get_legend_handles_labels()
