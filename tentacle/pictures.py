@@ -119,6 +119,14 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
         P = content.world_points(plan.path[-1])
         _draw_arm(ax, P, _GOAL, label="goal")
         pts += [trace, P]
+    if content.model == "carved":
+        # the carved link shapes, at the goal (or the start without a solved plan)
+        q_show = plan.path[-1] if (plan is not None and plan.solved) else content.start
+        for (V, F), Tk in zip(content.link_geometry(), content.link_poses(q_show)):
+            W = V @ Tk[:3, :3].T + Tk[:3, 3]
+            ax.add_collection3d(Poly3DCollection(W[F], facecolor=(0.55, 0.35, 0.2, 0.35),
+                                                 edgecolor="none"))
+        legend.append(Line2D([], [], color=(0.55, 0.35, 0.2), lw=6, label="carved links"))
     for name, p, d in content.targets:
         shown = name == content.target_name
         L = 0.04 if shown else 0.03

@@ -47,6 +47,19 @@ def test_render_plan(tmp_path, plan_file):
     _assert_picture(out, (800, 600))
 
 
+def test_render_plan_with_carved_links(tmp_path, plan_file):
+    """--carved draws the carved link meshes (the picture gains their brown faces)."""
+    plain, carved = tmp_path / "plain.png", tmp_path / "carved.png"
+    assert main(["render", str(plan_file), "-o", str(plain), "--size", "640x480"]) == 0
+    assert main(["render", str(plan_file), "-o", str(carved), "--size", "640x480",
+                 "--carved"]) == 0
+    _assert_picture(carved, (640, 480))
+    a, b = _image(plain), _image(carved)
+    brown = (b[..., 0] > b[..., 2] + 0.08) & (b[..., 1] > b[..., 2])  # orange-brown pixels
+    brown_before = (a[..., 0] > a[..., 2] + 0.08) & (a[..., 1] > a[..., 2])
+    assert brown.sum() > brown_before.sum() + 200
+
+
 def test_ik_view_geometry_follows_the_paper():
     """Ranges lie along L beside it; every ghost reaches the pose with joint 4 on L."""
     c = content_mod.load(SCENE, target="t0")
