@@ -122,11 +122,14 @@ class IKResult:
     requested_position: np.ndarray
     requested_direction: np.ndarray
     range_table: np.ndarray
-    _ctx: _PoseContext | None = field(default=None, repr=False)
+    _arm: tuple | None = field(default=None, repr=False)  # (L, M, scale), shared
 
     @functools.cached_property
     def ranges(self) -> tuple:
-        ctx = self._ctx
+        if self.range_table.shape[0] == 0:
+            return ()
+        L, M, scale = self._arm
+        ctx = _PoseContext(L, M, scale, np.asarray(self.position) / scale, self.direction)
         return tuple(
             SolutionRange(int(r[0]), int(r[1]), int(r[2]), r[3], r[4], ctx)
             for r in self.range_table.tolist()

@@ -8,6 +8,7 @@ when there is none, the degraded pose of III-D (see ``ik.degrade``) with its ran
 from __future__ import annotations
 
 import functools
+import gc
 import logging
 import math
 
@@ -15,7 +16,7 @@ import numpy as np
 
 from ik import degrade, kernel
 from ik.arm import Arm
-from ik.result import IKResult, _PoseContext
+from ik.result import IKResult
 
 log = logging.getLogger(__name__)
 
@@ -76,15 +77,15 @@ def _angle(a, b) -> float:
 
 def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarray,
             d: np.ndarray, p_req: np.ndarray, d_req: np.ndarray) -> IKResult:
-    L, M, scale = _params(arm.lengths, arm.limits)
-    ctx = _PoseContext(L, M, scale, p_n, d)
+    arm_params = _params(arm.lengths, arm.limits)
+    scale = arm_params[2]
     table = rows.copy()
     table[:, 3:] *= scale
     if level == 5:  # the requested pose itself
-        return IKResult(5, Q, p_req, d_req, 0.0, 0.0, p_req, d_req, table, ctx)
+        return IKResult(5, Q, p_req, d_req, 0.0, 0.0, p_req, d_req, table, arm_params)
     p = p_n * scale
     return IKResult(level, Q, p, d, math.dist(p, p_req), _angle(d, d_req), p_req, d_req, table,
-                    ctx)
+                    arm_params)
 
 
 _NO_RANGES = np.zeros((0, kernel.RANGE_FIELDS))
@@ -171,6 +172,19 @@ def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[
     D = np.ascontiguousarray(D)
     results = []
     append = results.append
+    # Building N result objects (no reference cycles among them) would otherwise trigger
+    # the cyclic garbage collector over and over, each pass scanning all of them.
+    gc_was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        _fill(arm, P, D, Pn, L, M, scale, degrade_to, append)
+    finally:
+        if gc_was_enabled:
+            gc.enable()
+    return results
+
+
+def _fill(arm, P, D, Pn, L, M, scale, degrade_to, append) -> None:
     for c0 in range(0, P.shape[0], _CHUNK):
         c1 = min(c0 + _CHUNK, P.shape[0])
         out = np.empty((c1 - c0, kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
@@ -180,11 +194,11 @@ def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[
         if np.any(counts < 0):
             raise RuntimeError(f"more than {kernel.MAX_SOLUTIONS} solution ranges for one pose")
         out[:, : counts.max(initial=0), 3:] *= scale
+        arm_params = (L, M, scale)
         for k, n in enumerate(counts.tolist()):
             i = c0 + k
+            p, d = P[i], D[i]
             if n > 0:
-                append(IKResult(5, qout[k, :n], P[i], D[i], 0.0, 0.0, P[i], D[i], out[k, :n],
-                                _PoseContext(L, M, scale, Pn[i], D[i])))
+                append(IKResult(5, qout[k, :n], p, d, 0.0, 0.0, p, d, out[k, :n], arm_params))
             else:
-                append(solve(arm, P[i], D[i], degrade_to=degrade_to))
-    return results
+                append(solve(arm, p, d, degrade_to=degrade_to))
