@@ -15,6 +15,7 @@ millimetres (GJK stops early), so ``clearance`` uses the exact analytic distance
 
 from __future__ import annotations
 
+import abc
 import logging
 import math
 from dataclasses import dataclass
@@ -110,7 +111,7 @@ def _fcl_object_geometry(o):
     raise TypeError(f"unknown scene object type {type(o).__name__}")
 
 
-class _CheckerBase:
+class _CheckerBase(abc.ABC):
     """Shared set-up: link geometry, FCL objects, limits, counters and the public API."""
 
     def __init__(self, scene: Scene, arm, model: str = "capsules",
@@ -275,14 +276,17 @@ class _CheckerBase:
         return max(self._clearance(Q[0]), 0.0)
 
     # -- implemented by subclasses ---------------------------------------------------------
+    @abc.abstractmethod
     def _valid_many(self, Q) -> np.ndarray:
-        raise NotImplementedError
+        """(N,) validity of (N, 6) configurations (limits and collisions)."""
 
+    @abc.abstractmethod
     def _check_motions(self, Q0, Q1, fracs) -> np.ndarray:
-        raise NotImplementedError
+        """First invalid fraction per motion (NaN where valid), sampled at ``fracs``."""
 
+    @abc.abstractmethod
     def _collision_free(self, q) -> bool:
-        raise NotImplementedError
+        """True when (6,) ``q`` collides with nothing (limits not checked)."""
 
     # -- clearance (shared) ----------------------------------------------------------------
     def _clearance(self, q) -> float:
