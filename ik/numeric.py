@@ -40,6 +40,23 @@ def _residual(q, arm, p, d, scale):
     return np.concatenate([(pos - p) / scale, dirn - d])
 
 
+def converged_solutions(arm: Arm, p: np.ndarray, d: np.ndarray, starts,
+                        tol: float = 1e-9, xtol: float = 1e-15, max_nfev: int | None = 200):
+    """Yield ``(q, nfev)`` for each start in ``starts``: ``q`` (clipped to the limits) when
+    its bounded least-squares run reaches the pose within ``tol`` (metres / direction
+    norm), else None. ``xtol`` also sets ftol and gtol; ``max_nfev`` None is scipy's
+    default budget."""
+    lim = np.array(arm.limits)
+    scale = arm.reach_m
+    for x0 in starts:
+        sol = least_squares(_residual, x0, bounds=(-lim, lim), args=(arm, p, d, scale),
+                            xtol=xtol, ftol=xtol, gtol=xtol, max_nfev=max_nfev)
+        q = np.clip(sol.x, -lim, lim)
+        pos, dirn = arm.fk(q)
+        ok = np.linalg.norm(pos - p) <= tol and np.linalg.norm(dirn - d) <= tol
+        yield (q if ok else None), sol.nfev
+
+
 def solve_numeric(arm: Arm, position, direction, *, rng: np.random.Generator,
                   starts: int = 8, tol: float = 1e-9, stop_at_first: bool = False,
                   q0=None) -> NumericIKResult:
@@ -67,20 +84,13 @@ def solve_numeric(arm: Arm, position, direction, *, rng: np.random.Generator,
         raise ValueError("direction must be non-zero")
     d = d / n
     lim = np.array(arm.limits)
-    scale = arm.reach_m
     found: list[np.ndarray] = []
     evals = 0
     inits = [] if q0 is None else [np.clip(np.asarray(q0, dtype=float), -lim, lim)]
     inits += [rng.uniform(-lim, lim) for _ in range(starts)]
-    for x0 in inits:
-        sol = least_squares(_residual, x0, bounds=(-lim, lim), args=(arm, p, d, scale),
-                            xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=200)
-        evals += sol.nfev
-        q = sol.x
-        pos, dirn = arm.fk(q)
-        if np.linalg.norm(pos - p) > tol or np.linalg.norm(dirn - d) > tol:
-            continue
-        if not planar_self_collision_free(arm, q):
+    for q, nfev in converged_solutions(arm, p, d, inits, tol):
+        evals += nfev
+        if q is None or not planar_self_collision_free(arm, q):
             continue
         if all(np.linalg.norm(q - f) > 1e-6 for f in found):
             found.append(q)

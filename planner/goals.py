@@ -230,26 +230,18 @@ def numeric(ik_result, start, arm, checker, settings: PlanSettings,
     ``settings.numeric_attempts`` restarts. Converged but colliding solutions are listed
     as candidates.
     """
-    from scipy.optimize import least_squares
+    from ik.numeric import converged_solutions
 
     t0 = time.perf_counter()
     p_star = np.asarray(ik_result.position, dtype=float)
     d_star = np.asarray(ik_result.direction, dtype=float)
     m = np.asarray(arm.limits, dtype=float)
-    scale = float(arm.reach_m)
-
-    def residual(q):
-        p, d = arm.fk(q)
-        return np.concatenate([(p - p_star) / scale, d - d_star])
-
+    starts = (rng.uniform(-m, m) for _ in range(settings.numeric_attempts))
     cands = []
-    for _ in range(settings.numeric_attempts):
-        q0 = rng.uniform(-m, m)
-        sol = least_squares(residual, q0, bounds=(-m, m), xtol=1e-12, ftol=1e-12, gtol=1e-12)
-        q = np.clip(sol.x, -m, m)
-        p, d = arm.fk(q)
-        if (np.linalg.norm(p - p_star) > POSE_TOLERANCE_M
-                or np.linalg.norm(d - d_star) > DIRECTION_TOLERANCE):
+    for q, _ in converged_solutions(arm, p_star, d_star, starts,
+                                    tol=min(POSE_TOLERANCE_M, DIRECTION_TOLERANCE), xtol=1e-12,
+                                    max_nfev=None):
+        if q is None:
             continue
         reason = _reasons(q[None, :], arm, checker)[0]
         cands.append(GoalCandidate(q, "numeric", None, reason is None, reason is None, reason))
