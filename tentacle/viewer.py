@@ -9,6 +9,7 @@ web client from the installed package, so nothing is fetched from the network.
 from __future__ import annotations
 
 import logging
+import math
 import threading
 import time
 
@@ -289,3 +290,66 @@ class Viewer:
         if self._player is not None:
             self._player.join(timeout=2.0)
         self.server.stop()
+
+
+class TrackView:
+    """Live view of the handheld tracking loop (``tentacle track --view``).
+
+    The scene and the target as in :class:`Viewer`, plus the arm where the loop commands
+    it on the moving base, the base frame, and, whenever the IK level is below 5, the
+    guidance arrow from the base: the way and distance the user should move it. Feed it
+    each cycle's record with :meth:`update`; it draws at most ``max_rate_hz``.
+    """
+
+    def __init__(self, content: Content, motion, host: str = "127.0.0.1", port: int = 8080,
+                 max_rate_hz: float = 30.0):
+        self.viewer = Viewer(content, host=host, port=port)
+        self.url = self.viewer.url
+        self._motion = motion
+        self._period = 1.0 / max_rate_hz
+        self._last = -math.inf
+        sc = self.viewer.server.scene
+        self.viewer.start_arm.set_visible(False)
+        self._arm = _ArmNodes(sc, content, "/track/arm", _GOAL_RGB)
+        self._base = sc.add_frame("/track/base", axes_length=0.03, axes_radius=0.0015)
+        self._guide = None
+        self._status = self.viewer.server.gui.add_markdown("tracking: waiting for the loop")
+
+    def update(self, record) -> None:
+        """Show one cycle (a ``driver.tracking.RECORD_DTYPE`` record)."""
+        t = float(record["time_s"])
+        if t - self._last < self._period:
+            return
+        self._last = t
+        c = self.viewer.content
+        T = self._motion.pose(t)
+        from env import link_transforms
+
+        poses = T @ link_transforms(c.arm, np.asarray(record["q"], float))
+        for h, Tk in zip(self._arm.handles, poses):
+            h.position = Tk[:3, 3]
+            h.wxyz = _wxyz(Tk[:3, :3])
+        self._base.position = T[:3, 3]
+        self._base.wxyz = _wxyz(T[:3, :3])
+        level = int(record["level"])
+        g = np.asarray(record["guidance_m"], float)
+        dist = float(np.linalg.norm(g))
+        sc = self.viewer.server.scene
+        if self._guide is not None:
+            self._guide.remove()
+            self._guide = None
+        if level < 5 and dist > 0:
+            self._guide = sc.add_arrows("/track/guidance", np.array([[T[:3, 3], T[:3, 3] + g]]),
+                                        (230, 120, 0), shaft_radius=0.002, head_radius=0.006,
+                                        head_length=0.012)
+            self._status.content = (f"t = {t:.2f} s, **level {level}**: move the base "
+                                    f"{100 * dist:.1f} cm along the orange arrow")
+        else:
+            err = 1e3 * float(record["position_error_m"])
+            self._status.content = f"t = {t:.2f} s, level {level}, tool error {err:.1f} mm"
+
+    def node_names(self) -> list[str]:
+        return self.viewer.node_names()
+
+    def close(self) -> None:
+        self.viewer.close()

@@ -29,6 +29,10 @@ def register(subparsers) -> None:
     p.add_argument("--no-collisions", action="store_true", help="do not check the targets for collisions")
     p.add_argument("--out", default=None, help="write every cycle's record to this CSV")
     p.add_argument("--png", default=None, help="plot the error, the level and the guidance over time")
+    p.add_argument("--view", type=int, default=None, metavar="PORT",
+                   help="show the loop live in the web viewer on this port (paced to real time); "
+                        "the guidance is an orange arrow from the base")
+    p.add_argument("--host", default="127.0.0.1", help="viewer address to bind (default 127.0.0.1)")
     p.set_defaults(func=run)
 
 
@@ -110,7 +114,33 @@ def run(args) -> int:
         else:
             print(f"t = {t:6.2f} s  level {rec['level']}: searching where to move")
 
-    kwargs = dict(duration_s=duration, rate_hz=args.rate, settings=settings, on_cycle=show)
+    on_cycle = show
+    live = None
+    if args.view is not None:
+        import time
+
+        from tentacle import content as content_mod
+        from tentacle.viewer import TrackView
+
+        if not 0 < args.view < 65536:
+            raise ValueError(f"--view must be a port in 1..65535, got {args.view}")
+        live = TrackView(content_mod.load(args.scene, target=args.target), motion,
+                         host=args.host, port=args.view)
+        print(f"live view at {live.url}", flush=True)
+        wall0 = [None]
+
+        def on_cycle(rec) -> None:
+            show(rec)
+            live.update(rec)
+            if args.port is None:  # simulated time: pace it so the view is watchable
+                t = float(rec["time_s"]) - motion.start_s
+                if wall0[0] is None:
+                    wall0[0] = time.perf_counter()
+                lag = wall0[0] + t - time.perf_counter()
+                if lag > 0:
+                    time.sleep(lag)
+
+    kwargs = dict(duration_s=duration, rate_hz=args.rate, settings=settings, on_cycle=on_cycle)
     try:
         if args.port is None:
             result = track(scene, target, motion, **kwargs)
@@ -128,6 +158,9 @@ def run(args) -> int:
     except DriverError as exc:
         print(f"tentacle track: stopped: {exc}")
         return 2
+    finally:
+        if live is not None:
+            live.close()
     s = result.summary
     mode = "real time on the servos" if result.realtime else "simulated time"
     print(f"tracked {s.duration_s:.2f} s at {result.rate_hz:g} Hz ({s.n_cycles} cycles, {mode}"
