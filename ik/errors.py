@@ -1,5 +1,5 @@
-"""The toolkit's exception base. Bad input raises ``ValueError`` or a ``TentacleError``."""
+"""Re-export of the toolkit's root error for ``ik`` (it lives in ``core.errors``)."""
 
+from core.errors import TentacleError
 
-class TentacleError(Exception):
-    """Base of the toolkit's own errors (``SceneError``, ``DriverError``, ...)."""
+__all__ = ["TentacleError"]
