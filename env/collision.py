@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.motion import motion_fractions  # the one edge-sampling rule (re-exported)
 from env.broadphase import ObjectBounds, scene_candidates, self_candidates
 from env.geometry import (
     point_segment_distance,
@@ -63,19 +64,6 @@ class CheckerStats:
     motions_checked: int = 0
     fcl_calls: int = 0
     pairs_skipped: int = 0
-
-
-def motion_fractions(q0, q1, resolution: float) -> np.ndarray:
-    """Fractions ``s`` in [0, 1] at which a straight motion ``q0 -> q1`` is sampled.
-
-    The samples are evenly spaced so that no joint moves more than ``resolution``
-    radians between two of them; both ends are included.
-    """
-    if not (resolution > 0.0 and math.isfinite(resolution)):
-        raise ValueError(f"resolution must be a positive angle in radians, got {resolution!r}")
-    span = float(np.max(np.abs(np.asarray(q1, float) - np.asarray(q0, float))))
-    n = max(1, int(math.ceil(span / resolution - 1e-12)))
-    return np.arange(n + 1) / n
 
 
 def _check_q(q, what="q") -> tuple[np.ndarray, bool]:

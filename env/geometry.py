@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from core.frames import apply_transform  # noqa: F401  (the one point transform, re-exported)
 from env.tolerances import PARALLEL_EPS
 
 
@@ -90,13 +91,6 @@ def invert_transform(T) -> np.ndarray:
     Ti[..., :3, 3] = -np.einsum("...ij,...j->...i", Rt, t)
     Ti[..., 3, 3] = 1.0
     return Ti
-
-
-def apply_transform(T, points) -> np.ndarray:
-    """Map (..., 3) points by a (4, 4) transform."""
-    T = np.asarray(T, dtype=float)
-    points = _vec3(points, "points")
-    return points @ T[:3, :3].T + T[:3, 3]
 
 
 def point_segment_distance(p, a, b) -> np.ndarray:
