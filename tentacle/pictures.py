@@ -11,7 +11,9 @@ import logging
 
 import numpy as np
 
-from tentacle.content import LEVEL_TEXT, Content, branch_color, branch_label
+from tentacle.branches import branch_color, branch_label
+from tentacle.content import Content
+from tentacle.ikview import LEVEL_TEXT
 
 log = logging.getLogger(__name__)
 

@@ -9,7 +9,7 @@ import pytest
 
 from tentacle import content as content_mod
 from tentacle.cli import main
-from tests.viewer.conftest import SCENE
+from tests.tentacle.conftest import SCENE
 
 
 def _image(path) -> np.ndarray:
@@ -84,10 +84,10 @@ def test_ik_view_geometry_follows_the_paper():
 
 
 def test_distinct_branch_colours():
-    from tentacle.content import _BRANCH_COLORS, branch_color
+    from tentacle.branches import BRANCH_COLORS, branch_color
 
-    assert len(set(_BRANCH_COLORS.values())) == 8
-    assert branch_color((1, -1, 1)) == _BRANCH_COLORS[(1, -1, 1)]
+    assert len(set(BRANCH_COLORS.values())) == 8
+    assert branch_color((1, -1, 1)) == BRANCH_COLORS[(1, -1, 1)]
 
 
 @pytest.mark.parametrize("make, message", [

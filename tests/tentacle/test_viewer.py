@@ -9,11 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-pytest.importorskip("viser")
-
-from tentacle import content as content_mod  # noqa: E402
-from tentacle.viewer import Viewer  # noqa: E402
-from tests.viewer.cdp import free_port  # noqa: E402
+from tentacle import content as content_mod
+from tentacle.viewer import Viewer
+from tests.tentacle.cdp import free_port
 
 CHROMIUM = Path("/usr/bin/chromium")
 
@@ -79,7 +77,7 @@ def test_time_slider_moves_the_arm_along_the_trajectory(viewer):
 
 
 def test_scene_without_plan_has_no_playback(tmp_path):
-    from tests.viewer.conftest import SCENE
+    from tests.tentacle.conftest import SCENE
 
     v = Viewer(content_mod.load(SCENE, target="t1"), port=free_port())
     try:
@@ -106,7 +104,7 @@ def _drawn_fraction(shot) -> tuple[float, np.ndarray]:
                     "/usr/bin/chromium (apt-get install chromium); the browser smoke test "
                     "needs it")
 def test_page_renders_in_headless_chromium(viewer, tmp_path):
-    from tests.viewer.cdp import chromium_page
+    from tests.tentacle.cdp import chromium_page
 
     c = viewer.content
     labels = [f"IK of {c.target_name}", "time (s)", "play / pause", "show ghosts and ranges",

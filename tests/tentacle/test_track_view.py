@@ -5,16 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("viser")
-
-import env  # noqa: E402
-from driver import synthetic_hand_motion  # noqa: E402
-from driver.tracking import RECORD_DTYPE  # noqa: E402
-from tentacle import content as content_mod  # noqa: E402
-from tentacle.cli import main  # noqa: E402
-from tentacle.viewer import TrackView  # noqa: E402
-from tests.viewer.cdp import free_port  # noqa: E402
-from tests.viewer.conftest import SCENE  # noqa: E402
+import env
+from driver import synthetic_hand_motion
+from driver.tracking import RECORD_DTYPE
+from tentacle import content as content_mod
+from tentacle.cli import main
+from tentacle.viewer import TrackView
+from tests.tentacle.cdp import free_port
+from tests.tentacle.conftest import SCENE
 
 
 def test_track_view_shows_the_arm_and_the_guidance_arrow():
