@@ -22,11 +22,13 @@ import numpy as np
 import ruckig
 
 import ik
+from core.frames import angle_between, horizontal, pose_base_from_world
 from driver.errors import DriverError
 from driver.guidance import GuidanceSettings, GuidanceTracker
 from driver.handmotion import BaseMotion
 from driver.limits import JointLimits
 from driver.transmission import Transmission, ticks_from_angle
+from ik.branches import branch_of  # noqa: F401  (re-exported by driver)
 
 log = logging.getLogger(__name__)
 
@@ -216,42 +218,6 @@ class TrackingResult:
 
 # -- configurations, branches and the moving base -----------------------------------------
 
-def _horizontal(p, d) -> np.ndarray:
-    """Unit horizontal direction h of the IK's line L (as ik.kernel.horizontal)."""
-    n = math.hypot(d[0], d[1])
-    if n > 1e-12:
-        return np.array([d[0] / n, d[1] / n])
-    n = math.hypot(p[0], p[1])
-    if n > 1e-12:
-        return np.array([p[0] / n, p[1] / n])
-    return np.array([1.0, 0.0])
-
-
-def branch_of(arm, q, position, direction) -> tuple[tuple[int, int, int], float]:
-    """The branch of ``q`` with respect to a pose, and its range parameter.
-
-    Parameters
-    ----------
-    arm : ik.Arm
-    q : (6,) float, radians
-    position, direction : (3,) float, the pose in the base frame (metres, unit)
-
-    Returns
-    -------
-    branch : (l3_sign, base_elbow, tip_elbow), as ``ik.SolutionRange.branch``
-    s : float, metres, the position of joint 4 along L from the target's foot, positive
-        along l3 (``SolutionRange.at(s)`` gives back ``q`` when ``q`` is on that range)
-    """
-    q = np.asarray(q, dtype=float)
-    h = _horizontal(position, direction)
-    psi = q[0] + q[1] + q[2]
-    u = np.array([math.cos(psi), math.sin(psi)])
-    sign = 1 if float(u @ h) >= 0.0 else -1
-    j4 = arm.joint_points(q)[4]
-    s = float((j4[:2] - np.asarray(position, float)[:2]) @ (sign * h))
-    return (sign, 1 if q[1] > 0.0 else -1, 1 if q[4] > 0.0 else -1), s
-
-
 class _MovedBaseChecker:
     """Checks configurations with the base at a given pose, with one checker built once
     (building one costs the FCL objects of the whole scene)."""
@@ -274,7 +240,7 @@ def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):
     if result.level == 2 or not result.ranges:
         return [(result.solutions[0], (0, 0, 0))], False
     p, d = result.position, result.direction
-    h = _horizontal(p, d)
+    h = horizontal(p, d)
     j4 = arm.joint_points(q_prev)[4]
     along = float((j4[:2] - p[:2]) @ h)
     same, other = [], []
@@ -320,14 +286,6 @@ def _joint_nearest(r, s0: float, q_prev, n: int = 17) -> np.ndarray:
     return Q2[k2] if np.sum((Q2[k2] - q_prev) ** 2) < np.sum((Q[k] - q_prev) ** 2) else Q[k]
 
 
-def _angle(a, b) -> float:
-    """Angle between unit vectors, radians (atan2 form, accurate near 0 and pi)."""
-    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
-    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
-    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
-
-
 # -- the loop ------------------------------------------------------------------------------
 
 class _Loop:
@@ -370,7 +328,7 @@ class _Loop:
             r3 = ik.solve(self.arm, p, d3, degrade_to=5)
             if r3.level == 5:
                 self.level3_age += 1
-                return r3, 3, _angle(d3, d), True
+                return r3, 3, angle_between(d3, d), True
         r = ik.solve(self.arm, p, d, degrade_to=s.degrade_to, warm_start=self.prev_result)
         self.level3_dir_world = R @ r.direction if r.level == 3 else None
         self.level3_age = 1
@@ -381,8 +339,7 @@ class _Loop:
         cpu_start = time.thread_time()
         T = self.motion.pose(t)
         R, b = T[:3, :3], T[:3, 3]
-        p = R.T @ (self.p_world - b)
-        d = R.T @ self.d_world
+        p, d = pose_base_from_world(T, self.p_world, self.d_world)
         result, level, ik_dir_err, reused = self._solve(p, d, R)
         if not reused:
             self.prev_result = result
@@ -452,7 +409,7 @@ class _Loop:
         rec["time_s"] = t
         rec["level"] = level
         rec["position_error_m"] = float(np.linalg.norm(p_cmd - p))
-        rec["direction_error_rad"] = _angle(d_cmd, d)
+        rec["direction_error_rad"] = angle_between(d_cmd, d)
         rec["ik_position_error_m"] = result.position_error
         rec["ik_direction_error_rad"] = ik_dir_err
         rec["q"], rec["qd"], rec["qdd"], rec["q_target"] = q_cmd, qd, qdd, q_t

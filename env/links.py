@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.arm import Arm, _as_q
+from ik.arm import Arm, as_configurations
 
 N_LINKS = 7
 LINK_NAMES = tuple(f"l{k}" for k in range(N_LINKS))
@@ -95,7 +95,7 @@ def link_transforms(arm: Arm, q) -> np.ndarray:
         k <= 3 the z axis is the base +z; for k >= 4 it is ``u x z`` (the axis of
         joints 4-6, about which a positive angle raises the tip), with y = z x x.
     """
-    Q, single = _as_q(q)
+    Q, single = as_configurations(q)
     T = np.empty((Q.shape[0], N_LINKS, 4, 4))
     _link_frames(np.asarray(arm.lengths, dtype=float), np.ascontiguousarray(Q), T)
     return T[0] if single else T

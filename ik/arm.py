@@ -23,14 +23,30 @@ DEFAULT_LENGTHS_M = (0.05,) * 7
 DEFAULT_LIMITS_DEG = (135.0, 150.0, 135.0, 125.0, 150.0, 150.0)
 
 
-def _as_q(q) -> tuple[np.ndarray, bool]:
-    """Return ``q`` as a (N, 6) float array and whether the input was a single (6,)."""
+def as_configurations(q, what: str = "q") -> tuple[np.ndarray, bool]:
+    """One configuration or a batch, as a batch.
+
+    Parameters
+    ----------
+    q : (6,) or (N, 6) float, radians
+    what : the name used in the error
+
+    Returns
+    -------
+    Q : (N, 6) float (a view of ``q`` when it is already float)
+    single : bool, whether ``q`` was one (6,) configuration
+
+    Raises
+    ------
+    ValueError
+        Any other shape, naming ``what`` and the shape received.
+    """
     arr = np.asarray(q, dtype=float)
     if arr.ndim == 1 and arr.shape[0] == 6:
         return arr[None, :], True
     if arr.ndim == 2 and arr.shape[1] == 6:
         return arr, False
-    raise ValueError(f"q must have shape (6,) or (N, 6), got {arr.shape}")
+    raise ValueError(f"{what} must have shape (6,) or (N, 6), got {arr.shape}")
 
 
 @dataclass(frozen=True)
@@ -88,7 +104,7 @@ class Arm:
 
     def within_limits(self, q, tol: float = 0.0) -> np.ndarray | bool:
         """True where every joint satisfies ``|q_i| <= m_i + tol``."""
-        Q, single = _as_q(q)
+        Q, single = as_configurations(q)
         ok = np.all(np.abs(Q) <= self.limits_array + tol, axis=1)
         return bool(ok[0]) if single else ok
 
@@ -103,7 +119,7 @@ class Arm:
         -------
         points : (8, 3) or (N, 8, 3) float, metres, base frame
         """
-        Q, single = _as_q(q)
+        Q, single = as_configurations(q)
         a = self.lengths
         n = Q.shape[0]
         pts = np.zeros((n, 8, 3))
@@ -134,7 +150,7 @@ class Arm:
         position : (3,) or (N, 3) float, metres
         direction : (3,) or (N, 3) float, unit
         """
-        Q, single = _as_q(q)
+        Q, single = as_configurations(q)
         pts = self.joint_points(Q)
         psi = Q[:, 0] + Q[:, 1] + Q[:, 2]
         phi6 = Q[:, 3] + Q[:, 4] + Q[:, 5]

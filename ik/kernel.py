@@ -27,7 +27,8 @@ RANGE_FIELDS = 5  # l3_sign, base_elbow, tip_elbow, s_min, s_max
 
 @njit(cache=True, error_model="numpy")
 def horizontal(px, py, dx, dy):
-    """Unit horizontal direction h of L (see module docstring)."""
+    """Unit horizontal direction h of L: the compiled copy of ``core.frames.horizontal``
+    (the two are tested to agree in tests/core/test_frames.py)."""
     n = math.hypot(dx, dy)
     if n > 1e-12:
         return dx / n, dy / n

@@ -14,6 +14,7 @@ import math
 
 import numpy as np
 
+from core.frames import angle_between
 from ik import degrade, kernel
 from ik.arm import Arm
 from ik.result import IKResult
@@ -67,14 +68,6 @@ def _check_batch(positions, directions) -> tuple[np.ndarray, np.ndarray]:
     return P, D / n[:, None]
 
 
-def _angle(a, b) -> float:
-    """Angle between unit vectors (atan2 form: accurate for small and large angles)."""
-    ax, ay, az = float(a[0]), float(a[1]), float(a[2])
-    bx, by, bz = float(b[0]), float(b[1]), float(b[2])
-    cx, cy, cz = ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
-    return math.atan2(math.sqrt(cx * cx + cy * cy + cz * cz), ax * bx + ay * by + az * bz)
-
-
 def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarray,
             d: np.ndarray, p_req: np.ndarray, d_req: np.ndarray) -> IKResult:
     arm_params = _params(arm.lengths, arm.limits)
@@ -84,7 +77,7 @@ def _result(arm: Arm, level: int, rows: np.ndarray, Q: np.ndarray, p_n: np.ndarr
     if level == 5:  # the requested pose itself
         return IKResult(5, Q, p_req, d_req, 0.0, 0.0, p_req, d_req, table, arm_params)
     p = p_n * scale
-    return IKResult(level, Q, p, d, math.dist(p, p_req), _angle(d, d_req), p_req, d_req, table,
+    return IKResult(level, Q, p, d, math.dist(p, p_req), angle_between(d, d_req), p_req, d_req, table,
                     arm_params)
 
 
@@ -156,7 +149,7 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
     q = degrade.level2(np.array(arm.lengths), M, p)
     pos, dirn = arm.fk(q)
     return IKResult(2, q[None, :], pos, dirn, float(np.linalg.norm(pos - p)),
-                    _angle(dirn, d), p, d, _NO_RANGES)
+                    angle_between(dirn, d), p, d, _NO_RANGES)
 
 
 def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[IKResult]:

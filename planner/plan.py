@@ -7,14 +7,18 @@ in joint space with batched edge checks, simplifies, and the result is re-checke
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from core.frames import pose_base_from_world, rotate, world_from_base
+from core.motion import densify  # noqa: F401  (the one edge-sampling rule; planner exports it)
 from planner import goals as goals_mod
 from planner.settings import (
     DIRECTION_TOLERANCE,
@@ -210,42 +214,12 @@ def _path_length(Q: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(Q, axis=0), axis=1))) if len(Q) > 1 else 0.0
 
 
-def densify(Q: np.ndarray, resolution_rad: float) -> np.ndarray:
-    """Configurations along the polyline ``Q`` (K, 6), no joint stepping more than the resolution.
-
-    Returns
-    -------
-    (M, 6) float, radians: every waypoint and the interpolated states between them.
-    """
-    Q = np.asarray(Q, dtype=float)
-    if len(Q) < 2:
-        return Q.copy()
-    out = [Q[:1]]
-    for a, b in zip(Q[:-1], Q[1:]):
-        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / resolution_rad)))
-        t = np.arange(1, n + 1)[:, None] / n
-        out.append(a + (b - a) * t)
-    return np.concatenate(out)
-
-
 def path_is_valid(Q: np.ndarray, arm, checker, resolution_rad: float) -> bool:
     """Within limits and collision-free at every state of ``densify(Q, resolution_rad)``."""
     D = densify(Q, resolution_rad)
     if not np.all(arm.within_limits(D, tol=LIMIT_SLACK_RAD)):
         return False
     return bool(np.all(checker.is_valid_many(D)))
-
-
-def _collision_count(checker) -> int | None:
-    """Configurations the checker has checked so far, if it counts them."""
-    stats = getattr(checker, "stats", None)
-    if stats is None:
-        return None
-    for name in ("states_checked", "configurations", "states"):
-        v = stats.get(name) if isinstance(stats, dict) else getattr(stats, name, None)
-        if isinstance(v, (int, np.integer)):
-            return int(v)
-    return None
 
 
 # ---------------------------------------------------------------------------------------
@@ -274,7 +248,9 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     strategy : str
         A goal-selection strategy by name (``planner.STRATEGIES``).
     time_limit_s : float, seconds
-        Budget of OMPL's solve (overrides ``settings.time_limit_s``).
+        Wall-clock budget of OMPL's ``solve``. Optimising planners use all of it unless
+        ``settings.stop_at_first_solution``; IK, goal selection and simplification are extra
+        and reported separately.
     rng : np.random.Generator, optional
         Source of every random draw (OMPL's seed, goal sampling, numeric restarts).
         Default a fresh unseeded generator.
@@ -297,22 +273,78 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     Raises
     ------
     ValueError
-        Unknown planner, strategy or parameter; malformed start or target.
+        Unknown planner, strategy or parameter; malformed start, target or time limit.
 
     Notes
     -----
     Not thread-safe: OMPL's seed generator and log handler are process-wide.
     """
     t_total = time.perf_counter()
+    q = _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, checker,
+               model, settings, planner_params)
+    run = _Run(q, t_total, _solve_ik(q))
+    if not q.arm.within_limits(q.start):
+        return run.finish(PlanStatus.INVALID_START, "start configuration is outside the joint limits")
+    if not q.checker.is_valid(q.start):
+        return run.finish(PlanStatus.INVALID_START, "start configuration is in collision")
+    selection = _select_goals(q, run)
+    if not selection.has_goal:
+        n = len(selection.candidates)
+        return run.finish(PlanStatus.NO_GOAL,
+                          f"no valid goal configuration for the target (level {run.ikr.level}, "
+                          f"{n} candidate{'s' * (n != 1)}, {selection.goals_valid} valid, "
+                          f"strategy {strategy})", candidates=selection.candidates)
+    exact, raw, path = _search(q, selection, run)
+    if not exact:
+        return run.finish(PlanStatus.TIMEOUT,
+                          f"{planner} found no path within {q.time_limit_s:g} s "
+                          f"({run.stats['planner_status'] or 'no status'})",
+                          candidates=selection.candidates)
+    ok, path, raw = _recheck(q, run, path, raw)
+    if not ok:
+        return run.finish(PlanStatus.INVALID_PATH,
+                          f"the planned path fails the dense re-check at "
+                          f"{q.settings.dense_resolution_rad:g} rad",
+                          path_raw=raw, candidates=selection.candidates)
+    return run.finish(PlanStatus.SOLVED, "", path=path, path_raw=raw, goal=path[-1].copy(),
+                      candidates=selection.candidates)
+
+
+@dataclass(frozen=True, eq=False)
+class _Query:
+    """One ``plan()`` call's inputs, checked and completed with their defaults."""
+
+    planner: str
+    strategy: str
+    spec: Any
+    choose: Any
+    time_limit_s: float
+    settings: PlanSettings
+    rng: np.random.Generator
+    arm: Any
+    checker: Any
+    model: str
+    target_name: str | None
+    p_world: np.ndarray
+    d_world: np.ndarray
+    start: np.ndarray
+    T_world_base: np.ndarray
+
+
+def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, checker, model,
+           settings, planner_params) -> _Query:
+    """Check the inputs of ``plan()`` and fill in the defaults (one ValueError per fault)."""
     import ik
 
     from planner import ompl_setup as om
 
     settings = settings or PlanSettings()
-    overrides: dict[str, Any] = {"time_limit_s": time_limit_s}
     if planner_params is not None:
-        overrides["planner_params"] = {**dict(settings.planner_params), **planner_params}
-    settings = PlanSettings(**{**settings.__dict__, **overrides})
+        settings = dataclasses.replace(
+            settings, planner_params={**dict(settings.planner_params), **planner_params})
+    if not isinstance(time_limit_s, (int, float)) or isinstance(time_limit_s, bool) \
+            or not math.isfinite(time_limit_s) or time_limit_s <= 0:
+        raise ValueError(f"time_limit_s must be a positive finite number, got {time_limit_s!r}")
     spec = om.planner_spec(planner)
     choose = goals_mod.strategy(strategy)
     rng = np.random.default_rng() if rng is None else rng
@@ -321,25 +353,35 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     arm = ik.Arm() if arm is None else arm
     target_name, p_world, d_world = _resolve_target(scene, target)
     start = _vec(scene.start if start is None else start, 6, "start")
-    T = np.asarray(scene.T_world_base, dtype=float)
-    R, t = T[:3, :3], T[:3, 3]
     if checker is None:
         import env
 
         checker = env.CollisionChecker(scene, arm, model=model)
-    model = getattr(checker, "model", model)
+    return _Query(planner, strategy, spec, choose, float(time_limit_s), settings, rng, arm,
+                  checker, str(getattr(checker, "model", model)), target_name, p_world, d_world,
+                  start, np.asarray(scene.T_world_base, dtype=float))
 
-    # -- IK in the base frame ----------------------------------------------------------
+
+def _solve_ik(q: _Query):
+    """The IK of the target in the base frame, and the seconds it took."""
+    import ik
+
     t0 = time.perf_counter()
-    ikr = ik.solve(arm, R.T @ (p_world - t), R.T @ d_world)
-    ik_time = time.perf_counter() - t0
-    achieved_p = R @ np.asarray(ikr.position) + t
-    achieved_d = R @ np.asarray(ikr.direction)
+    ikr = ik.solve(q.arm, *pose_base_from_world(q.T_world_base, q.p_world, q.d_world))
+    return ikr, time.perf_counter() - t0
 
-    stats: dict[str, Any] = {"ik_time_s": ik_time}
 
-    def finish(status, reason, path=None, path_raw=None, goal=None, candidates=()):
-        stats["total_time_s"] = time.perf_counter() - t_total
+class _Run:
+    """The statistics of one ``plan()`` call as they accrue, and the result it ends with."""
+
+    def __init__(self, q: _Query, t_total: float, ik_solution):
+        self.q, self.t_total = q, t_total
+        self.ikr, ik_time = ik_solution
+        self.stats: dict[str, Any] = {"ik_time_s": ik_time}
+
+    def finish(self, status, reason, path=None, path_raw=None, goal=None, candidates=()):
+        q, stats = self.q, self.stats
+        stats["total_time_s"] = time.perf_counter() - self.t_total
         path = np.zeros((0, 6)) if path is None else path
         path_raw = np.zeros((0, 6)) if path_raw is None else path_raw
         stats.setdefault("path_length_raw_rad", _path_length(path_raw))
@@ -347,124 +389,139 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
         stats["path_length_rad"] = _path_length(path)
         stats["path_states"] = int(len(path))
         if reason:
-            log.info("plan %s/%s: %s: %s", planner, strategy, status, reason)
+            log.info("plan %s/%s: %s: %s", q.planner, q.strategy, status, reason)
         return PlanResult(
-            status=status, reason=reason, path=path, path_raw=path_raw, start=start,
-            goal=np.full(6, np.nan) if goal is None else goal, level=int(ikr.level),
-            target_name=target_name, target_position=p_world, target_direction=d_world,
-            achieved_position=achieved_p, achieved_direction=achieved_d,
+            status=status, reason=reason, path=path, path_raw=path_raw, start=q.start,
+            goal=np.full(6, np.nan) if goal is None else goal, level=int(self.ikr.level),
+            target_name=q.target_name, target_position=q.p_world, target_direction=q.d_world,
+            achieved_position=world_from_base(q.T_world_base, self.ikr.position),
+            achieved_direction=rotate(q.T_world_base, self.ikr.direction),
             candidates=tuple(candidates), statistics=PlanStatistics(**stats),
-            planner=planner, strategy=strategy, model=str(model), arm=arm,
-            T_world_base=T, ik_result=ikr)
+            planner=q.planner, strategy=q.strategy, model=q.model, arm=q.arm,
+            T_world_base=q.T_world_base, ik_result=self.ikr)
 
-    # -- start ---------------------------------------------------------------------------
-    if not arm.within_limits(start):
-        return finish(PlanStatus.INVALID_START, "start configuration is outside the joint limits")
-    if not checker.is_valid(start):
-        return finish(PlanStatus.INVALID_START, "start configuration is in collision")
 
-    # -- goals ---------------------------------------------------------------------------
-    selection = choose(ikr, start, arm, checker, settings, rng)
-    stats.update(goal_time_s=selection.time_s, goals_offered=selection.goals_offered,
-                 goals_valid=selection.goals_valid)
-    if not selection.has_goal:
-        n = len(selection.candidates)
-        return finish(PlanStatus.NO_GOAL,
-                      f"no valid goal configuration for the target (level {ikr.level}, "
-                      f"{n} candidate{'s' * (n != 1)}, {selection.goals_valid} valid, "
-                      f"strategy {strategy})", candidates=selection.candidates)
+def _select_goals(q: _Query, run: _Run):
+    """The strategy's goal candidates and what it offers the planner."""
+    selection = q.choose(run.ikr, q.start, q.arm, q.checker, q.settings, q.rng)
+    run.stats.update(goal_time_s=selection.time_s, goals_offered=selection.goals_offered,
+                     goals_valid=selection.goals_valid)
+    return selection
 
-    # -- OMPL ----------------------------------------------------------------------------
-    ompl_seed = int(rng.integers(1, 2**31 - 1))
-    stats["ompl_seed"] = ompl_seed
-    count0 = _collision_count(checker)
+
+def _search(q: _Query, selection, run: _Run):
+    """OMPL: set up, solve within the time limit, simplify. Returns (exact, raw, path), the
+    paths start first, or (False, None, None)."""
+    from planner import ompl_setup as om
+
+    ompl_seed = int(q.rng.integers(1, 2**31 - 1))
+    run.stats["ompl_seed"] = ompl_seed
+    checked0 = q.checker.stats.states_checked
     with om.ompl_log():
         om.seed_ompl(ompl_seed)
-        problem = om.joint_problem(arm.limits_array, checker.is_valid, checker.check_motion,
-                                   settings.resolution_rad, settings.edge_validity)
-        region = selection.sampler is not None and spec.goal_region
-        if region:
-            goal = om.SampledGoalRegion(problem.si, selection.sampler, problem.counters)
-        elif selection.sampler is not None:
-            goal_Q = selection.sampler.materialise(settings.materialised_per_range)
-        else:
-            goal_Q = selection.states
-        if spec.single_goal and not region and len(goal_Q) > 1:
-            log.warning("%s hangs with several goals in this OMPL; offering the first of %d",
-                        planner, len(goal_Q))
-            goal_Q = goal_Q[:1]
-            stats["goals_offered"] = 1
-        if spec.reverse_query and not region:  # goals as start states, the start as goal
-            for q in goal_Q:
-                problem.pdef.addStartState(problem.state(q))
-            goal = om.goal_states(problem.si, start[None, :])
-        else:
-            problem.pdef.addStartState(problem.state(start))
-            if not region:
-                goal = om.goal_states(problem.si, goal_Q)
-        problem.pdef.setGoal(goal)
-        if spec.optimizing:
-            problem.pdef.setOptimizationObjective(om.path_length_objective(problem.si))
-        ompl_planner = om.make_planner(problem, spec, dict(settings.planner_params))
-
-        t0 = time.perf_counter()
-        if spec.optimizing and settings.stop_at_first_solution:
-            status = ompl_planner.solve(om.first_solution_condition(problem.pdef,
-                                                                    settings.time_limit_s))
-        else:
-            status = ompl_planner.solve(settings.time_limit_s)
-        stats["planning_time_s"] = time.perf_counter() - t0
-        stats["planner_status"] = status.asString() if hasattr(status, "asString") else str(status)
-        exact = problem.pdef.hasExactSolution()
+        problem = om.joint_problem(q.arm.limits_array, q.checker.is_valid, q.checker.check_motion,
+                                   q.settings.resolution_rad, q.settings.edge_validity)
+        goal, reverse = _offer_goals(q, selection, problem, run.stats)
+        ompl_planner = om.make_planner(problem, q.spec, dict(q.settings.planner_params))
+        exact = _solve(q, problem, ompl_planner, run.stats)
         raw = path = None
         if exact:
-            solution = problem.pdef.getSolutionPath()
-            raw = om.path_array(solution)
-            path = raw
-            if settings.simplify and len(raw) > 2:
-                t0 = time.perf_counter()
-                simplifier = om.og.PathSimplifier(problem.si, goal)
-                # a termination condition rather than a duration: with atLeastOnce the
-                # simplifier finishes a whole round whatever its budget (seconds here)
-                simplifier.simplify(solution, om.timed_condition(settings.simplify_time_s),
-                                    False)
-                stats["simplification_time_s"] = time.perf_counter() - t0
-                path = om.path_array(solution)
-            if spec.reverse_query and not region:
+            raw, path = _simplified(q, problem, goal, run.stats)
+            if reverse:
                 raw, path = raw[::-1].copy(), path[::-1].copy()
         c = problem.counters
-        stats.update(state_checks=c.states, motion_checks=c.motions, goal_samples=c.goal_samples)
-        count1 = _collision_count(checker)
-        stats["collision_checks"] = (count1 - count0 if count0 is not None and count1 is not None
-                                     else c.states + c.motion_states)
+        run.stats.update(state_checks=c.states, motion_checks=c.motions,
+                         goal_samples=c.goal_samples,
+                         collision_checks=q.checker.stats.states_checked - checked0)
         del ompl_planner, goal, problem  # free OMPL objects inside the log context
+    return exact, raw, path
 
-    if not exact:
-        return finish(PlanStatus.TIMEOUT,
-                      f"{planner} found no path within {settings.time_limit_s:g} s "
-                      f"({stats['planner_status'] or 'no status'})",
-                      candidates=selection.candidates)
 
-    # -- dense re-check --------------------------------------------------------------------
+def _offer_goals(q: _Query, selection, problem, stats):
+    """Give the problem its start and goal (a goal region, or fixed goal states; reversed
+    for planners that need it). Returns (the OMPL goal, whether the query is reversed)."""
+    from planner import ompl_setup as om
+
+    spec, start = q.spec, q.start
+    region = selection.sampler is not None and spec.goal_region
+    if region:
+        goal = om.SampledGoalRegion(problem.si, selection.sampler, problem.counters)
+    elif selection.sampler is not None:
+        goal_Q = selection.sampler.materialise(q.settings.materialised_per_range)
+    else:
+        goal_Q = selection.states
+    if spec.single_goal and not region and len(goal_Q) > 1:
+        log.warning("%s hangs with several goals in this OMPL; offering the first of %d",
+                    q.planner, len(goal_Q))
+        goal_Q = goal_Q[:1]
+        stats["goals_offered"] = 1
+    reverse = spec.reverse_query and not region
+    if reverse:  # goals as start states, the start as goal
+        for g in goal_Q:
+            problem.pdef.addStartState(problem.state(g))
+        goal = om.goal_states(problem.si, start[None, :])
+    else:
+        problem.pdef.addStartState(problem.state(start))
+        if not region:
+            goal = om.goal_states(problem.si, goal_Q)
+    problem.pdef.setGoal(goal)
+    if spec.optimizing:
+        problem.pdef.setOptimizationObjective(om.path_length_objective(problem.si))
+    return goal, reverse
+
+
+def _solve(q: _Query, problem, ompl_planner, stats) -> bool:
+    """Run OMPL's solve within the time limit; whether it found an exact solution."""
+    from planner import ompl_setup as om
+
     t0 = time.perf_counter()
-    res = settings.dense_resolution_rad
-    path = _anchor(path, start)
-    raw = _anchor(raw, start)
-    ok = _reaches(arm, path[-1], ikr) and path_is_valid(path, arm, checker, res)
+    if q.spec.optimizing and q.settings.stop_at_first_solution:
+        status = ompl_planner.solve(om.first_solution_condition(problem.pdef, q.time_limit_s))
+    else:
+        status = ompl_planner.solve(q.time_limit_s)
+    stats["planning_time_s"] = time.perf_counter() - t0
+    stats["planner_status"] = status.asString() if hasattr(status, "asString") else str(status)
+    return bool(problem.pdef.hasExactSolution())
+
+
+def _simplified(q: _Query, problem, goal, stats) -> tuple[np.ndarray, np.ndarray]:
+    """The solution path as found and after OMPL's simplifier (if enabled)."""
+    from planner import ompl_setup as om
+
+    solution = problem.pdef.getSolutionPath()
+    raw = om.path_array(solution)
+    if not (q.settings.simplify and len(raw) > 2):
+        return raw, raw
+    t0 = time.perf_counter()
+    simplifier = om.og.PathSimplifier(problem.si, goal)
+    # a termination condition rather than a duration: with atLeastOnce the
+    # simplifier finishes a whole round whatever its budget (seconds here)
+    simplifier.simplify(solution, om.timed_condition(q.settings.simplify_time_s), False)
+    stats["simplification_time_s"] = time.perf_counter() - t0
+    return raw, om.path_array(solution)
+
+
+def _recheck(q: _Query, run: _Run, path, raw):
+    """Dense re-check of the simplified path, falling back to the raw one.
+    Returns (ok, path, raw), both anchored at the start."""
+    t0 = time.perf_counter()
+    res = q.settings.dense_resolution_rad
+    path = _anchor(path, q.start)
+    raw = _anchor(raw, q.start)
+
+    def valid(Q):
+        return _reaches(q.arm, Q[-1], run.ikr) and path_is_valid(Q, q.arm, q.checker, res)
+
+    ok = valid(path)
     if not ok:
-        stats["simplified_rejected"] = True
+        run.stats["simplified_rejected"] = True
         log.warning("simplified path failed the dense re-check; returning the raw path")
         path = raw
-        ok = _reaches(arm, path[-1], ikr) and path_is_valid(path, arm, checker, res)
-    stats["validation_time_s"] = time.perf_counter() - t0
-    stats["path_length_raw_rad"] = _path_length(raw)
-    stats["path_states_raw"] = int(len(raw))
-    if not ok:
-        return finish(PlanStatus.INVALID_PATH,
-                      f"the planned path fails the dense re-check at {res:g} rad",
-                      path_raw=raw, candidates=selection.candidates)
-    return finish(PlanStatus.SOLVED, "", path=path, path_raw=raw, goal=path[-1].copy(),
-                  candidates=selection.candidates)
+        ok = valid(path)
+    run.stats["validation_time_s"] = time.perf_counter() - t0
+    run.stats["path_length_raw_rad"] = _path_length(raw)
+    run.stats["path_states_raw"] = int(len(raw))
+    return ok, path, raw
 
 
 def _anchor(Q: np.ndarray, start: np.ndarray) -> np.ndarray:

@@ -1,7 +1,8 @@
 """Planner settings and every numerical tolerance of the planner package, named once.
 
 ``PlanSettings`` gathers the knobs of ``planner.plan`` that are not the problem itself
-(resolutions, simplification, goal sampling, the numeric baseline's budget).
+(resolutions, simplification, goal sampling, the numeric baseline's budget). The solve
+budget is ``plan()``'s own ``time_limit_s`` argument, not a setting.
 """
 
 from __future__ import annotations
@@ -52,10 +53,6 @@ class PlanSettings:
 
     Attributes
     ----------
-    time_limit_s : float, seconds
-        Wall-clock budget of OMPL's ``solve``. Optimising planners use all of it unless
-        ``stop_at_first_solution``; IK, goal selection and simplification are extra and
-        reported separately.
     resolution_rad : float, radians
         Largest step of any one joint between configurations checked on an edge.
     simplify : bool
@@ -84,7 +81,6 @@ class PlanSettings:
         Random restarts of the numeric (least-squares) baseline before giving up.
     """
 
-    time_limit_s: float = 1.0
     resolution_rad: float = DEFAULT_RESOLUTION_RAD
     simplify: bool = True
     simplify_time_s: float = 0.1
@@ -98,7 +94,7 @@ class PlanSettings:
 
     def __post_init__(self):
         object.__setattr__(self, "planner_params", _frozen_params(self.planner_params))
-        for name in ("time_limit_s", "resolution_rad", "simplify_time_s"):
+        for name in ("resolution_rad", "simplify_time_s"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise ValueError(f"{name} must be a positive finite number, got {v!r}")

@@ -1,15 +1,18 @@
 """Stand-ins for env's scene and checker, so the OMPL plumbing is tested on its own.
 
 ``BoxChecker`` declares invalid every configuration inside an axis-aligned joint-space
-box (plus the joint limits), with env.CollisionChecker's interface and sampling rule.
+box (plus the joint limits), with env.CollisionChecker's interface (``stats`` is a
+``CheckerStats``) and the one sampling rule, ``core.motion.motion_fractions``.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from core.motion import motion_fractions
+from env.collision import CheckerStats
 
 
 @dataclass(frozen=True)
@@ -43,11 +46,14 @@ class BoxChecker:
         self.limits = np.asarray(arm.limits, dtype=float)
         self.boxes = [(np.asarray(lo, float), np.asarray(hi, float)) for lo, hi in boxes]
         self.states_checked = 0
+        self.motions_checked = 0
         self.calls = 0
 
     @property
-    def stats(self):
-        return {"states_checked": self.states_checked}
+    def stats(self) -> CheckerStats:
+        """The counters of env's checkers (the planner reads ``states_checked``)."""
+        return CheckerStats(states_checked=self.states_checked,
+                            motions_checked=self.motions_checked)
 
     def is_valid_many(self, Q):
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
@@ -64,8 +70,8 @@ class BoxChecker:
     def check_motion(self, q0, q1, resolution=0.01):
         q0 = np.asarray(q0, float)
         q1 = np.asarray(q1, float)
-        n = max(1, int(math.ceil(float(np.max(np.abs(q1 - q0))) / resolution - 1e-12)))
-        s = np.arange(n + 1) / n
+        self.motions_checked += 1
+        s = motion_fractions(q0, q1, resolution)
         ok = self.is_valid_many(q0 + (q1 - q0) * s[:, None])
         return None if ok.all() else float(s[np.argmin(ok)])
 

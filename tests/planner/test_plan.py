@@ -168,3 +168,44 @@ def test_bad_input_raises_value_error(arm, reachable_pose, kwargs, match):
     args = {"target": "t", "checker": checker, "arm": arm, "time_limit_s": 0.05, **kwargs}
     with pytest.raises(ValueError, match=match):
         plan(scene, **args)
+
+
+def test_collision_checks_are_the_checkers_own_count(arm, reachable_pose):
+    scene, checker = _box_world(arm, reachable_pose)
+    r = plan(scene, "t", strategy="all-midpoints", time_limit_s=0.3, checker=checker, arm=arm,
+             rng=np.random.default_rng(0), settings=FAST)
+    assert r.solved
+    # the statistics report the delta of the checker's own states_checked over the
+    # search, read twice (before and after), not OMPL's estimate of it
+    class Counting(BoxChecker):
+        seen: list = []
+
+        @property
+        def stats(self):
+            self.seen.append(super().stats.states_checked)
+            return super().stats
+
+    counting = Counting(arm, [])
+    r = plan(scene, "t", strategy="all-midpoints", time_limit_s=0.3, checker=counting, arm=arm,
+             rng=np.random.default_rng(0), settings=FAST)
+    seen = Counting.seen
+    assert r.solved and len(seen) == 2 and r.statistics.collision_checks == seen[1] - seen[0] > 0
+
+
+def test_the_time_limit_is_plans_argument_not_a_setting(arm, reachable_pose):
+    import dataclasses
+
+    assert "time_limit_s" not in {f.name for f in dataclasses.fields(PlanSettings)}
+    with pytest.raises(TypeError):
+        PlanSettings(time_limit_s=1.0)
+    # the start walled in by a joint-space shell: the search uses the budget it is given
+    slabs = []
+    for j in range(6):
+        for lo_j, hi_j in ((0.1, 0.2), (-0.2, -0.1)):
+            lo, hi = np.full(6, -0.2), np.full(6, 0.2)
+            lo[j], hi[j] = lo_j, hi_j
+            slabs.append((lo, hi))
+    scene, checker = _box_world(arm, reachable_pose, slabs)
+    r = plan(scene, "t", strategy="all-midpoints", time_limit_s=0.2, checker=checker, arm=arm,
+             rng=np.random.default_rng(0))
+    assert r.status is PlanStatus.TIMEOUT and "within 0.2 s" in r.reason
