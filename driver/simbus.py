@@ -560,9 +560,7 @@ class SimulatedBus:
         ours, theirs = socket.socketpair()
         cmd = [sys.executable, "-c", _BOOTSTRAP, str(Path(__file__).resolve().parent),
                str(theirs.fileno()), json.dumps(asdict(self.config))]
-        root = str(Path(__file__).resolve().parent.parent)
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")])))
-        self._proc = subprocess.Popen(cmd, pass_fds=(theirs.fileno(),), env=env, stdin=subprocess.DEVNULL)
+        self._proc = subprocess.Popen(cmd, pass_fds=(theirs.fileno(),), stdin=subprocess.DEVNULL)
         theirs.close()
         self._conn = Connection(ours.detach())
         try:

@@ -2,7 +2,7 @@
 
 import sys
 
-from tentacle.cli import main
+from benchmarks.batch.command import main
 
 if __name__ == "__main__":
-    sys.exit(main(["bench", *sys.argv[1:]]))
+    sys.exit(main())

@@ -166,20 +166,12 @@ def load_config(path) -> BenchConfig:
 def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = None) -> BenchConfig:
     """Check a config mapping (as ``yaml.safe_load`` gives it) and build a ``BenchConfig``."""
     import env
-    import planner
 
     def err(key: str, msg: str) -> ConfigError:
         return ConfigError(f"{source}: {key}: {msg}")
 
-    if not isinstance(data, dict):
-        raise ConfigError(f"{source}: the config must be a mapping of keys, got {type(data).__name__}")
-    for k in data:
-        if k not in TOP_KEYS:
-            raise err(str(k), f"unknown key; expected one of {list(TOP_KEYS)}")
-    for k in ("scenes", "planners", "strategies"):
-        if k not in data:
-            raise err(k, "missing (required)")
-
+    _check_keys(data, source, err)
+    # checked in the order of the documented keys, so the first fault is the one reported
     name = data.get("name", Path(source).stem if source != "<dict>" else "bench")
     if not isinstance(name, str) or not name or any(c.isspace() for c in name):
         raise err("name", f"must be a non-empty string without spaces, got {name!r}")
@@ -190,50 +182,90 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
     model = data.get("model", "capsules")
     if model not in env.collision.MODELS:
         raise err("model", f"unknown collision model {model!r}; expected one of {env.collision.MODELS}")
+    targets = _targets(data.get("targets", "all"), err)
+    scenes = _scenes(data["scenes"], err, Path(base_dir), env.FAMILIES)
+    planners = _planners(data["planners"], err)
+    strategies = _strategies(data["strategies"], err)
+    settings = _settings(data.get("settings") or {}, err)
+    factor, slack = _timeout(data.get("timeout") or {}, err)
+    return BenchConfig(
+        name=name, scenes=scenes, planners=planners, strategies=strategies, seed=seed,
+        time_limit_s=time_limit_s, repeats=repeats, targets=targets, model=model,
+        settings=tuple(sorted(settings.items())), clearance_samples=clearance_samples,
+        timeout_factor=factor, timeout_slack_s=slack,
+        experiment_per=_experiment_per(data.get("experiment_per", "family"), err),
+        output=_output(data.get("output"), err), source=source,
+        text=text if text is not None else yaml.safe_dump(data),
+    )
 
-    targets = data.get("targets", "all")
+
+def _check_keys(data, source: str, err) -> None:
+    """A mapping of known keys with the required ones present."""
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: the config must be a mapping of keys, got {type(data).__name__}")
+    for k in data:
+        if k not in TOP_KEYS:
+            raise err(str(k), f"unknown key; expected one of {list(TOP_KEYS)}")
+    for k in ("scenes", "planners", "strategies"):
+        if k not in data:
+            raise err(k, "missing (required)")
+
+
+def _targets(targets, err):
+    """``all``, ``first``, a count, or a tuple of target names."""
     if isinstance(targets, bool):
         raise err("targets", f"must be all, first, a count or a list of names, got {targets!r}")
     if isinstance(targets, int):
         if targets < 1:
             raise err("targets", f"a count must be at least 1, got {targets}")
-    elif isinstance(targets, list):
+        return targets
+    if isinstance(targets, list):
         if not targets or not all(isinstance(t, str) for t in targets):
             raise err("targets", f"a list must hold target names, got {targets!r}")
-        targets = tuple(targets)
-    elif targets not in ("all", "first"):
+        return tuple(targets)
+    if targets not in ("all", "first"):
         raise err("targets", f"must be all, first, a count or a list of names, got {targets!r}")
+    return targets
 
-    scenes = _scenes(data["scenes"], err, Path(base_dir), env.FAMILIES)
 
-    raw_planners = data["planners"]
-    if not isinstance(raw_planners, list) or not raw_planners:
+def _planners(raw, err) -> tuple:
+    """The planner entries, each a name with its OMPL parameters."""
+    if not isinstance(raw, list) or not raw:
         raise err("planners", "must be a non-empty list of planner names or {name:, params:}")
-    planners = []
-    for i, p in enumerate(raw_planners):
-        key = f"planners[{i}]"
-        if isinstance(p, str):
-            p = {"name": p}
-        if not isinstance(p, dict):
-            raise err(key, f"must be a planner name or a mapping, got {p!r}")
-        for k in p:
-            if k not in ("name", "params"):
-                raise err(f"{key}.{k}", "unknown key; expected name or params")
-        pname = p.get("name")
-        if pname not in planner.PLANNERS:
-            raise err(f"{key}.name", f"unknown planner {pname!r}; choose one of {planner.planner_names()}")
-        params = p.get("params") or {}
-        if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
-            raise err(f"{key}.params", f"must be a mapping of OMPL parameter names, got {params!r}")
-        for k, v in params.items():
-            if not isinstance(v, (int, float, str, bool)):
-                raise err(f"{key}.params.{k}", f"must be a number, boolean or string, got {v!r}")
-        entry = PlannerEntry(pname, tuple(sorted(params.items())))
+    planners: list[PlannerEntry] = []
+    for i, p in enumerate(raw):
+        entry = _planner(p, f"planners[{i}]", err)
         if entry in planners:
-            raise err(key, f"planner {pname} with these parameters is listed twice")
+            raise err(f"planners[{i}]", f"planner {entry.name} with these parameters is listed twice")
         planners.append(entry)
+    return tuple(planners)
 
-    strategies = data["strategies"]
+
+def _planner(p, key: str, err) -> PlannerEntry:
+    import planner
+
+    if isinstance(p, str):
+        p = {"name": p}
+    if not isinstance(p, dict):
+        raise err(key, f"must be a planner name or a mapping, got {p!r}")
+    for k in p:
+        if k not in ("name", "params"):
+            raise err(f"{key}.{k}", "unknown key; expected name or params")
+    pname = p.get("name")
+    if pname not in planner.PLANNERS:
+        raise err(f"{key}.name", f"unknown planner {pname!r}; choose one of {planner.planner_names()}")
+    params = p.get("params") or {}
+    if not isinstance(params, dict) or not all(isinstance(k, str) for k in params):
+        raise err(f"{key}.params", f"must be a mapping of OMPL parameter names, got {params!r}")
+    for k, v in params.items():
+        if not isinstance(v, (int, float, str, bool)):
+            raise err(f"{key}.params.{k}", f"must be a number, boolean or string, got {v!r}")
+    return PlannerEntry(pname, tuple(sorted(params.items())))
+
+
+def _strategies(strategies, err) -> tuple:
+    import planner
+
     if strategies == "all":
         strategies = list(planner.STRATEGIES)
     if not isinstance(strategies, list) or not strategies:
@@ -243,12 +275,17 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
             raise err(f"strategies[{i}]", f"unknown strategy {s!r}; choose one of {list(planner.STRATEGIES)}")
     if len(set(strategies)) != len(strategies):
         raise err("strategies", "a strategy is listed twice")
+    return tuple(strategies)
 
-    settings = data.get("settings") or {}
+
+def _settings(settings, err) -> dict:
+    """``planner.PlanSettings`` fields (not the time limit, not OMPL parameters)."""
+    import planner
+
     if not isinstance(settings, dict):
         raise err("settings", f"must be a mapping of planner.PlanSettings fields, got {settings!r}")
-    fields = {f.name for f in dataclasses.fields(planner.PlanSettings)} - {"time_limit_s"}
-    for k, v in settings.items():
+    fields = {f.name for f in dataclasses.fields(planner.PlanSettings)}
+    for k in settings:
         if k not in fields:
             raise err(f"settings.{k}", f"not a PlanSettings field; expected one of {sorted(fields)}"
                       + (" (use the top-level time_limit_s)" if k == "time_limit_s" else ""))
@@ -258,8 +295,11 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
         planner.PlanSettings(**settings)
     except (TypeError, ValueError) as exc:
         raise err("settings", str(exc)) from None
+    return settings
 
-    timeout = data.get("timeout") or {}
+
+def _timeout(timeout, err) -> tuple[float, float]:
+    """(factor, slack_s) of the per-run timeout."""
     if not isinstance(timeout, dict):
         raise err("timeout", f"must be a mapping {{factor:, slack_s:}}, got {timeout!r}")
     for k in timeout:
@@ -268,22 +308,19 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
     factor = _positive(timeout.get("factor", 4.0), "timeout.factor", err)
     if factor < 1.0:
         raise err("timeout.factor", f"must be at least 1 (a multiple of time_limit_s), got {factor}")
-    slack = _positive(timeout.get("slack_s", 30.0), "timeout.slack_s", err)
+    return factor, _positive(timeout.get("slack_s", 30.0), "timeout.slack_s", err)
 
-    experiment_per = data.get("experiment_per", "family")
-    if experiment_per not in ("family", "config"):
-        raise err("experiment_per", f"must be family or config, got {experiment_per!r}")
-    output = data.get("output")
+
+def _experiment_per(value, err) -> str:
+    if value not in ("family", "config"):
+        raise err("experiment_per", f"must be family or config, got {value!r}")
+    return value
+
+
+def _output(output, err):
     if output is not None and (not isinstance(output, str) or not output):
         raise err("output", f"must be a directory path, got {output!r}")
-
-    return BenchConfig(
-        name=name, scenes=scenes, planners=tuple(planners), strategies=tuple(strategies),
-        seed=seed, time_limit_s=time_limit_s, repeats=repeats, targets=targets, model=model,
-        settings=tuple(sorted(settings.items())), clearance_samples=clearance_samples,
-        timeout_factor=factor, timeout_slack_s=slack, experiment_per=experiment_per,
-        output=output, source=source, text=text if text is not None else yaml.safe_dump(data),
-    )
+    return output
 
 
 def _int(v, key, err, minimum=None) -> int:

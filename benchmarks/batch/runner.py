@@ -11,7 +11,6 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
-import math
 import os
 import select
 import subprocess
@@ -41,7 +40,6 @@ RUNS_FILE = "runs.jsonl"
 SCENES_DIR = "scenes"
 #: Seconds a fresh worker may take to import OMPL, numba kernels... and say it is ready.
 WORKER_START_TIMEOUT_S = 180.0
-_REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 # ---------------------------------------------------------------------------------------
@@ -205,12 +203,10 @@ class Sandbox:
     def _start(self) -> None:
         self._stderr = tempfile.TemporaryFile()
         env = dict(os.environ)
-        env["PYTHONPATH"] = os.pathsep.join(
-            [str(_REPO_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
         env.setdefault("OMP_NUM_THREADS", "1")  # one run per core; no nested BLAS threads
         self.proc = subprocess.Popen(
             [sys.executable, "-m", "benchmarks.batch.worker"], stdin=subprocess.PIPE,
-            stdout=subprocess.PIPE, stderr=self._stderr, env=env, cwd=str(_REPO_ROOT),
+            stdout=subprocess.PIPE, stderr=self._stderr, env=env,
             start_new_session=True)  # Ctrl-C in the terminal reaches the parent only
         msg = self._receive(WORKER_START_TIMEOUT_S)
         if not (isinstance(msg, tuple) and msg[0] == "ready"):
@@ -489,8 +485,3 @@ def _run_dask(config, todo, scenes, scheduler: str, record) -> None:
                 client.run(_close_dask_sandboxes)
             except Exception:  # noqa: BLE001 - best effort on a cluster going away
                 log.debug("could not close the workers' sandboxes", exc_info=True)
-
-
-def finite(x) -> bool:
-    """True for a finite number (rows store NaN for "not measured")."""
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)

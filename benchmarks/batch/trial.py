@@ -150,7 +150,7 @@ def path_clearance(checker, path: np.ndarray, resolution_rad: float, samples: in
     One clearance costs FCL distance queries to every obstacle (about 50 ms in the pipes
     and clutter scenes), so the dense path is subsampled rather than measured at every state.
     """
-    from planner import densify
+    from core.motion import densify
 
     if samples <= 0 or len(path) == 0:
         return float("nan")

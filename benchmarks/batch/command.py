@@ -1,0 +1,136 @@
+"""The ``tentacle bench`` command's arguments and body, here so that ``python -m benchmarks.batch``
+runs the same thing without importing the CLI (issue 6)."""
+
+from __future__ import annotations
+
+import sys
+
+DESCRIPTION = (
+    "Run every (scene, target, planner, strategy, repeat) of a benchmark "
+    "config on a local process pool or a Dask cluster. Finished runs are appended to "
+    "OUT/runs.jsonl as they complete and skipped when the command is run again; then "
+    "OUT gets runs.csv, OMPL benchmark logs (ompl/*.log), their SQLite database "
+    "(benchmark.db, by OMPL's ompl_benchmark_statistics), summary.md and PNG plots.")
+
+
+def add_arguments(p) -> None:
+    """The command line of ``tentacle bench`` on the argparse parser ``p``."""
+    p.add_argument("config", help="benchmark config YAML (see benchmarks/configs/)")
+    p.add_argument("-o", "--out", help="output directory (default: the config's output, "
+                   "else bench-NAME)")
+    p.add_argument("-j", "--workers", type=int, default=None,
+                   help="local worker processes (default: every core)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:8786",
+                   help="run on this Dask distributed scheduler instead of the local pool")
+    p.add_argument("--time-limit", type=float, metavar="S", help="override time_limit_s")
+    p.add_argument("--repeats", type=int, help="override repeats")
+    p.add_argument("--seeds", type=int, metavar="N",
+                   help="use only the first N seeds of each family (a quick look)")
+    p.add_argument("--report-only", action="store_true",
+                   help="do not run anything; rebuild the outputs from OUT/runs.jsonl")
+    p.add_argument("--no-db", action="store_true",
+                   help="do not run ompl_benchmark_statistics on the logs")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def _overridden(config, args):
+    import dataclasses
+
+    from benchmarks.batch.config import ConfigError
+
+    changes = {}
+    if args.time_limit is not None:
+        if not args.time_limit > 0:
+            raise ConfigError(f"--time-limit must be positive, got {args.time_limit}")
+        changes["time_limit_s"] = float(args.time_limit)
+    if args.repeats is not None:
+        if args.repeats < 1:
+            raise ConfigError(f"--repeats must be at least 1, got {args.repeats}")
+        changes["repeats"] = args.repeats
+    if args.seeds is not None:
+        if args.seeds < 1:
+            raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
+        keep = {}
+        for s in config.scenes:
+            keep.setdefault(s.family, [])
+            if s.file is not None or len(keep[s.family]) < args.seeds:
+                keep[s.family].append(s)
+        changes["scenes"] = tuple(s for v in keep.values() for s in v)
+    return dataclasses.replace(config, **changes) if changes else config
+
+
+def run(args) -> int:
+    from pathlib import Path
+
+    from benchmarks.batch import load_config, run_batch
+
+    config = _overridden(load_config(args.config), args)
+    out = Path(args.out or config.output or f"bench-{config.name}")
+    if args.report_only:
+        from benchmarks.batch.runner import RunStore, expand, scene_dicts
+
+        runs = expand(config, scene_dicts(config, out))
+        done = RunStore(out).load()
+        rows = [done[r.run_id] for r in runs if r.run_id in done]
+        print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {out}")
+        wall = float("nan")
+    else:
+        bar = None
+        solved = 0
+
+        def on_start(total, todo):
+            nonlocal bar
+            print(f"tentacle bench: {config.name}: {total} runs, {total - todo} already done, "
+                  f"{todo} to run -> {out}", file=sys.stderr)
+            if not args.no_progress and todo:
+                from tqdm import tqdm
+
+                bar = tqdm(total=todo, unit="run", dynamic_ncols=True, smoothing=0.05)
+
+        def progress(row):
+            nonlocal solved
+            solved += bool(row["solved"])
+            if bar is not None:
+                bar.update(1)
+                bar.set_postfix(solved=solved, refresh=False)
+
+        try:
+            outcome = run_batch(config, out, workers=args.workers, scheduler=args.scheduler,
+                                progress=progress, on_start=on_start)
+        finally:
+            if bar is not None:
+                bar.close()
+        rows = list(outcome.rows)
+        wall = outcome.wall_time_s
+        print(f"tentacle bench: ran {outcome.executed} runs in {wall:.0f} s "
+              f"({solved} solved, {outcome.failed} failed: error/crash/killed); "
+              f"{outcome.skipped} resumed", file=sys.stderr)
+    from benchmarks.batch.report import write_reports
+
+    files = write_reports(config, rows, out, database=not args.no_db)
+    for f in files:
+        print(f)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m benchmarks.batch``: the same command line and exit codes as ``tentacle bench``."""
+    import argparse
+    import logging
+
+    from core.errors import TentacleError
+
+    p = argparse.ArgumentParser(prog="python -m benchmarks.batch", description=DESCRIPTION)
+    p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
+    add_arguments(p)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return int(run(args) or 0)
+    except (ValueError, TentacleError, OSError) as exc:
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{p.prog}: interrupted", file=sys.stderr)
+        return 130
