@@ -166,7 +166,8 @@ def test_failing_runs_are_recorded_and_the_batch_goes_on(tmp_path, monkeypatch):
 
 
 def test_dask_local_cluster(tmp_path):
-    distributed = pytest.importorskip("distributed")
+    import distributed
+
     config = tiny(tmp_path, scenes={"families": ["occluded"], "seeds": [0, 1]},
                   planners=["RRTConnect"])
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
