@@ -4,12 +4,11 @@ from planner.goals import STRATEGIES, GoalCandidate, GoalSelection, RangeGoalSam
 from planner.ompl_setup import PLANNERS, planner_names
 from planner.plan import PlanResult, PlanStatistics, PlanStatus, densify, path_is_valid, plan
 from planner.planfile import SCHEMA, PlanFile, PlanFileError, plan_to_dict, read_plan, write_plan
-from planner.render import render_plan
 from planner.settings import PlanSettings
 
 __all__ = [
-    "PLANNERS", "SCHEMA", "PlanFile", "PlanFileError", "STRATEGIES", "GoalCandidate", "GoalSelection", "PlanResult",
-    "PlanSettings", "PlanStatistics", "PlanStatus", "RangeGoalSampler", "densify",
-    "path_is_valid", "plan", "plan_to_dict", "planner_names", "read_plan", "render_plan",
-    "write_plan",
+    "PLANNERS", "SCHEMA", "STRATEGIES", "GoalCandidate", "GoalSelection", "PlanFile",
+    "PlanFileError", "PlanResult", "PlanSettings", "PlanStatistics", "PlanStatus",
+    "RangeGoalSampler", "densify", "path_is_valid", "plan", "plan_to_dict", "planner_names",
+    "read_plan", "write_plan",
 ]

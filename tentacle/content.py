@@ -127,65 +127,85 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
     ValueError, SceneError
         The file cannot be read or does not fit; the message names the file.
     """
-    import ik
-
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     suffix = path.suffix.lower()
-    plan = None
     if suffix == ".json":
         plan = read_plan(path)
-        pf = plan.file
-        arm, T = pf.arm, pf.T_world_base
         scene = None
-        if pf.scene:
-            scene_path = path.parent / pf.scene
+        if plan.file.scene:
+            scene_path = path.parent / plan.file.scene
             if not scene_path.is_file():
                 raise ValueError(f"{path}: key 'scene': no scene file at {scene_path}")
             scene = _scene_from(scene_path)
-        start = pf.start
-        tname = pf.target_name
-        tp, td = pf.target_position, pf.target_direction / np.linalg.norm(pf.target_direction)
-        if target is not None and target != tname:
-            raise ValueError(f"{path}: the plan is for target {tname!r}, not {target!r}")
-        targets = [(tname or "target", tp, td)]
-        if scene is not None:
-            targets = [(x.name, x.position_array, x.direction_array) for x in scene.targets]
-            if tname not in [x[0] for x in targets]:
-                targets.append((tname or "target", tp, td))
-        model = plan.model
-    elif suffix in (".yaml", ".yml"):
-        scene = _scene_from(path)
-        arm = ik.Arm()
-        T = scene.T_world_base
-        start = scene.start_array
-        targets = [(x.name, x.position_array, x.direction_array) for x in scene.targets]
-        if target is not None:
-            try:
-                scene.target(target)
-            except KeyError as exc:
-                raise ValueError(f"{path}: {exc.args[0]}") from None
-            tname = target
-        else:
-            tname = targets[0][0] if targets else None
-        tp = td = None
-        if tname is not None:
-            tp, td = scene.target(tname).position_array, scene.target(tname).direction_array
-        model = "capsules"
-    else:
-        raise ValueError(f"{path}: expected a scene (.yaml) or a plan (.json), "
-                         f"got {suffix or 'no suffix'!r}")
-    view = None
-    if tp is not None:
-        view = ik_view(arm, *pose_base_from_world(T, tp, td), T)
-    if plan is not None and view is not None and plan.goal is not None \
-            and plan.goal_source is None:
-        from ik.branches import branch_of
+        return _plan_content(path, plan, scene, target, links, carved)
+    if suffix in (".yaml", ".yml"):
+        return _scene_content(path, _scene_from(path), target, links, carved)
+    raise ValueError(f"{path}: expected a scene (.yaml) or a plan (.json), "
+                     f"got {suffix or 'no suffix'!r}")
 
-        branch, _ = branch_of(arm, plan.goal, view.result.position, view.result.direction)
-        plan = replace(plan, goal_source=f"a sample of {branch_label(branch)}")
-    want_carved = bool(links) or (carved if carved is not None else model == "carved")
+
+def from_plan(planfile, scene=None, links=None, carved: bool | None = None) -> Content:
+    """What is drawn of a plan held in memory (``planner.PlanFile``), in ``scene`` if given."""
+    plan = PlanView(planfile, timed_path(planfile) if planfile.solved else None,
+                    goal_source(planfile))
+    source = planfile.source or Path(f"{planfile.target_name or 'plan'}.json")
+    return _plan_content(source, plan, scene, None, links, carved)
+
+
+def _plan_content(path, plan: PlanView, scene, target, links, carved) -> Content:
+    pf = plan.file
+    tname = pf.target_name
+    tp, td = pf.target_position, pf.target_direction / np.linalg.norm(pf.target_direction)
+    if target is not None and target != tname:
+        raise ValueError(f"{path}: the plan is for target {tname!r}, not {target!r}")
+    targets = [(tname or "target", tp, td)]
+    if scene is not None:
+        targets = _scene_targets(scene)
+        if tname not in [x[0] for x in targets]:
+            targets.append((tname or "target", tp, td))
+    view = ik_view(pf.arm, *pose_base_from_world(pf.T_world_base, tp, td), pf.T_world_base)
+    if plan.goal is not None and plan.goal_source is None:
+        plan = replace(plan, goal_source=f"a sample of {branch_label(_branch(pf.arm, plan.goal, view))}")
+    return _content(path, scene, pf.arm, pf.T_world_base, pf.start, targets, tname, view, plan,
+                    _want_carved(links, carved, plan.model), links)
+
+
+def _scene_content(path, scene, target, links, carved) -> Content:
+    import ik
+
+    arm, T = ik.Arm(), scene.T_world_base
+    targets = _scene_targets(scene)
+    if target is not None:
+        try:
+            scene.target(target)
+        except KeyError as exc:
+            raise ValueError(f"{path}: {exc.args[0]}") from None
+    tname = target if target is not None else (targets[0][0] if targets else None)
+    view = None
+    if tname is not None:
+        view = ik_view(arm, *scene.target_in_base(tname), T)
+    return _content(path, scene, arm, T, scene.start_array, targets, tname, view, None,
+                    _want_carved(links, carved, "capsules"), links)
+
+
+def _scene_targets(scene) -> list:
+    return [(x.name, x.position_array, x.direction_array) for x in scene.targets]
+
+
+def _branch(arm, q, view: IKView) -> tuple[int, int, int]:
+    """The IK branch of ``q`` with respect to the pose the view's IK reached."""
+    from ik.branches import branch_of
+
+    return branch_of(arm, q, view.result.position, view.result.direction)[0]
+
+
+def _want_carved(links, carved, model) -> bool:
+    return bool(links) or (carved if carved is not None else model == "carved")
+
+
+def _content(path, scene, arm, T, start, targets, tname, view, plan, want_carved, links) -> Content:
     meshes = None
     if want_carved:
         from env.carving import default_carved_meshes, load_carved_links
@@ -193,5 +213,5 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
         meshes = tuple(load_carved_links(links)) if links else default_carved_meshes(arm)
     log.info("loaded %s: %d targets, IK of %s, plan %s", path, len(targets), tname,
              plan.status if plan else None)
-    return Content(path, scene, arm, T, start, targets, tname, view, plan,
+    return Content(Path(path), scene, arm, T, start, targets, tname, view, plan,
                    "carved" if want_carved else "capsules", meshes)

@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import argparse
 
-DEGREES_PER_RADIAN = 57.29577951308232
-
 
 def register(sub) -> None:
     from tentacle.commands.ik import add_arm_arguments
@@ -103,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
               f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
               f"{s.goals_offered} goals offered -> {args.out}")
     if args.png:
-        from planner.render import render_plan
+        from tentacle.pictures import render_plan
 
         render_plan(result, scene, args.png)
         print(f"picture -> {args.png}")
