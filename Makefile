@@ -19,7 +19,7 @@ sysdeps:
 	  if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then \
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; \
 	  else \
-	    echo "note: chromium is missing and cannot be installed here; the viewer test will skip"; \
+	    echo "note: chromium is missing and cannot be installed here; the viewer's browser test will fail"; \
 	  fi; }
 
 test: $(STAMP) sysdeps

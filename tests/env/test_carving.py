@@ -6,8 +6,8 @@ from env.carving import ABS_DENSITY_KG_M3
 from env.links import N_LINKS, relative_link_transform
 from ik import Arm
 
-fcl = pytest.importorskip("fcl")
-pytest.importorskip("manifold3d")
+import fcl
+import manifold3d  # noqa: F401  (the boolean engine carving needs)
 
 
 def _bvh(v, f):

@@ -7,7 +7,7 @@ from ik import Arm
 
 from tests.env.helpers import random_scene, random_states
 
-pytest.importorskip("fcl")
+import fcl  # noqa: F401
 
 
 @pytest.fixture(scope="module")

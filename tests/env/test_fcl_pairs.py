@@ -14,8 +14,8 @@ from env.geometry import (
 )
 from env.links import capsule_geometry
 
-fcl = pytest.importorskip("fcl")
-trimesh = pytest.importorskip("trimesh")
+import fcl
+import trimesh
 
 N_CASES = 250
 BAND_M = 0.004  # cases are drawn with the true distance mostly within +-4 mm of contact

@@ -8,7 +8,7 @@ from env import Box, Capsule, Cylinder, Scene, SceneError, Sphere, Target
 from env.geometry import rotation_from_rpy
 from ik.errors import TentacleError
 
-trimesh = pytest.importorskip("trimesh")
+import trimesh
 
 
 def _full_scene(tmp_path):

@@ -16,7 +16,8 @@ def arm():
 @pytest.fixture(scope="session")
 def clutter(arm):
     """(scene, checker) of a clutter scene whose targets RRTConnect solves quickly."""
-    env = pytest.importorskip("env")
+    import env
+
     scene = env.generate("clutter", 0)
     return scene, env.CollisionChecker(scene, arm)
 

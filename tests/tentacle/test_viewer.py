@@ -100,11 +100,11 @@ def _drawn_fraction(shot) -> tuple[float, np.ndarray]:
     return float((np.abs(view - background).max(axis=2) > 0.08).mean()), view
 
 
-@pytest.mark.skipif(not CHROMIUM.exists(), reason="Chromium is not installed at "
-                    "/usr/bin/chromium (apt-get install chromium); the browser smoke test "
-                    "needs it")
 def test_page_renders_in_headless_chromium(viewer, tmp_path):
     from tests.tentacle.cdp import chromium_page
+
+    # a test dependency (make sysdeps installs it): missing, the test fails rather than skips
+    assert CHROMIUM.exists(), "Chromium is not installed at /usr/bin/chromium (make sysdeps)"
 
     c = viewer.content
     labels = [f"IK of {c.target_name}", "time (s)", "play / pause", "show ghosts and ranges",
