@@ -79,3 +79,35 @@ def write_bytes_atomic(path, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (see the module docstring)."""
     with atomic_open(path, "wb") as f:
         f.write(data)
+
+
+def read_text(path, error: type[Exception], what: str = "the file") -> str:
+    """The text of ``path``, or ``error("<path>: cannot read <what>: <reason>")``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    error : the exception type to raise (a ``TentacleError`` subclass)
+    what : how the message names the file ("the config", "scene file", ...)
+    """
+    path = Path(path)
+    try:
+        return path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text file") from None
+    except OSError as exc:
+        raise error(f"{path}: cannot read {what}: {exc.strerror or exc}") from None
+
+
+def read_yaml(path, error: type[Exception], what: str = "the file") -> tuple[str, object]:
+    """The text of a YAML file and what ``yaml.safe_load`` makes of it.
+
+    Raises ``error`` naming the file when it cannot be read or is not valid YAML.
+    """
+    import yaml
+
+    text = read_text(path, error, what)
+    try:
+        return text, yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise error(f"{path}: not valid YAML: {exc}") from None

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from core.errors import TentacleError
-from core.files import write_text_atomic
+from core.files import read_text, write_text_atomic
 from core.tolerances import PLAN_START_TOL_RAD
 from env.tolerances import MIN_DIRECTION_NORM
 
@@ -85,13 +85,9 @@ def read_json_object(path, schema: str) -> dict:
         Unreadable, not JSON, not an object, or another schema.
     """
     path = Path(path)
+    text = read_text(path, PlanFileError)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"),
-                          parse_constant=lambda c: _reject_constant(path, c))
-    except OSError as exc:
-        raise PlanFileError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    except UnicodeDecodeError:
-        raise PlanFileError(f"{path}: not a text file") from None
+        data = json.loads(text, parse_constant=lambda c: _reject_constant(path, c))
     except json.JSONDecodeError as exc:
         raise PlanFileError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(data, dict):

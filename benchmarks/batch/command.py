@@ -116,21 +116,11 @@ def run(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.batch``: the same command line and exit codes as ``tentacle bench``."""
     import argparse
-    import logging
 
-    from core.errors import TentacleError
+    from core.cli import run_command
 
     p = argparse.ArgumentParser(prog="python -m benchmarks.batch", description=DESCRIPTION)
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     add_arguments(p)
     args = p.parse_args(argv)
-    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
-                        format="%(levelname)s %(name)s: %(message)s")
-    try:
-        return int(run(args) or 0)
-    except (ValueError, TentacleError, OSError) as exc:
-        print(f"{p.prog}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"{p.prog}: interrupted", file=sys.stderr)
-        return 130
+    return run_command(p.prog, run, args, verbose=args.verbose)

@@ -151,15 +151,10 @@ def load_config(path) -> BenchConfig:
     ConfigError
         Naming the key at fault; also for a missing file or malformed YAML.
     """
+    from core.files import read_yaml
+
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read the config: {exc.strerror}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    text, data = read_yaml(path, ConfigError, "the config")
     return parse_config(data, source=str(path), base_dir=path.parent, text=text)
 
 

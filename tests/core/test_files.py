@@ -76,3 +76,23 @@ def test_bad_mode():
     with pytest.raises(ValueError, match="mode must be"):
         with atomic_open("x", "a"):
             pass
+
+
+class Bad(ValueError):
+    pass
+
+
+def test_read_text_and_yaml_name_the_file(tmp_path):
+    from core.files import read_text, read_yaml
+
+    f = tmp_path / "c.yaml"
+    f.write_text("a: [1, 2]\n")
+    assert read_yaml(f, Bad, "the config") == ("a: [1, 2]\n", {"a": [1, 2]})
+    with pytest.raises(Bad, match=r"none\.yaml: cannot read the config: No such file"):
+        read_text(tmp_path / "none.yaml", Bad, "the config")
+    f.write_text("a: [1, 2\n")
+    with pytest.raises(Bad, match=r"c\.yaml: not valid YAML"):
+        read_yaml(f, Bad)
+    f.write_bytes(b"\xff\xfe\x00")
+    with pytest.raises(Bad, match="not a text file"):
+        read_text(f, Bad)
