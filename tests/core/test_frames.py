@@ -88,7 +88,8 @@ def test_horizontal_and_its_compiled_copy(p, d, vertical, on_axis):
     assert np.allclose(h, horizontal_reference(p, d), atol=1e-15)
     assert np.linalg.norm(h) == pytest.approx(1.0, abs=1e-12)
     hc = horizontal_compiled(float(p[0]), float(p[1]), float(d[0]), float(d[1]))
-    assert np.array_equal(h, np.array(hc))
+    # numba's hypot may round differently in the last bit
+    assert np.max(np.abs(h - np.array(hc))) <= 1e-15
 
 
 @settings(max_examples=100, deadline=None)
