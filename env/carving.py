@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from core.frames import apply_transform
 from env.links import LINK_NAMES, N_LINKS, relative_link_transform
 
 log = logging.getLogger(__name__)
@@ -100,12 +101,12 @@ def _swept(arm, k: int, n: int, lo, hi, step_deg: float):
     # distal link's frame): bounds the bulge of every arc.
     T0 = relative_link_transform(arm, k, n, 0.0)
     joint_in_k = T0[:3, 3] if n > k else np.zeros(3)
-    pts0 = corners @ T0[:3, :3].T + T0[:3, 3]
+    pts0 = apply_transform(T0, corners)
     rmax = float(np.max(np.linalg.norm(pts0 - joint_in_k, axis=1)))
     bulge = rmax * (1.0 - math.cos(0.5 * dtheta)) + 1e-7
     fat = _box_corners(np.asarray(lo) - bulge, np.asarray(hi) + bulge)
     poses = [relative_link_transform(arm, k, n, th) for th in thetas]
-    placed = [fat @ T[:3, :3].T + T[:3, 3] for T in poses]
+    placed = [apply_transform(T, fat) for T in poses]
     hulls = [manifold3d.Manifold.hull_points(np.vstack([placed[i], placed[i + 1]]))
              for i in range(steps)]
     return manifold3d.Manifold.batch_boolean(hulls, manifold3d.OpType.Add)

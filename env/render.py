@@ -6,6 +6,7 @@ import logging
 
 import numpy as np
 
+from core.frames import apply_transform
 from env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
 
 log = logging.getLogger(__name__)
@@ -77,7 +78,7 @@ def render_scene(scene: Scene, path, arm=None, configurations=(), title=None,
 
     def world(q):
         p = arm.joint_points(np.asarray(q, float))
-        return p @ T[:3, :3].T + T[:3, 3]
+        return apply_transform(T, p)
 
     P = world(scene.start)
     ax.plot(P[:, 0], P[:, 1], P[:, 2], "-o", color="tab:orange", lw=3, ms=3, label="start")
