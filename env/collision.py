@@ -1,9 +1,15 @@
-"""Collision checking of arm configurations and joint-space motions in a scene, with FCL.
+"""Collision checking of arm configurations and joint-space motions in a scene.
 
-``CollisionChecker`` runs a conservative vectorised numpy pre-filter (``env.broadphase``)
-over all states and links at once, then python-fcl's narrow phase on the few pairs left.
+``CollisionChecker`` (default ``backend="compiled"``) answers in one compiled call per
+state batch or edge for the capsule model (``env.fastcheck``: FK, BVH broad phase, exact
+narrow phase against boxes, cylinders, spheres, capsules and between links), and certifies
+edges by conservative advancement instead of sampling them. FCL stays the narrow phase of
+meshes (scene meshes, carved links) on the pairs the compiled broad phase cannot clear;
+those pairs are checked at the samples of ``resolution`` along an edge (FCL's distance is
+not trusted for certification, see below). ``backend="fcl"`` is the previous checker (numpy
+pre-filter, FCL on every remaining pair, sampled edges), kept as the measured baseline.
 ``NaiveChecker`` makes one ``fcl.collide`` call per link-object and link-link pair per
-state; it is the reference of the agreement tests and the speed baseline.
+state; it is the reference of the agreement tests.
 
 Solver settings (see tests/env/test_fcl_pairs.py): ``fcl.collide`` uses GJK from libccd
 (``GST_LIBCCD``); the built-in ``GST_INDEP`` solver misses shallow contacts (up to ~30 um
@@ -39,10 +45,12 @@ from env.links import (
     mesh_geometry,
 )
 from env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from env.tolerances import CA_FLOOR_M, CA_MAX_EVALUATIONS, PREFILTER_MARGIN_M
 
 log = logging.getLogger(__name__)
 
 MODELS = ("capsules", "carved")
+BACKENDS = ("compiled", "fcl")
 #: States pre-filtered at once (bounds the (N, 7, J, 3) temporaries to a few MB).
 _CHUNK = 1024
 
@@ -53,10 +61,12 @@ class CheckerStats:
 
     Attributes
     ----------
-    states_checked : int, configurations checked (each sample of a motion counts)
+    states_checked : int, configurations checked (each sample of a motion, or each state
+        evaluated by a certified edge check, counts)
     motions_checked : int, straight joint-space segments checked
     fcl_calls : int, python-fcl ``collide`` and ``distance`` calls
-    pairs_skipped : int, link-object and link-link pairs the pre-filter ruled out
+    pairs_skipped : int, link-object and link-link pairs the pre-filter ruled out before
+        FCL (the fcl backend, and mesh pairs of the compiled one)
     """
 
     states_checked: int = 0
@@ -170,14 +180,15 @@ class _CheckerBase(abc.ABC):
         return CheckerStats(self._states, self._motions, self._calls, self._skipped)
 
     # -- poses -----------------------------------------------------------------------------
-    def link_poses(self, Q) -> np.ndarray:
+    def link_poses(self, Q, T_world_base=None) -> np.ndarray:
         """(N, 7, 4, 4) float: world poses of the links' FCL geometries for (N, 6) ``Q``."""
-        T = self._T_world_base @ link_transforms(self.arm, Q) @ self._T_link_geom
-        return T
+        T_wb = self._T_world_base if T_world_base is None else T_world_base
+        return T_wb @ link_transforms(self.arm, Q) @ self._T_link_geom
 
-    def _capsule_endpoints(self, Q) -> tuple[np.ndarray, np.ndarray]:
+    def _capsule_endpoints(self, Q, T_world_base=None) -> tuple[np.ndarray, np.ndarray]:
         """World endpoints (N, 7, 3) of the links' bounding capsules."""
-        T = self._T_world_base @ link_transforms(self.arm, Q)
+        T_wb = self._T_world_base if T_world_base is None else T_world_base
+        T = T_wb @ link_transforms(self.arm, Q)
         x0 = self.links.segments[:, 0]
         x1 = self.links.segments[:, 1]
         R = T[..., :3, :3]
@@ -212,31 +223,30 @@ class _CheckerBase(abc.ABC):
         T_world_base : (4, 4) float, optional
             Check with the arm's base at this pose instead of the scene's (the handheld
             base moves with the user's hand); the scene's objects stay where they are.
+            The checker itself is not changed (calls may interleave).
         """
         Q, _ = _check_q(Q, "Q")
         self._states += Q.shape[0]
         if T_world_base is None:
-            return self._valid_many(Q)
+            return self._valid_many(Q, self._T_world_base)
         T = np.asarray(T_world_base, dtype=float)
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ValueError(f"T_world_base must be a finite (4, 4) transform, got shape {T.shape}")
-        saved = self._T_world_base
-        self._T_world_base = T
-        try:
-            return self._valid_many(Q)
-        finally:
-            self._T_world_base = saved
+        return self._valid_many(Q, T)
 
     def check_motion(self, q0, q1, resolution: float = 0.01) -> float | None:
         """First invalid fraction of the straight joint-space motion ``q0 -> q1``.
 
-        Samples the segment so that no joint moves more than ``resolution`` radians
-        between samples, both ends included, in order from ``q0``.
+        Sampled checkers sample the segment so that no joint moves more than
+        ``resolution`` radians between samples, both ends included, in order from ``q0``;
+        the compiled capsule checker certifies the whole segment instead (see
+        :class:`CollisionChecker`).
 
         Returns
         -------
-        s : float in [0, 1], the fraction of the first invalid sample, or None if every
-            sample is valid (within the limits and collision-free)
+        s : float in [0, 1], the fraction of the first invalid sample (or the first point
+            not proven valid), or None if the motion is valid (within the limits and
+            collision-free)
         """
         s = self.check_motions(np.asarray(q0, float)[None], np.asarray(q1, float)[None],
                                resolution)[0]
@@ -258,10 +268,10 @@ class _CheckerBase(abc.ABC):
         Q1, _ = _check_q(Q1, "Q1")
         if Q0.shape != Q1.shape:
             raise ValueError(f"Q0 and Q1 must have the same shape, got {Q0.shape} and {Q1.shape}")
-        M = Q0.shape[0]
-        fracs = [motion_fractions(Q0[m], Q1[m], resolution) for m in range(M)]
-        self._motions += M
-        return self._check_motions(Q0, Q1, fracs)
+        if not (resolution > 0.0 and math.isfinite(resolution)):
+            raise ValueError(f"resolution must be a positive angle in radians, got {resolution!r}")
+        self._motions += Q0.shape[0]
+        return self._check_motions(Q0, Q1, resolution)
 
     def clearance(self, q) -> float:
         """Smallest distance (m) from the arm to the scene and between checked link pairs.
@@ -277,16 +287,101 @@ class _CheckerBase(abc.ABC):
 
     # -- implemented by subclasses ---------------------------------------------------------
     @abc.abstractmethod
-    def _valid_many(self, Q) -> np.ndarray:
-        """(N,) validity of (N, 6) configurations (limits and collisions)."""
+    def _valid_many(self, Q, T_world_base) -> np.ndarray:
+        """(N,) validity of (N, 6) configurations (limits and collisions), base at T."""
 
     @abc.abstractmethod
-    def _check_motions(self, Q0, Q1, fracs) -> np.ndarray:
-        """First invalid fraction per motion (NaN where valid), sampled at ``fracs``."""
+    def _check_motions(self, Q0, Q1, resolution) -> np.ndarray:
+        """First invalid fraction per motion (NaN where valid)."""
 
     @abc.abstractmethod
     def _collision_free(self, q) -> bool:
         """True when (6,) ``q`` collides with nothing (limits not checked)."""
+
+    # -- FCL on pre-filtered pairs (the fcl backend, and meshes in the compiled one) -------
+    def _eval_state(self, T, scene_pairs, self_pairs) -> bool:
+        """FCL on the candidate pairs of one state; True when collision-free.
+
+        ``scene_pairs``: iterable of (link, object); ``self_pairs``: of pair indices.
+        """
+        placed = [False] * N_LINKS
+        for k, j in scene_pairs:
+            if not placed[k]:
+                self._set_link(k, T[k])
+                placed[k] = True
+            if self._collide(self._link_objs[k], self._scene_objs[j]):
+                return False
+        for p in self_pairs:
+            i, j = self._pairs[p]
+            for k in (i, j):
+                if not placed[k]:
+                    self._set_link(k, T[k])
+                    placed[k] = True
+            if self._collide(self._link_objs[i], self._link_objs[j]):
+                return False
+        return True
+
+    @staticmethod
+    def _pair_lists(sc, pc, idx):
+        """Per state in ``idx``: its candidate (link, object) pairs and self-pair indices."""
+        n = len(idx)
+        s_state, s_link, s_obj = np.nonzero(sc[idx])
+        p_state, p_pair = np.nonzero(pc[idx])
+        s_cut = np.searchsorted(s_state, np.arange(n + 1))
+        p_cut = np.searchsorted(p_state, np.arange(n + 1))
+        s_pairs = list(zip(s_link.tolist(), s_obj.tolist()))
+        p_list = p_pair.tolist()
+        return [(s_pairs[s_cut[i]:s_cut[i + 1]], p_list[p_cut[i]:p_cut[i + 1]])
+                for i in range(n)]
+
+    def _prefiltered(self, Q, T_world_base):
+        """Limits ok (N,), scene candidates (N, 7, J) and self candidates (N, P)."""
+        raise NotImplementedError
+
+    def _fcl_valid_many(self, Q, T_world_base) -> np.ndarray:
+        ok, sc, pc = self._prefiltered(Q, T_world_base)
+        out = ok.copy()
+        busy = ok & (sc.any(axis=(1, 2)) | pc.any(axis=1))
+        idx = np.flatnonzero(busy)
+        if len(idx):
+            T = self.link_poses(Q[idx], T_world_base)
+            for n, (i, (sp, pp)) in enumerate(zip(idx, self._pair_lists(sc, pc, idx))):
+                out[i] = self._eval_state(T[n], sp, pp)
+        return out
+
+    def _fcl_check_motions(self, Q0, Q1, resolution, ends=None) -> np.ndarray:
+        """Sampled motions, FCL on the pre-filtered pairs; ``ends`` (M,) stops each motion
+        at that fraction (samples beyond it are not checked)."""
+        M = Q0.shape[0]
+        fracs = [motion_fractions(Q0[m], Q1[m], resolution) for m in range(M)]
+        if ends is not None:
+            fracs = [f[f <= e] for f, e in zip(fracs, ends)]
+        counts = np.array([len(f) for f in fracs])
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        F = np.concatenate(fracs)
+        motion = np.repeat(np.arange(M), counts)
+        Q = Q0[motion] + F[:, None] * (Q1 - Q0)[motion]
+        ok, sc, pc = self._prefiltered(Q, self._T_world_base)
+        busy = ~ok | sc.any(axis=(1, 2)) | pc.any(axis=1)
+        out = np.full(M, np.nan)
+        checked = counts.copy()  # samples examined per motion
+        for m in range(M):
+            a, b = starts[m], starts[m + 1]
+            hits = a + np.flatnonzero(busy[a:b])
+            if len(hits) == 0:
+                continue
+            bad = np.flatnonzero(~ok[hits])
+            # Samples past the first limit violation need no collision check.
+            if len(bad):
+                hits = hits[:bad[0] + 1]
+            T = self.link_poses(Q[hits])
+            for n, (i, (sp, pp)) in enumerate(zip(hits, self._pair_lists(sc, pc, hits))):
+                if not ok[i] or not self._eval_state(T[n], sp, pp):
+                    out[m] = F[i]
+                    checked[m] = i - a + 1
+                    break
+        self._states += int(checked.sum())
+        return out
 
     # -- clearance (shared) ----------------------------------------------------------------
     def _clearance(self, q) -> float:
@@ -360,127 +455,184 @@ class CollisionChecker(_CheckerBase):
         Capsule radii (``"capsules"`` only); default 8 mm.
     link_meshes : None, a folder of ``l0.stl`` .. ``l6.stl``, or 7 meshes
         Carved link meshes (``"carved"`` only); None carves them with the defaults.
+    backend : ``"compiled"`` (default) or ``"fcl"``
+        Compiled: ``env.fastcheck`` decides every capsule pair with a primitive or
+        another link in one compiled call and certifies edges; FCL decides what involves
+        a mesh. FCL: the previous checker (numpy pre-filter, then FCL; sampled edges).
 
     Notes
     -----
     A configuration is valid when every joint is within its limit, no link touches a
     scene object, and no two links at least two apart touch (adjacent links share a
     joint and are never tested). The base link l0 is tested against the scene too.
+
+    Edges of the compiled capsule checker are certified by conservative advancement
+    (``env.fastcheck``): a motion is valid only when it is proven valid everywhere
+    between its ends, with a clearance above ``CA_FLOOR_M`` (0.1 mm); the fraction
+    returned is the first point not proven valid, and ``resolution`` is ignored except
+    for pairs involving a scene mesh, which FCL checks at those samples. Carved links are
+    meshes, so their edges are sampled at ``resolution`` (compiled broad phase, FCL
+    narrow phase).
     """
 
-    def _candidates(self, Q):
-        A, B = self._capsule_endpoints(Q)
-        r = self.links.radii
-        sc = scene_candidates(A, B, r, self._bounds)
-        pc = self_candidates(A, B, r, self._pairs)
-        return sc, pc
+    def __init__(self, scene: Scene, arm, model: str = "capsules", radius_m=DEFAULT_RADIUS_M,
+                 link_meshes=None, backend: str = "compiled"):
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        super().__init__(scene, arm, model, radius_m, link_meshes)
+        self.backend = backend
+        if backend == "compiled":
+            self._compile()
 
-    def _eval_state(self, T, scene_pairs, self_pairs) -> bool:
-        """FCL on the candidate pairs of one state; True when collision-free.
+    # -- compiled set-up --------------------------------------------------------------------
+    def _compile(self) -> None:
+        from env import fastcheck as fc
 
-        ``scene_pairs``: iterable of (link, object); ``self_pairs``: of pair indices.
-        """
-        placed = [False] * N_LINKS
-        for k, j in scene_pairs:
-            if not placed[k]:
-                self._set_link(k, T[k])
-                placed[k] = True
-            if self._collide(self._link_objs[k], self._scene_objs[j]):
-                return False
-        for p in self_pairs:
-            i, j = self._pairs[p]
-            for k in (i, j):
-                if not placed[k]:
-                    self._set_link(k, T[k])
-                    placed[k] = True
-            if self._collide(self._link_objs[i], self._link_objs[j]):
-                return False
-        return True
+        objs = self.scene.objects
+        meshes = [i for i, o in enumerate(objs) if isinstance(o, Mesh)]
+        prims = [i for i, o in enumerate(objs) if not isinstance(o, Mesh)]
+        self._fc = fc
+        self._arm_f = self._pack_arm(self._T_world_base)
+        if self.model == "capsules":
+            self._exact = fc.pack_objects(objs, prims)
+            self._mesh = fc.pack_objects(objs, meshes, meshes_as_boxes=True) if meshes else None
+        else:  # carved links: every pair needing a narrow phase goes to FCL
+            self._exact = None
+            self._mesh = fc.pack_objects(objs, range(len(objs)), meshes_as_boxes=True)
+        self._counts = np.zeros(1, dtype=np.int64)
 
-    def _prefiltered(self, Q):
-        """Limits ok (N,), scene candidates (N, 7, J) and self candidates (N, P)."""
+    def _pack_arm(self, T_world_base) -> np.ndarray:
+        return self._fc.pack_arm(self.arm.lengths_array, self._limits, self.links.segments,
+                                 self.links.radii, T_world_base, CA_FLOOR_M,
+                                 CA_MAX_EVALUATIONS)
+
+    def _arm_at(self, T_world_base) -> np.ndarray:
+        if T_world_base is self._T_world_base:
+            return self._arm_f
+        f = self._arm_f.copy()
+        f[self._fc.A_T:self._fc.A_T + 16] = np.asarray(T_world_base, float).reshape(16)
+        return f
+
+    # -- queries ----------------------------------------------------------------------------
+    def is_valid(self, q) -> bool:
+        """True when ``q`` (6,) is within the joint limits and collision-free."""
+        if self.backend == "compiled" and self._mesh is None:
+            arr = np.asarray(q, dtype=float)
+            if arr.shape == (6,):
+                c = self._fc.state_code(arr, self._arm_f, *self._exact)
+                if c == 2:
+                    raise ValueError("q must be finite")
+                self._states += 1
+                return c == 0
+        return super().is_valid(q)
+
+    def check_motion(self, q0, q1, resolution: float = 0.01) -> float | None:
+        if self.backend == "compiled" and self._mesh is None:
+            a = np.asarray(q0, dtype=float)
+            b = np.asarray(q1, dtype=float)
+            if a.shape == (6,) and b.shape == (6,):
+                s = self._fc.edge_kernel(a, b, self._arm_f, *self._exact, self._counts)
+                if s == self._fc.BAD_INPUT:
+                    raise ValueError("q0 and q1 must be finite")
+                self._motions += 1
+                return None if s == self._fc.FREE else s
+        return super().check_motion(q0, q1, resolution)
+
+    check_motion.__doc__ = _CheckerBase.check_motion.__doc__
+
+    @property
+    def stats(self) -> CheckerStats:
+        """A snapshot of the counters (:class:`CheckerStats`)."""
+        extra = int(self._counts[0]) if self.backend == "compiled" else 0
+        return CheckerStats(self._states + extra, self._motions, self._calls, self._skipped)
+
+    def reset_stats(self) -> None:
+        super().reset_stats()
+        if getattr(self, "_counts", None) is not None:
+            self._counts[0] = 0
+
+    def _prefiltered(self, Q, T_world_base):
         N = Q.shape[0]
         J = len(self._scene_objs)
-        ok = self.within_limits(Q)
-        sc_all = np.zeros((N, N_LINKS, J), dtype=bool)
-        pc_all = np.zeros((N, len(self._pairs)), dtype=bool)
-        for s in range(0, N, _CHUNK):
-            sc, pc = self._candidates(Q[s:s + _CHUNK])
-            sc_all[s:s + _CHUNK] = sc
-            pc_all[s:s + _CHUNK] = pc
-        n_pairs = N * (N_LINKS * J + len(self._pairs))
+        P = len(self._pairs)
+        if self.backend == "fcl":
+            ok = self.within_limits(Q)
+            sc_all = np.zeros((N, N_LINKS, J), dtype=bool)
+            pc_all = np.zeros((N, P), dtype=bool)
+            for s in range(0, N, _CHUNK):
+                A, B = self._capsule_endpoints(Q[s:s + _CHUNK], T_world_base)
+                sc_all[s:s + _CHUNK] = scene_candidates(A, B, self.links.radii, self._bounds)
+                pc_all[s:s + _CHUNK] = self_candidates(A, B, self.links.radii, self._pairs)
+        else:
+            ok = np.zeros(N, dtype=bool)
+            sc_all = np.zeros((N, N_LINKS, J), dtype=bool)
+            pc_all = np.zeros((N, P), dtype=bool)
+            self._fc.candidates_kernel(np.ascontiguousarray(Q), self._arm_at(T_world_base),
+                                       *self._mesh, PREFILTER_MARGIN_M, ok, sc_all, pc_all)
+            if self.model == "capsules":  # self pairs were decided exactly
+                pc_all[:] = False
+        n_pairs = N * (N_LINKS * J + P)
         self._skipped += int(n_pairs - sc_all.sum() - pc_all.sum())
         return ok, sc_all, pc_all
 
-    @staticmethod
-    def _pair_lists(sc, pc, idx):
-        """Per state in ``idx``: its candidate (link, object) pairs and self-pair indices."""
-        n = len(idx)
-        s_state, s_link, s_obj = np.nonzero(sc[idx])
-        p_state, p_pair = np.nonzero(pc[idx])
-        s_cut = np.searchsorted(s_state, np.arange(n + 1))
-        p_cut = np.searchsorted(p_state, np.arange(n + 1))
-        s_pairs = list(zip(s_link.tolist(), s_obj.tolist()))
-        p_list = p_pair.tolist()
-        return [(s_pairs[s_cut[i]:s_cut[i + 1]], p_list[p_cut[i]:p_cut[i + 1]])
-                for i in range(n)]
-
-    def _valid_many(self, Q) -> np.ndarray:
-        ok, sc, pc = self._prefiltered(Q)
-        out = ok.copy()
-        busy = ok & (sc.any(axis=(1, 2)) | pc.any(axis=1))
-        idx = np.flatnonzero(busy)
-        if len(idx):
-            T = self.link_poses(Q[idx])
-            for n, (i, (sp, pp)) in enumerate(zip(idx, self._pair_lists(sc, pc, idx))):
-                out[i] = self._eval_state(T[n], sp, pp)
+    def _valid_many(self, Q, T_world_base) -> np.ndarray:
+        if self.backend == "fcl" or self._exact is None:
+            return self._fcl_valid_many(Q, T_world_base)
+        codes = np.empty(Q.shape[0], dtype=np.int8)
+        self._fc.states_codes(np.ascontiguousarray(Q), self._arm_at(T_world_base),
+                              *self._exact, codes)
+        out = codes == 0
+        if self._mesh is not None and out.any():
+            idx = np.flatnonzero(out)
+            out[idx] = self._fcl_valid_many(Q[idx], T_world_base)
         return out
 
-    def _check_motions(self, Q0, Q1, fracs) -> np.ndarray:
-        M = Q0.shape[0]
-        counts = np.array([len(f) for f in fracs])
-        starts = np.concatenate([[0], np.cumsum(counts)])
-        F = np.concatenate(fracs)
-        motion = np.repeat(np.arange(M), counts)
-        Q = Q0[motion] + F[:, None] * (Q1 - Q0)[motion]
-        ok, sc, pc = self._prefiltered(Q)
-        busy = ~ok | sc.any(axis=(1, 2)) | pc.any(axis=1)
-        out = np.full(M, np.nan)
-        checked = counts.copy()  # samples examined per motion
-        for m in range(M):
-            a, b = starts[m], starts[m + 1]
-            hits = a + np.flatnonzero(busy[a:b])
-            if len(hits) == 0:
-                continue
-            bad = np.flatnonzero(~ok[hits])
-            # Samples past the first limit violation need no collision check.
-            if len(bad):
-                hits = hits[:bad[0] + 1]
-            T = self.link_poses(Q[hits])
-            for n, (i, (sp, pp)) in enumerate(zip(hits, self._pair_lists(sc, pc, hits))):
-                if not ok[i] or not self._eval_state(T[n], sp, pp):
-                    out[m] = F[i]
-                    checked[m] = i - a + 1
-                    break
-        self._states += int(checked.sum())
+    def _check_motions(self, Q0, Q1, resolution) -> np.ndarray:
+        if self.backend == "fcl" or self._exact is None:
+            return self._fcl_check_motions(Q0, Q1, resolution)
+        s = np.empty(Q0.shape[0])
+        self._fc.edges_kernel(np.ascontiguousarray(Q0), np.ascontiguousarray(Q1),
+                              self._arm_f, *self._exact, self._counts, s)
+        if np.any(s == self._fc.BAD_INPUT):
+            raise ValueError("Q0 and Q1 must be finite")
+        out = np.where(s == self._fc.FREE, np.nan, s)
+        if self._mesh is not None:
+            # Mesh pairs: FCL at the samples, up to where the compiled part failed.
+            ends = np.where(np.isnan(out), 1.0, out)
+            sm = self._fcl_check_motions(Q0, Q1, resolution, ends)
+            out = np.fmin(out, sm)
         return out
 
     def _collision_free(self, q) -> bool:
-        sc, pc = self._candidates(q[None])
+        if self.backend == "compiled" and self._exact is not None:
+            arm_f = self._arm_f.copy()
+            arm_f[self._fc.A_LIM:self._fc.A_LIM + 6] = np.inf  # limits are not asked
+            if self._fc.state_code(np.ascontiguousarray(q, float), arm_f, *self._exact) != 0:
+                return False
+            if self._mesh is None:
+                return True
+        ok, sc, pc = self._prefiltered(q[None], self._T_world_base)
         T = self.link_poses(q[None])[0]
         (sp, pp), = self._pair_lists(sc, pc, np.array([0]))
         return self._eval_state(T, sp, pp)
+
+    def _clearance(self, q) -> float:
+        if self.backend == "compiled" and self._exact is not None and self._mesh is None:
+            return float(self._fc.state_clearance(np.ascontiguousarray(q, float), self._arm_f,
+                                                  *self._exact))
+        return super()._clearance(q)
 
 
 class NaiveChecker(_CheckerBase):
     """The plain way: one ``fcl.collide`` per link-object and link-link pair per state.
 
-    Same interface and answers as :class:`CollisionChecker` (stops at the first
-    collision of a state); the reference for agreement tests and the speed baseline.
+    Same interface and state answers as :class:`CollisionChecker` (stops at the first
+    collision of a state), edges sampled at ``resolution``; the reference of the
+    agreement tests.
     """
 
-    def _state_free(self, q) -> bool:
-        T = self.link_poses(q[None])[0]
+    def _state_free(self, q, T_world_base=None) -> bool:
+        T = self.link_poses(q[None], T_world_base)[0]
         for k in range(N_LINKS):
             self._set_link(k, T[k])
         for k in range(N_LINKS):
@@ -492,14 +644,15 @@ class NaiveChecker(_CheckerBase):
                 return False
         return True
 
-    def _valid_many(self, Q) -> np.ndarray:
+    def _valid_many(self, Q, T_world_base) -> np.ndarray:
         ok = self.within_limits(Q)
-        return np.array([bool(ok[i]) and self._state_free(Q[i]) for i in range(Q.shape[0])],
-                        dtype=bool)
+        return np.array([bool(ok[i]) and self._state_free(Q[i], T_world_base)
+                         for i in range(Q.shape[0])], dtype=bool)
 
-    def _check_motions(self, Q0, Q1, fracs) -> np.ndarray:
+    def _check_motions(self, Q0, Q1, resolution) -> np.ndarray:
         out = np.full(Q0.shape[0], np.nan)
-        for m, F in enumerate(fracs):
+        for m in range(Q0.shape[0]):
+            F = motion_fractions(Q0[m], Q1[m], resolution)
             for s in F:
                 q = Q0[m] + s * (Q1[m] - Q0[m])
                 self._states += 1

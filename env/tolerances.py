@@ -17,3 +17,12 @@ MIN_MESH_AREA_M2 = 1e-12
 
 #: Direction vectors shorter than this (before normalising) are rejected.
 MIN_DIRECTION_NORM = 1e-9
+
+#: Clearance (m) below which a certified edge check stops and reports the edge colliding
+#: (issue 11): conservative advancement takes ever smaller steps towards a contact, and a
+#: motion passing within 0.1 mm of an obstacle is not worth proving free.
+CA_FLOOR_M = 1e-4
+
+#: States a certified edge check may evaluate before it gives up and reports the edge
+#: colliding (undecided is never free). Free 0.3 rad edges in clutter take ~10-40.
+CA_MAX_EVALUATIONS = 20_000

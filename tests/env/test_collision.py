@@ -47,16 +47,42 @@ def test_agrees_with_naive_on_near_contact_states(checkers, arm, scene):
     assert np.array_equal(fast.is_valid_many(Qn), naive.is_valid_many(Qn))
 
 
-def test_agrees_with_naive_on_motions(checkers, arm):
+def test_fcl_backend_motions_agree_with_naive(scene, arm):
+    """The previous (sampled) checker stays selectable and answers exactly as the naive one."""
+    old = CollisionChecker(scene, arm, backend="fcl")
+    naive = NaiveChecker(scene, arm)
+    rng = np.random.default_rng(2)
+    lim = arm.limits_array
+    Q0 = rng.uniform(-lim, lim, (60, 6))
+    Q1 = Q0 + rng.normal(scale=0.4, size=Q0.shape)  # some leave the joint limits
+    a = old.check_motions(Q0, Q1, 0.02)
+    b = naive.check_motions(Q0, Q1, 0.02)
+    assert np.isnan(a).any() and (~np.isnan(a)).any()
+    assert np.array_equal(a, b, equal_nan=True)
+    Q = random_states(rng, arm, 500)
+    assert np.array_equal(old.is_valid_many(Q), naive.is_valid_many(Q))
+
+
+def test_certified_motions_against_dense_naive(checkers, arm):
+    """Certified edges: free only if densely free; a collision no later than the naive one's;
+    where it stops, the arm is within the floor of contact or at a joint limit."""
+    from env.tolerances import CA_FLOOR_M
+
     fast, naive = checkers
     rng = np.random.default_rng(2)
     lim = arm.limits_array
     Q0 = rng.uniform(-lim, lim, (60, 6))
     Q1 = Q0 + rng.normal(scale=0.4, size=Q0.shape)  # some leave the joint limits
     a = fast.check_motions(Q0, Q1, 0.02)
-    b = naive.check_motions(Q0, Q1, 0.02)
+    b = naive.check_motions(Q0, Q1, 0.002)
     assert np.isnan(a).any() and (~np.isnan(a)).any()
-    assert np.array_equal(a, b, equal_nan=True)
+    assert np.all(np.isnan(b[np.isnan(a)]))  # free => densely free
+    both = ~np.isnan(b)
+    assert np.all(a[both] <= b[both] + 1e-12)  # the collision is found no later
+    for m in np.flatnonzero(~np.isnan(a)):
+        q = Q0[m] + a[m] * (Q1[m] - Q0[m])
+        at_limit = np.any(np.abs(q) >= lim - 1e-9) or not fast.is_valid(Q0[m])
+        assert at_limit or fast.clearance(q) <= CA_FLOOR_M + 1e-9, m
     for m in range(10):
         s = fast.check_motion(Q0[m], Q1[m], 0.02)
         assert (s is None) == bool(np.isnan(a[m])) and (s is None or s == a[m])
@@ -158,9 +184,19 @@ def test_stats_and_input_checks(arm, scene):
     chk.is_valid_many(random_states(np.random.default_rng(9), arm, 50))
     chk.check_motion(np.zeros(6), np.full(6, 0.05), 0.01)
     st = chk.stats
-    assert st.states_checked >= 51 and st.motions_checked == 1 and st.pairs_skipped > 0
+    assert st.states_checked >= 51 and st.motions_checked == 1 and st.fcl_calls == 0
     chk.reset_stats()
     assert chk.stats.states_checked == 0
+    old = CollisionChecker(scene, arm, backend="fcl")
+    old.is_valid_many(random_states(np.random.default_rng(9), arm, 50))
+    assert old.stats.pairs_skipped > 0
+    with pytest.raises(ValueError, match="backend"):
+        CollisionChecker(scene, arm, backend="gpu")
+    for bad in (np.full(6, np.nan), np.array([0, 0, np.inf, 0, 0, 0])):
+        with pytest.raises(ValueError, match="finite"):
+            chk.check_motion(np.zeros(6), bad)
+        with pytest.raises(ValueError, match="finite"):
+            chk.is_valid_many(bad[None])
     with pytest.raises(ValueError):
         chk.is_valid(np.zeros(5))
     with pytest.raises(ValueError):

@@ -1,0 +1,613 @@
+"""The compiled collision path of the capsule link model: one call per state batch or edge.
+
+Each call runs the link frames' FK, the capsule endpoints, the BVH broad phase
+(``env.bvh``) and the exact narrow phase (``env.narrowphase``) for every link against the
+scene's primitives and for the self pairs, and stops at the first collision. Edges are
+certified by conservative advancement (:func:`edge_kernel`), not sampled.
+
+The bound (tested in tests/env/test_fastcheck.py): along a straight joint motion
+``q(s) = q0 + s dq``, a point p fixed to link k moves with velocity
+``sum_m dq_m w_m x (p - c_m)`` (joint m's unit axis w_m through the chain point c_m), so
+it travels at most ``s * sum_m |dq_m| rho[m, k]`` where ``rho[m, k]`` bounds the distance
+of any point of link k from axis m over every configuration. The distance from the axis is
+at most that from the chain point c_m, which the chain bounds whatever the angles:
+``rho[m, k] = sum_{l=m}^{k-1} a_l + max(|x0_k|, |x1_k|) + r_k`` (links m..k-1, then the
+farthest point of link k's capsule from its origin, radius included). A link pair (i, j),
+i < j, only moves relative to itself through joints i+1..j; in link i's frame a point of
+link j moves at most ``sum_{m=i+1}^{j} |dq_m| rho[m, j]`` and symmetrically in link j's
+frame a point of link i moves at most ``sum_m |dq_m| rhoback[m, i]`` with ``rhoback[m, i]
+= sum_{l=i+1}^{m-1} a_l + max(|a_i - x0_i|, |x1_i - a_i|) + r_i``; the smaller bound holds.
+While those displacements stay below the exact clearance at the last evaluated state,
+nothing can touch, so each link (and each pair) advances by clearance / bound, each on its
+own frontier; an element whose clearance falls to ``CA_FLOOR_M`` makes the edge colliding.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from env.narrowphase import object_distance, seg_point_dist, seg_seg_dist
+
+N_LINKS = 7
+N_PAIRS = 15  # links at least two apart
+
+# arm_f layout (floats)
+A_LEN = 0  # 7 link lengths
+A_LIM = 7  # 6 joint limits
+A_X0 = 13  # 7 capsule starts along link x
+A_X1 = 20  # 7 capsule ends
+A_RAD = 27  # 7 radii
+A_T = 34  # 16: T_world_base, row-major
+A_RHO = 50  # 6 x 7: rho[m, k], joint m (0-based, at chain point m + 1), link k
+A_RHOB = 92  # 6 x 7: rhoback[m, i]
+A_FLOOR = 134  # clearance floor of an edge, metres
+A_MAXIT = 135  # evaluations allowed per edge before it is declared colliding
+A_SIZE = 136
+
+FREE = -1.0
+BAD_INPUT = -2.0
+
+
+def pack_arm(lengths, limits, segments, radii, T_world_base, floor_m: float,
+             max_evaluations: int) -> np.ndarray:
+    """The arm's data for the kernels (see the layout constants)."""
+    a = np.asarray(lengths, float)
+    x0, x1 = np.asarray(segments, float).T
+    r = np.asarray(radii, float)
+    f = np.zeros(A_SIZE)
+    f[A_LEN:A_LEN + 7] = a
+    f[A_LIM:A_LIM + 6] = limits
+    f[A_X0:A_X0 + 7] = x0
+    f[A_X1:A_X1 + 7] = x1
+    f[A_RAD:A_RAD + 7] = r
+    f[A_T:A_T + 16] = np.asarray(T_world_base, float).reshape(16)
+    f[A_RHO:A_RHO + 42] = rho_table(a, segments, r).reshape(42)
+    f[A_RHOB:A_RHOB + 42] = rho_back_table(a, segments, r).reshape(42)
+    f[A_FLOOR] = floor_m
+    f[A_MAXIT] = max_evaluations
+    return f
+
+
+def rho_table(lengths, segments, radii) -> np.ndarray:
+    """(6, 7) ``rho[m, k]``: bound on the distance of link k's points from joint m's axis.
+
+    Joint m (0-based) sits at chain point m + 1 and moves links m + 1 .. 6; 0 elsewhere.
+    """
+    a = np.asarray(lengths, float)
+    x0, x1 = np.asarray(segments, float).T
+    reach = np.maximum(np.abs(x0), np.abs(x1)) + np.asarray(radii, float)
+    rho = np.zeros((6, 7))
+    for m in range(6):
+        for k in range(m + 1, 7):
+            rho[m, k] = a[m + 1:k].sum() + reach[k]
+    return rho
+
+
+def rho_back_table(lengths, segments, radii) -> np.ndarray:
+    """(6, 7) ``rhoback[m, i]``: bound on the distance of link i's points (i <= m) from
+    joint m's axis (chain point m + 1), used in the frame of a link after the joint."""
+    a = np.asarray(lengths, float)
+    x0, x1 = np.asarray(segments, float).T
+    back = np.maximum(np.abs(a - x0), np.abs(x1 - a)) + np.asarray(radii, float)
+    rho = np.zeros((6, 7))
+    for m in range(6):
+        for i in range(0, m + 1):
+            rho[m, i] = a[i + 1:m + 1].sum() + back[i]
+    return rho
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _put(arm_f, k, ox, oy, oz, ux, uy, uz, A, B):
+    """Write link k's capsule ends (origin o, unit x axis u, base frame) to A, B (world)."""
+    T = arm_f[A_T:A_T + 16]
+    d0 = arm_f[A_X0 + k]
+    d1 = arm_f[A_X1 + k]
+    px, py, pz = ox + d0 * ux, oy + d0 * uy, oz + d0 * uz
+    A[k, 0] = T[0] * px + T[1] * py + T[2] * pz + T[3]
+    A[k, 1] = T[4] * px + T[5] * py + T[6] * pz + T[7]
+    A[k, 2] = T[8] * px + T[9] * py + T[10] * pz + T[11]
+    px, py, pz = ox + d1 * ux, oy + d1 * uy, oz + d1 * uz
+    B[k, 0] = T[0] * px + T[1] * py + T[2] * pz + T[3]
+    B[k, 1] = T[4] * px + T[5] * py + T[6] * pz + T[7]
+    B[k, 2] = T[8] * px + T[9] * py + T[10] * pz + T[11]
+
+
+@numba.njit(cache=True, _nrt=False)
+def endpoints(q, arm_f, A, B):
+    """World endpoints A, B (7, 3) of the link capsules at configuration q (6,).
+
+    The link frames of ``env.links._link_frames`` (origin and x axis only), tested
+    against ``link_transforms`` in tests/env/test_fastcheck.py.
+    """
+    a0 = arm_f[A_LEN]
+    _put(arm_f, 0, -a0, 0.0, 0.0, 1.0, 0.0, 0.0, A, B)
+    x = 0.0
+    y = 0.0
+    ang = 0.0
+    c = 1.0
+    s = 0.0
+    for k in range(1, 4):  # l1..l3 in the base plane
+        ang += q[k - 1]
+        c = math.cos(ang)
+        s = math.sin(ang)
+        _put(arm_f, k, x, y, 0.0, c, s, 0.0, A, B)
+        ak = arm_f[A_LEN + k]
+        x += ak * c
+        y += ak * s
+    cp = c
+    sp = s
+    z = 0.0
+    phi = 0.0
+    for k in range(4, 7):  # l4..l6 in the tip plane
+        phi += q[k - 1]
+        c = math.cos(phi)
+        s = math.sin(phi)
+        _put(arm_f, k, x, y, z, c * cp, c * sp, s, A, B)
+        ak = arm_f[A_LEN + k]
+        x += ak * c * cp
+        y += ak * c * sp
+        z += ak * s
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _local(obj_f, j, P, k, out):
+    """out = R_j^T (P[k] - t_j): point k of P in object j's frame."""
+    dx = P[k, 0] - obj_f[j, 9]
+    dy = P[k, 1] - obj_f[j, 10]
+    dz = P[k, 2] - obj_f[j, 11]
+    for i in range(3):
+        out[i] = obj_f[j, i] * dx + obj_f[j, 3 + i] * dy + obj_f[j, 6 + i] * dz
+
+
+@numba.njit(cache=True, _nrt=False)
+def _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, k):
+    """Squared distance between an axis-aligned box and node k's box (0 if they overlap)."""
+    g0 = max(node_f[k, 0] - hi0, lo0 - node_f[k, 3], 0.0)
+    g1 = max(node_f[k, 1] - hi1, lo1 - node_f[k, 4], 0.0)
+    g2 = max(node_f[k, 2] - hi2, lo2 - node_f[k, 5], 0.0)
+    return g0 * g0 + g1 * g1 + g2 * g2
+
+
+@numba.njit(cache=True, _nrt=False)
+def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, stack, gstack, al,
+                        bl, brk):
+    """Clearance of the capsule A[k]-B[k] (radius r) to the nearest scene object.
+
+    Exact when it is at most ``limit``; otherwise a lower bound of it above ``limit``
+    (objects and nodes farther than that are not examined). Returns at once at <= 0.
+    Nodes are compared by squared box gaps, kept on ``gstack`` beside ``stack``.
+    """
+    lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
+    hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
+    best = limit  # the search radius: shrinks to the nearest clearance found
+    found = math.inf  # least clearance (or lower bound) of the objects examined
+    pruned2 = math.inf  # least squared box gap of the nodes skipped
+    pruned = math.inf  # least lower bound of the objects skipped
+    stack[0] = 0
+    gstack[0] = _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, 0)
+    top = 1
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        g2 = gstack[top]
+        rb = best + r
+        if g2 > rb * rb:
+            pruned2 = min(pruned2, g2)
+            continue
+        cnt = node_i[nd, 1]
+        if cnt > 0:
+            for j in range(node_i[nd, 0], node_i[nd, 0] + cnt):
+                # bounding sphere of the object (about its origin) first
+                lb = seg_point_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
+                                    obj_f[j, 9], obj_f[j, 10], obj_f[j, 11]) - obj_f[j, 15] - r
+                if lb > best:
+                    pruned = min(pruned, lb)
+                    continue
+                _local(obj_f, j, A, k, al)
+                _local(obj_f, j, B, k, bl)
+                d = object_distance(obj_k[j, 0], obj_f[j, 12], obj_f[j, 13], obj_f[j, 14],
+                                    al, bl, best + r, brk) - r
+                if d <= 0.0:
+                    return d
+                found = min(found, d)
+                best = min(best, d)
+        elif node_i[nd, 2] > 0:
+            left = nd + 1
+            right = node_i[nd, 2]
+            gl = _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, left)
+            gr = _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, right)
+            rb2 = rb * rb
+            # push the farther child first: the nearer one tightens ``best`` sooner
+            first, g_first, second, g_second = right, gr, left, gl
+            if gl > gr:
+                first, g_first, second, g_second = left, gl, right, gr
+            for c, gc in ((first, g_first), (second, g_second)):
+                if gc > rb2:
+                    pruned2 = min(pruned2, gc)
+                else:
+                    stack[top] = c
+                    gstack[top] = gc
+                    top += 1
+    return min(found, pruned, math.sqrt(pruned2) - r)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _pair(p):
+    """Link indices (i, j) of self pair p (the order of env.links.SELF_PAIRS)."""
+    n = 0
+    for i in range(N_LINKS):
+        for j in range(i + 2, N_LINKS):
+            if n == p:
+                return i, j
+            n += 1
+    return -1, -1
+
+
+@numba.njit(cache=True, _nrt=False)
+def _pair_distance(A, B, arm_f, i, j, cutoff):
+    """Clearance of link capsules i and j: exact when at most ``cutoff``, else a lower
+    bound above it (the gap of their bounding spheres)."""
+    ri = arm_f[A_RAD + i]
+    rj = arm_f[A_RAD + j]
+    gx = 0.5 * (A[i, 0] + B[i, 0] - A[j, 0] - B[j, 0])
+    gy = 0.5 * (A[i, 1] + B[i, 1] - A[j, 1] - B[j, 1])
+    gz = 0.5 * (A[i, 2] + B[i, 2] - A[j, 2] - B[j, 2])
+    hi = 0.5 * (arm_f[A_X1 + i] - arm_f[A_X0 + i])
+    hj = 0.5 * (arm_f[A_X1 + j] - arm_f[A_X0 + j])
+    lb = math.sqrt(gx * gx + gy * gy + gz * gz) - hi - hj - ri - rj
+    if lb > cutoff:
+        return lb
+    return (seg_seg_dist(A[i, 0], A[i, 1], A[i, 2], B[i, 0], B[i, 1], B[i, 2],
+                         A[j, 0], A[j, 1], A[j, 2], B[j, 0], B[j, 1], B[j, 2])
+            - arm_f[A_RAD + i] - arm_f[A_RAD + j])
+
+
+@numba.njit(cache=True, _nrt=False)
+def _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk):
+    endpoints(q, arm_f, A, B)
+    for k in range(N_LINKS - 1, -1, -1):  # the tip moves most: test it first
+        if link_scene_distance(A, B, k, arm_f[A_RAD + k], 0.0, obj_f, obj_k, node_f,
+                               node_i, stack, gstack, al, bl, brk) <= 0.0:
+            return False
+    for p in range(N_PAIRS):
+        i, j = _pair(p)
+        if _pair_distance(A, B, arm_f, i, j, 0.0) <= 0.0:
+            return False
+    return True
+
+
+@numba.njit(cache=True, _nrt=False)
+def _code(q, arm_f):
+    """-1 finite and within limits, 1 outside a limit, 2 not finite."""
+    for i in range(6):
+        if not math.isfinite(q[i]):
+            return 2
+    for i in range(6):
+        if abs(q[i]) > arm_f[A_LIM + i]:
+            return 1
+    return -1
+
+
+@numba.njit(cache=True)
+def state_code(q, arm_f, obj_f, obj_k, node_f, node_i):
+    """0 valid, 1 invalid (limits or collision), 2 not finite, for one (6,) state."""
+    c = _code(q, arm_f)
+    if c >= 0:
+        return c
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    return 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk) else 1
+
+
+@numba.njit(cache=True, _nrt=False)
+def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstack, al, bl, brk, q):
+    for n in range(Q.shape[0]):
+        for i in range(6):
+            q[i] = Q[n, i]
+        c = _code(q, arm_f)
+        if c >= 0:
+            out[n] = c
+        else:
+            out[n] = 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+                                      al, bl, brk) else 1
+
+
+@numba.njit(cache=True)
+def states_codes(Q, arm_f, obj_f, obj_k, node_f, node_i, out):
+    """:func:`state_code` of every row of Q (N, 6) into out (N,) int8."""
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    q = np.empty(6)
+    _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstack, al, bl, brk, q)
+
+
+@numba.njit(cache=True, _nrt=False)
+def element_bounds(dq, arm_f, out):
+    """Displacement bounds per unit of s: out[0:7] links vs the scene, out[7:22] self pairs."""
+    for k in range(N_LINKS):
+        v = 0.0
+        for m in range(6):
+            v += abs(dq[m]) * arm_f[A_RHO + 7 * m + k]
+        out[k] = v
+    for p in range(N_PAIRS):
+        i, j = _pair(p)
+        fwd = 0.0
+        back = 0.0
+        for m in range(i, j):  # joints i+1..j (1-based) are 0-based i..j-1
+            fwd += abs(dq[m]) * arm_f[A_RHO + 7 * m + j]
+            back += abs(dq[m]) * arm_f[A_RHOB + 7 * m + i]
+        out[N_LINKS + p] = min(fwd, back)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _limit_fraction(q0, q1, arm_f):
+    """Largest s in [0, 1] with q(s) within the limits (q0 within them); 1 if q1 is."""
+    s = 1.0
+    for i in range(6):
+        m = arm_f[A_LIM + i]
+        if abs(q1[i]) > m:
+            d = q1[i] - q0[i]
+            side = m if q1[i] > 0.0 else -m
+            s = min(s, (side - q0[i]) / d)
+    return max(s, 0.0)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk, q, dq, bound,
+          front, counts):
+    """First fraction of q0 -> q1 not proven valid, FREE (-1) if all of it is, BAD_INPUT
+    if not finite; counts[0] += evaluated states."""
+    c0 = _code(q0, arm_f)
+    c1 = _code(q1, arm_f)
+    if c0 == 2 or c1 == 2:
+        return BAD_INPUT
+    if c0 == 1:
+        counts[0] += 1
+        return 0.0
+    s_end = _limit_fraction(q0, q1, arm_f) if c1 == 1 else 1.0
+    floor = arm_f[A_FLOOR]
+    max_it = int(arm_f[A_MAXIT])
+    for i in range(6):
+        dq[i] = q1[i] - q0[i]
+    element_bounds(dq, arm_f, bound)
+    n_el = N_LINKS + N_PAIRS
+    for e in range(n_el):
+        front[e] = 0.0
+    s_fk = -1.0
+    it = 0
+    while True:
+        e = 0
+        s = front[0]
+        for k in range(1, n_el):
+            if front[k] < s:
+                s = front[k]
+                e = k
+        if s >= s_end:
+            break
+        if s != s_fk:
+            for i in range(6):
+                q[i] = q0[i] + s * dq[i]
+            endpoints(q, arm_f, A, B)
+            s_fk = s
+            counts[0] += 1
+        it += 1
+        if it > max_it:
+            return s  # undecided: colliding, never free
+        rate = bound[e]
+        if e < N_LINKS:
+            # Objects beyond what this link can reach in the rest of the edge do not matter.
+            reach = rate * (s_end - s) + floor
+            d = link_scene_distance(A, B, e, arm_f[A_RAD + e], reach, obj_f, obj_k,
+                                    node_f, node_i, stack, gstack, al, bl, brk)
+        else:
+            i, j = _pair(e - N_LINKS)
+            d = _pair_distance(A, B, arm_f, i, j, math.inf)
+        if d <= floor:
+            return s
+        front[e] = math.inf if rate <= 0.0 else s + d / rate
+    return FREE if s_end >= 1.0 else s_end
+
+
+@numba.njit(cache=True)
+def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
+    """Certified check of one straight joint motion (see the module docstring).
+
+    Returns the first fraction s in [0, 1] not proven valid (collision within the floor,
+    a joint limit, or too many steps), FREE (-1.0) when the whole edge is proven valid,
+    BAD_INPUT (-2.0) for non-finite input; ``counts[0]`` gains the states evaluated.
+    """
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    q = np.empty(6)
+    dq = np.empty(6)
+    bound = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(N_LINKS + N_PAIRS)
+    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk, q, dq,
+                 bound, front, counts)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,
+                gstack, al, bl, brk, q, dq, bound, front, q0, q1):
+    for m in range(Q0.shape[0]):
+        for i in range(6):
+            q0[i] = Q0[m, i]
+            q1[i] = Q1[m, i]
+        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
+                       q, dq, bound, front, counts)
+
+
+@numba.njit(cache=True)
+def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out):
+    """:func:`edge_kernel` for every row of Q0, Q1 (M, 6) into out (M,)."""
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    q = np.empty(6)
+    dq = np.empty(6)
+    bound = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(N_LINKS + N_PAIRS)
+    q0 = np.empty(6)
+    q1 = np.empty(6)
+    _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,
+                gstack, al, bl, brk, q, dq, bound, front, q0, q1)
+
+
+@numba.njit(cache=True)
+def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i):
+    """Smallest clearance (m) of the links to the scene and of the self pairs at q;
+    <= 0 when something touches (not a penetration depth)."""
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    endpoints(q, arm_f, A, B)
+    best = math.inf
+    for k in range(N_LINKS):
+        d = link_scene_distance(A, B, k, arm_f[A_RAD + k], best, obj_f, obj_k, node_f,
+                                node_i, stack, gstack, al, bl, brk)
+        best = min(best, d)
+    for p in range(N_PAIRS):
+        i, j = _pair(p)
+        best = min(best, _pair_distance(A, B, arm_f, i, j, best))
+    return best
+
+
+@numba.njit(cache=True)
+def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, margin, ok, sc, pc):
+    """Pairs that a narrow phase must decide, for links whose true shapes lie inside
+    their capsules (carved meshes) and objects inside their packed shapes (meshes as
+    their boxes): ``sc[n, link, object]`` where the capsule comes within ``margin`` of the
+    object, ``pc[n, pair]`` likewise for self pairs; ``ok[n]`` within the limits."""
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    for n in range(Q.shape[0]):
+        ok[n] = _code(Q[n], arm_f) < 0
+        if not ok[n]:
+            continue
+        endpoints(Q[n], arm_f, A, B)
+        for k in range(N_LINKS):
+            r = arm_f[A_RAD + k] + margin
+            lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
+            hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
+            stack[0] = 0
+            top = 1
+            while top > 0:
+                top -= 1
+                nd = stack[top]
+                if _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, nd) > r * r:
+                    continue
+                cnt = node_i[nd, 1]
+                if cnt > 0:
+                    for j in range(node_i[nd, 0], node_i[nd, 0] + cnt):
+                        _local(obj_f, j, A, k, al)
+                        _local(obj_f, j, B, k, bl)
+                        if object_distance(obj_k[j, 0], obj_f[j, 12], obj_f[j, 13],
+                                           obj_f[j, 14], al, bl, r, brk) <= r:
+                            sc[n, k, obj_k[j, 1]] = True
+                elif node_i[nd, 2] > 0:
+                    stack[top] = nd + 1
+                    stack[top + 1] = node_i[nd, 2]
+                    top += 2
+        for p in range(N_PAIRS):
+            i, j = _pair(p)
+            pc[n, p] = _pair_distance(A, B, arm_f, i, j, margin) <= margin
+
+
+# ---------------------------------------------------------------------------------------
+# Packing a scene for the kernels
+# ---------------------------------------------------------------------------------------
+
+
+def _bounding_radius(kind, p) -> float:
+    """Radius of a sphere about the object's origin that contains it."""
+    from env.narrowphase import BOX, CAPSULE, CYLINDER
+
+    p = np.asarray(p, float)
+    if kind == BOX:
+        return float(np.linalg.norm(p))
+    if kind == CYLINDER:
+        return float(np.hypot(p[0], p[1]))
+    if kind == CAPSULE:
+        return float(p[0] + p[1])
+    return float(p[0])
+
+
+def pack_objects(objects, indices, meshes_as_boxes: bool = False):
+    """The kernels' view of ``objects[i] for i in indices``, in BVH order.
+
+    Returns ``(obj_f (J, 16), obj_k (J, 2), node_f (K, 6), node_i (K, 3))``: per object its
+    world rotation (row-major, 0:9), origin (9:12) and parameters (12:15); its type code
+    and index in ``objects``; its bounding radius (15); the hierarchy (``env.bvh``). Meshes are packed as their
+    bounding boxes (``meshes_as_boxes``, for candidate searches only) or rejected.
+    """
+    from env.bvh import build_hierarchy
+    from env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE
+    from env.scene import Box, Capsule, Cylinder, Mesh, Sphere
+
+    J = len(indices)
+    obj_f = np.zeros((J, 16))
+    obj_k = np.zeros((J, 2), dtype=np.int64)
+    lo = np.zeros((J, 3))
+    hi = np.zeros((J, 3))
+    for n, i in enumerate(indices):
+        o = objects[i]
+        T = o.T_world_object
+        R, t = T[:3, :3], T[:3, 3].copy()
+        c, h = o.local_bounds()
+        if isinstance(o, Box):
+            kind, p = BOX, 0.5 * np.asarray(o.size)
+        elif isinstance(o, Sphere):
+            kind, p = SPHERE, (o.radius, 0.0, 0.0)
+        elif isinstance(o, Cylinder):
+            kind, p = CYLINDER, (o.radius, 0.5 * o.length, 0.0)
+        elif isinstance(o, Capsule):
+            kind, p = CAPSULE, (o.radius, 0.5 * o.length, 0.0)
+        elif isinstance(o, Mesh) and meshes_as_boxes:
+            kind, p = BOX, np.asarray(h)
+            t = t + R @ np.asarray(c)
+            c = np.zeros(3)
+        else:
+            raise TypeError(f"object {o.name!r}: no compiled shape for {type(o).__name__}")
+        obj_f[n, 0:9] = R.reshape(9)
+        obj_f[n, 9:12] = t
+        obj_f[n, 12:15] = p
+        obj_f[n, 15] = _bounding_radius(kind, p)
+        obj_k[n] = (kind, i)
+        centre = R @ np.asarray(c) + t
+        half = np.abs(R) @ np.asarray(h)
+        lo[n], hi[n] = centre - half, centre + half
+    tree = build_hierarchy(lo, hi)
+    order = tree.order
+    return (np.ascontiguousarray(obj_f[order]), np.ascontiguousarray(obj_k[order]),
+            tree.node_f, tree.node_i)
