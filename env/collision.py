@@ -467,10 +467,12 @@ class CollisionChecker(_CheckerBase):
     joint and are never tested). The base link l0 is tested against the scene too.
 
     Edges of the compiled capsule checker are certified by conservative advancement
-    (``env.fastcheck``): a motion is valid only when it is proven valid everywhere
-    between its ends, with a clearance above ``CA_FLOOR_M`` (0.1 mm); the fraction
-    returned is the first point not proven valid, and ``resolution`` is ignored except
-    for pairs involving a scene mesh, which FCL checks at those samples. Carved links are
+    (``env.fastcheck``): a motion is valid only when it is proven collision-free
+    everywhere between its ends; the advancement gives up, and reports the motion
+    invalid, where the clearance of an evaluated state is at most ``CA_FLOOR_M``
+    (0.1 mm) or after ``CA_MAX_EVALUATIONS`` states. The fraction returned is the first
+    point not proven valid, and ``resolution`` is ignored except for pairs involving a
+    scene mesh, which FCL checks at those samples. Carved links are
     meshes, so their edges are sampled at ``resolution`` (compiled broad phase, FCL
     narrow phase).
     """
@@ -500,6 +502,12 @@ class CollisionChecker(_CheckerBase):
             self._exact = None
             self._mesh = fc.pack_objects(objs, range(len(objs)), meshes_as_boxes=True)
         self._counts = np.zeros(1, dtype=np.int64)
+        if self._exact is not None:
+            # Load the kernels a planner uses now (from numba's cache), not in its first query.
+            q = np.zeros(6)
+            fc.state_code(q, self._arm_f, *self._exact)
+            fc.states_codes(q[None], self._arm_f, *self._exact, np.empty(1, np.int8))
+            fc.edge_kernel(q, q, self._arm_f, *self._exact, np.zeros(1, np.int64))
 
     def _pack_arm(self, T_world_base) -> np.ndarray:
         return self._fc.pack_arm(self.arm.lengths_array, self._limits, self.links.segments,

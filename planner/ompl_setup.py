@@ -210,7 +210,11 @@ def set_state(state, q) -> None:
 
 
 class Counters:
-    """Calls OMPL made into Python during one plan (plain ints: updated in hot loops)."""
+    """Calls OMPL made into Python during one plan (plain ints: updated in hot loops).
+
+    ``motion_states`` counts the two ends of every checked edge; the planner reports the
+    checker's own count of evaluated states where the checker keeps one.
+    """
 
     __slots__ = ("states", "motions", "motion_states", "goal_samples")
 
@@ -224,9 +228,10 @@ class Counters:
 class BatchedMotionValidator(ob.MotionValidator):
     """Checks a whole edge with one call into the collision checker.
 
-    ``check_motion(q0, q1, resolution)`` of the checker interpolates and checks the edge
-    in one vectorised batch; OMPL's default validator would instead call Python once per
-    interpolated state.
+    ``check_motion(q0, q1, resolution)`` of the checker decides the edge in one call
+    (the compiled checker certifies it in one compiled call); OMPL's default validator
+    would instead call Python once per interpolated state. The callback only reads the
+    two states, makes that call and returns.
     """
 
     def __init__(self, si, check_motion: Callable, resolution_rad: float, counters: Counters):
@@ -238,10 +243,10 @@ class BatchedMotionValidator(ob.MotionValidator):
     def checkMotion(self, s1, s2):  # noqa: N802 (OMPL's name)
         c = self._counters
         c.motions += 1
-        q0 = q_from_state(s1)
-        q1 = q_from_state(s2)
-        c.motion_states += int(np.ceil(np.max(np.abs(q1 - q0)) / self._res)) + 1
-        return self._check(q0, q1, self._res) is None
+        c.motion_states += 2
+        return self._check(np.array([s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]]),
+                           np.array([s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]]),
+                           self._res) is None
 
 
 @dataclass
@@ -294,9 +299,12 @@ def joint_problem(limits: np.ndarray, is_valid: Callable, check_motion: Callable
         counters.states += 1
         return bool(is_valid(q_from_state(state)))
 
-    def _within(state) -> bool:
+    l0, l1, l2, l3, l4, l5 = (float(m) for m in limits)
+
+    def _within(state) -> bool:  # plain comparisons: no array per call
         counters.states += 1
-        return bool(np.all(np.abs(q_from_state(state)) <= limits))
+        return (-l0 <= state[0] <= l0 and -l1 <= state[1] <= l1 and -l2 <= state[2] <= l2
+                and -l3 <= state[3] <= l3 and -l4 <= state[4] <= l4 and -l5 <= state[5] <= l5)
 
     si.setStateValidityChecker(_within if edge_validity else _valid)
     si.setMotionValidator(BatchedMotionValidator(si, check_motion, resolution_rad, counters))

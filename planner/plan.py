@@ -51,6 +51,9 @@ class PlanStatistics:
         OMPL's path simplifier.
     ik_time_s : float, seconds
         The analytic IK of the target.
+    setup_time_s : float, seconds
+        Building the collision checker and loading its compiled kernels (0 when a checker
+        is passed in); in a fresh process it includes numba's one-time start-up.
     goal_time_s : float, seconds
         Goal selection: checking candidates, probing ranges, the numeric baseline.
     validation_time_s : float, seconds
@@ -83,6 +86,7 @@ class PlanStatistics:
     planning_time_s: float = 0.0
     simplification_time_s: float = 0.0
     ik_time_s: float = 0.0
+    setup_time_s: float = 0.0
     goal_time_s: float = 0.0
     validation_time_s: float = 0.0
     total_time_s: float = 0.0
@@ -257,7 +261,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
          strategy: str = "all-ranges", time_limit_s: float = 1.0,
          rng: np.random.Generator | None = None, *, arm=None, checker=None,
          model: str = "capsules", settings: PlanSettings | None = None,
-         planner_params: dict | None = None) -> PlanResult:
+         planner_params: dict | None = None, backend: str = "compiled") -> PlanResult:
     """Plan a collision-free joint path from ``start`` to a configuration reaching ``target``.
 
     Parameters
@@ -282,9 +286,11 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
         Default ``ik.Arm()``.
     checker : env.CollisionChecker, optional
         Reuse a checker (it must belong to ``scene`` and ``arm``); default a new
-        ``env.CollisionChecker(scene, arm, model=model)``.
+        ``env.CollisionChecker(scene, arm, model=model, backend=backend)``.
     model : str
         Collision model of the new checker.
+    backend : str
+        Collision backend of the new checker: ``"compiled"`` or ``"fcl"`` (the baseline).
     settings : PlanSettings, optional
     planner_params : dict, optional
         OMPL parameters by declared name (override ``settings.planner_params``).
@@ -323,10 +329,13 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     start = _vec(scene.start if start is None else start, 6, "start")
     T = np.asarray(scene.T_world_base, dtype=float)
     R, t = T[:3, :3], T[:3, 3]
+    setup_time = 0.0
     if checker is None:
         import env
 
-        checker = env.CollisionChecker(scene, arm, model=model)
+        t0 = time.perf_counter()
+        checker = env.CollisionChecker(scene, arm, model=model, backend=backend)
+        setup_time = time.perf_counter() - t0
     model = getattr(checker, "model", model)
 
     # -- IK in the base frame ----------------------------------------------------------
@@ -336,7 +345,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     achieved_p = R @ np.asarray(ikr.position) + t
     achieved_d = R @ np.asarray(ikr.direction)
 
-    stats: dict[str, Any] = {"ik_time_s": ik_time}
+    stats: dict[str, Any] = {"ik_time_s": ik_time, "setup_time_s": setup_time}
 
     def finish(status, reason, path=None, path_raw=None, goal=None, candidates=()):
         stats["total_time_s"] = time.perf_counter() - t_total
