@@ -353,6 +353,85 @@ def element_bounds(dq, arm_f, out):
 
 
 @numba.njit(cache=True, _nrt=False)
+def _axis_distance(A, B, k, arm_f, m, wx, wy, wz):
+    """Largest distance of link k's capsule (radius included) from joint m's axis, which
+    passes through chain point m + 1 (= A[m + 1]: capsule segments start at the link
+    origin) along the unit w; the distance to a line is convex, so an end is farthest."""
+    best = 0.0
+    for e in range(2):
+        if e == 0:
+            px, py, pz = A[k, 0] - A[m + 1, 0], A[k, 1] - A[m + 1, 1], A[k, 2] - A[m + 1, 2]
+        else:
+            px, py, pz = B[k, 0] - A[m + 1, 0], B[k, 1] - A[m + 1, 1], B[k, 2] - A[m + 1, 2]
+        t = px * wx + py * wy + pz * wz
+        ex, ey, ez = px - t * wx, py - t * wy, pz - t * wz
+        best = max(best, math.sqrt(ex * ex + ey * ey + ez * ez))
+    return best + arm_f[A_RAD + k]
+
+
+@numba.njit(cache=True, _nrt=False)
+def _joint_axis(A, B, arm_f, m):
+    """World unit axis of joint m (0-based): the base z for joints 1-3, u x z for 4-6
+    (u the base-plane direction of link l3)."""
+    T = arm_f[A_T:A_T + 16]
+    zx, zy, zz = T[2], T[6], T[10]
+    if m < 3:
+        return zx, zy, zz
+    a3 = arm_f[A_LEN + 3]
+    ux = (B[3, 0] - A[3, 0]) / a3
+    uy = (B[3, 1] - A[3, 1]) / a3
+    uz = (B[3, 2] - A[3, 2]) / a3
+    return uy * zz - uz * zy, uz * zx - ux * zz, ux * zy - uy * zx
+
+
+@numba.njit(cache=True, _nrt=False)
+def _quadratic_step(d, rate, speed, drift):
+    """Largest step (in s) certified by displacement <= rate t + speed drift t^2 / 2 < d."""
+    c = speed * drift
+    if c <= 0.0:
+        return math.inf if rate <= 0.0 else d / rate
+    return 2.0 * d / (rate + math.sqrt(rate * rate + 2.0 * c * d))
+
+
+@numba.njit(cache=True, _nrt=False)
+def local_step(e, d, A, B, dq, arm_f, bound):
+    """A certified step (in s) for element e of clearance d at the state of A, B.
+
+    The global bound uses chain lengths; here each joint's lever is the link's actual
+    distance from that joint's axis now, rho_m(0). Over the step it grows at most as
+    fast as the link moves relative to the axis, which the global rate G of the element
+    bounds: rho_m(t) <= rho_m(0) + G t. So the displacement over a step t is at most
+    R t + S G t^2 / 2 (R = sum |dq_m| rho_m(0), S = sum |dq_m|), solved for t below d.
+    The larger of this and d / G is returned (both hold).
+    """
+    G = bound[e]
+    step = math.inf if G <= 0.0 else d / G
+    if e < N_LINKS:
+        k = e
+        rate = 0.0
+        speed = 0.0
+        for m in range(k):  # joint m moves links m + 1 ..
+            wx, wy, wz = _joint_axis(A, B, arm_f, m)
+            rate += abs(dq[m]) * _axis_distance(A, B, k, arm_f, m, wx, wy, wz)
+            speed += abs(dq[m])
+        return max(step, _quadratic_step(d, rate, speed, G))
+    i, j = _pair(e - N_LINKS)
+    fwd = 0.0
+    back = 0.0
+    speed = 0.0
+    g_fwd = 0.0
+    g_back = 0.0
+    for m in range(i, j):  # joints between the links
+        wx, wy, wz = _joint_axis(A, B, arm_f, m)
+        fwd += abs(dq[m]) * _axis_distance(A, B, j, arm_f, m, wx, wy, wz)
+        back += abs(dq[m]) * _axis_distance(A, B, i, arm_f, m, wx, wy, wz)
+        speed += abs(dq[m])
+        g_fwd += abs(dq[m]) * arm_f[A_RHO + 7 * m + j]
+        g_back += abs(dq[m]) * arm_f[A_RHOB + 7 * m + i]
+    return max(step, _quadratic_step(d, fwd, speed, g_fwd), _quadratic_step(d, back, speed, g_back))
+
+
+@numba.njit(cache=True, _nrt=False)
 def _limit_fraction(q0, q1, arm_f):
     """Largest s in [0, 1] with q(s) within the limits (q0 within them); 1 if q1 is."""
     s = 1.0
@@ -417,7 +496,7 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
             d = _pair_distance(A, B, arm_f, i, j, math.inf)
         if d <= floor:
             return s
-        front[e] = math.inf if rate <= 0.0 else s + d / rate
+        front[e] = s + local_step(e, d, A, B, dq, arm_f, bound)
     return FREE if s_end >= 1.0 else s_end
 
 

@@ -224,3 +224,42 @@ def test_is_valid_many_with_a_base_pose_leaves_the_checker_alone():
     assert not np.array_equal(before, moved)
     assert np.array_equal(chk.is_valid_many(Q), before)
     assert np.array_equal([chk.is_valid(q) for q in Q], before)
+
+
+@settings(max_examples=200, deadline=None)
+@given(q=st.lists(floats, min_size=6, max_size=6), dq=st.lists(floats, min_size=6, max_size=6),
+       scale=st.floats(0.01, 1.0), d=st.floats(1e-4, 0.05), seed=st.integers(0, 2**31))
+def test_local_step_keeps_every_point_within_the_clearance(q, dq, scale, d, seed):
+    """Over the step that conservative advancement takes for an element of clearance d,
+    no point of the link (or of a self pair, relative to its partner) moves by d."""
+    rng = np.random.default_rng(seed)
+    q0 = np.asarray(q) * ARM.limits_array
+    dq = np.asarray(dq) * scale
+    bound = _bounds(dq)
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    fc.endpoints(q0, CHECKER._arm_f, A, B)
+    T0 = link_transforms(ARM, q0)
+    inv = np.linalg.inv
+    for e in range(22):
+        t = fc.local_step(e, d, A, B, dq, CHECKER._arm_f, bound)
+        assert t * bound[e] >= d * (1 - 1e-12) or not np.isfinite(t)  # never below d / G
+        if not np.isfinite(t):
+            continue
+        sig = np.concatenate([[min(t, 50.0)], rng.uniform(0, 1, 4) * min(t, 50.0)])
+        Ts = link_transforms(ARM, q0 + sig[:, None] * dq)
+        if e < 7:
+            p = _link_points(rng.uniform(size=(30, 4)), e)
+            for m in range(len(sig)):
+                moved = np.linalg.norm(_apply(Ts[m, e], p) - _apply(T0[e], p), axis=1)
+                assert moved.max() < d * (1 + 1e-9)
+        else:
+            i, j = SELF_PAIRS[e - 7]
+            pj = _link_points(rng.uniform(size=(15, 4)), j)
+            pi = _link_points(rng.uniform(size=(15, 4)), i)
+            for m in range(len(sig)):
+                fwd = np.linalg.norm(_apply(inv(Ts[m, i]) @ Ts[m, j], pj)
+                                     - _apply(inv(T0[i]) @ T0[j], pj), axis=1).max()
+                back = np.linalg.norm(_apply(inv(Ts[m, j]) @ Ts[m, i], pi)
+                                      - _apply(inv(T0[j]) @ T0[i], pi), axis=1).max()
+                assert min(fwd, back) < d * (1 + 1e-9)
