@@ -1,15 +1,26 @@
-"""Speed of the collision checker against the naive one-collide-per-pair way (issue 3, section 5).
+"""Speed of the compiled collision checker against the FCL backend, side by side (issue 11).
 
-Run: ``python -m benchmarks.collision_speed [--seeds 0 1 2] [--out FILE.csv]``. Scenes are
-the clutter family with 50 objects. One row per (seed, model, query, checker) trial:
-states/s of ``is_valid_many`` on random configurations and motions/s of ``check_motions``
-on random short motions, both checkers on the same inputs, best of ``--repeats`` timings.
+Run: ``python -m benchmarks.collision_speed [--seeds 0 1 2] [--objects 10 50 200 1000]
+[--out FILE.csv]``. Scenes are the clutter family with ``--objects`` random objects (plus
+the inspected ones), one with a >= 20,000-triangle trimesh mesh added, and the carved link
+model at 50 objects. Both backends get the same inputs in the same run; the FCL backend a
+share of them (``--fcl-fraction``, it is slow). One row per (scene, model, query, backend):
+
+- ``states``: ``is_valid_many`` on random configurations (best of ``--repeats``), and
+  ``states_valid`` on configurations valid in that scene (every pair is examined);
+- ``is_valid``: one ``is_valid`` call per configuration (median microseconds);
+- ``edge_free``: ``check_motion`` of free edges whose largest joint step is
+  ``--edge-rad`` (0.3 rad; free by the FCL backend at 0.01 rad), median microseconds;
+- ``edges``: ``check_motions`` of random edges of that size, batched (rate).
+
+The 1-minute load average is written beside every row: the machine is shared.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import os
 import time
 from pathlib import Path
 
@@ -25,82 +36,135 @@ def _best_time(fn, repeats: int) -> float:
     return best
 
 
+def _median_call_us(fn, items) -> float:
+    times = []
+    for it in items:
+        t0 = time.perf_counter()
+        fn(*it)
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1e6)
+
+
+def part_mesh(n_sections: int = 160):
+    """A flange-like torus of 2 * 160 * 64 = 20,480 triangles (trimesh), metres."""
+    import trimesh
+
+    return trimesh.creation.torus(major_radius=0.05, minor_radius=0.012,
+                                  major_sections=n_sections, minor_sections=64)
+
+
+def with_mesh(scene):
+    """``scene`` plus the part mesh placed in the arm's workspace."""
+    import env
+
+    m = part_mesh()
+    T = scene.T_world_base
+    pos = T[:3, :3] @ np.array([0.12, -0.12, 0.06]) + T[:3, 3]
+    obj = env.Mesh("part", tuple(pos), (0.4, 0.3, 0.0), file="part.stl",
+                   vertices=np.asarray(m.vertices), faces=np.asarray(m.faces))
+    return scene.replace(objects=scene.objects + (obj,))
+
+
+def _inputs(rng, arm, checker, n_states: int, n_edges: int, edge_rad: float):
+    lim = arm.limits_array
+    Q = rng.uniform(-lim, lim, size=(n_states, 6))
+    Qv = Q[checker.is_valid_many(Q)]
+    starts = Qv[: 4 * n_edges]
+    d = rng.normal(size=starts.shape)
+    d *= edge_rad / np.abs(d).max(axis=1, keepdims=True)
+    ends = np.clip(starts + d, -lim, lim)
+    ok = np.isnan(checker.check_motions(starts, ends, 0.01))
+    return Q, Qv, starts[ok][:n_edges], ends[ok][:n_edges], starts[:n_edges], ends[:n_edges]
+
+
+def measure(scene, arm, model: str, args, rng) -> list[dict]:
+    """Rows for one scene and model, both backends on the same inputs."""
+    import env
+
+    chk = {b: env.CollisionChecker(scene, arm, model=model, backend=b) for b in ("compiled", "fcl")}
+    n_s, n_e = args.states, args.edges
+    Q, Qv, E0, E1, R0, R1 = _inputs(rng, arm, chk["fcl"], min(n_s, 4000), n_e, args.edge_rad)
+    Q = np.concatenate([Q, rng.uniform(-arm.limits_array, arm.limits_array, (n_s - len(Q), 6))])
+    out = {}
+    for b, c in chk.items():
+        share = 1.0 if b == "compiled" else args.fcl_fraction
+        ns, nv = max(1, int(len(Q) * share)), max(1, int(len(Qv) * share))
+        ne = max(1, int(len(E0) * share))
+        # load every kernel (numba cache) outside the timings
+        c.is_valid_many(Q[:8])
+        c.is_valid(Qv[0])
+        c.check_motion(E0[0], E1[0], 0.01)
+        c.check_motions(R0[:2], R1[:2], 0.01)
+        valid = c.is_valid_many(Q[:ns])
+        r = {"states": (ns / _best_time(lambda: c.is_valid_many(Q[:ns]), args.repeats), valid.mean()),
+             "states_valid": (nv / _best_time(lambda: c.is_valid_many(Qv[:nv]), args.repeats), 1.0),
+             "is_valid": (_median_call_us(c.is_valid, [(q,) for q in Qv[:nv]]), 1.0),
+             "edge_free": (_median_call_us(lambda a, b_: c.check_motion(a, b_, 0.01),
+                                           list(zip(E0[:ne], E1[:ne]))),
+                           float(np.mean([c.check_motion(a, b_, 0.01) is None
+                                          for a, b_ in zip(E0[:ne], E1[:ne])]))),
+             "edges": (ne / _best_time(lambda: c.check_motions(R0[:ne], R1[:ne], 0.01),
+                                       args.repeats),
+                       float(np.isnan(c.check_motions(R0[:ne], R1[:ne], 0.01)).mean()))}
+        out[b] = r
+    rows = []
+    load = os.getloadavg()[0]
+    for b in ("compiled", "fcl"):
+        for query, (v, frac) in out[b].items():
+            per_call = query in ("is_valid", "edge_free")
+            base = out["fcl"][query][0]
+            rows.append({
+                "scene": scene.name, "n_objects": len(scene.objects), "model": model,
+                "query": query, "backend": b,
+                "rate_per_s": round(1e6 / v if per_call else v, 1),
+                "us_per_query": round(v if per_call else 1e6 / v, 3),
+                "speedup_vs_fcl": round(base / v if per_call else v / base, 2),
+                "valid_fraction": round(float(frac), 3), "load_1min": round(load, 2)})
+    return rows
+
+
 def main(argv=None) -> int:
     import env
     from ik import Arm
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.collision_speed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    ap.add_argument("--objects", type=int, default=50)
-    ap.add_argument("--states", type=int, default=4000, help="states per fast trial")
-    ap.add_argument("--motions", type=int, default=400, help="motions per fast trial")
-    ap.add_argument("--naive-fraction", type=float, default=0.25,
-                    help="the naive checker gets this share of the inputs (it is slow)")
-    ap.add_argument("--resolution", type=float, default=0.01, help="motion resolution, rad")
-    ap.add_argument("--motion-span", type=float, default=0.3,
-                    help="std of each joint's motion, rad")
+    ap.add_argument("--objects", type=int, nargs="+", default=[10, 50, 200, 1000])
+    ap.add_argument("--states", type=int, default=20000, help="states per compiled trial")
+    ap.add_argument("--edges", type=int, default=300, help="edges per compiled trial")
+    ap.add_argument("--fcl-fraction", type=float, default=0.2,
+                    help="the FCL backend gets this share of the inputs (it is slow)")
+    ap.add_argument("--edge-rad", type=float, default=0.3, help="largest joint step of an edge")
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--models", nargs="+", default=["capsules", "carved"])
+    ap.add_argument("--no-mesh", action="store_true", help="skip the mesh scene")
+    ap.add_argument("--no-carved", action="store_true", help="skip the carved model")
     ap.add_argument("--out", default="benchmarks/results/collision_speed.csv")
     args = ap.parse_args(argv)
 
     arm = Arm()
-    lim = arm.limits_array
     rows = []
     for seed in args.seeds:
-        scene = env.generate("clutter", seed, arm=arm, n_objects=args.objects)
-        rng = np.random.default_rng(1000 + seed)
-        Q = rng.uniform(-lim, lim, size=(args.states, 6))
-        Q0 = rng.uniform(-lim, lim, size=(args.motions, 6))
-        Q1 = np.clip(Q0 + rng.normal(scale=args.motion_span, size=Q0.shape), -lim, lim)
-        n_s = max(1, int(args.states * args.naive_fraction))
-        n_m = max(1, int(args.motions * args.naive_fraction))
-        for model in args.models:
-            fast = env.CollisionChecker(scene, arm, model=model)
-            naive = env.NaiveChecker(scene, arm, model=model)
-            fast.is_valid_many(Q[:8])  # compile / load the numba kernels outside the timing
-            res = {}
-            for name, chk, ns, nm in (("fast", fast, len(Q), len(Q0)), ("naive", naive, n_s, n_m)):
-                chk.reset_stats()
-                t_s = _best_time(lambda: chk.is_valid_many(Q[:ns]), args.repeats)
-                calls_s = chk.stats.fcl_calls / args.repeats
-                valid = chk.is_valid_many(Q[:ns])
-                chk.reset_stats()
-                t_m = _best_time(lambda: chk.check_motions(Q0[:nm], Q1[:nm], args.resolution),
-                                 args.repeats)
-                st = chk.stats
-                frac = chk.check_motions(Q0[:nm], Q1[:nm], args.resolution)
-                res[name] = dict(states=ns, t_s=t_s, calls_s=calls_s, valid=valid.mean(),
-                                 motions=nm, t_m=t_m, calls_m=st.fcl_calls / args.repeats,
-                                 samples=st.states_checked / args.repeats,
-                                 motion_valid=np.isnan(frac).mean())
-            for name in ("fast", "naive"):
-                r = res[name]
-                for query, n, t, calls, vf in (("is_valid_many", r["states"], r["t_s"], r["calls_s"], r["valid"]),
-                                               ("check_motions", r["motions"], r["t_m"], r["calls_m"], r["motion_valid"])):
-                    rate = n / t
-                    base = (res["naive"]["states"] / res["naive"]["t_s"] if query == "is_valid_many"
-                            else res["naive"]["motions"] / res["naive"]["t_m"])
-                    rows.append({
-                        "family": "clutter", "seed": seed, "n_objects": len(scene.objects),
-                        "model": model, "query": query, "checker": name, "n_queries": n,
-                        "best_time_s": round(t, 6), "rate_per_s": round(rate, 1),
-                        "speedup_vs_naive": round(rate / base, 2),
-                        "fcl_calls_per_query": round(calls / n, 3),
-                        "valid_fraction": round(float(vf), 3),
-                        "resolution_rad": args.resolution,
-                    })
+        for n in args.objects:
+            scene = env.generate("clutter", seed, arm=arm, n_objects=n)
+            rng = np.random.default_rng(1000 + seed)
+            rows += measure(scene, arm, "capsules", args, rng)
+            if n == 50 and not args.no_carved:
+                rows += measure(scene, arm, "carved", args, np.random.default_rng(2000 + seed))
+            if n == 50 and not args.no_mesh:
+                rows += measure(with_mesh(scene).replace(name=scene.name + "+mesh"), arm,
+                                "capsules", args, np.random.default_rng(3000 + seed))
+            print(f"seed {seed}, {n} objects done", flush=True)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    cols = ["seed", "n_objects", "model", "query", "checker", "rate_per_s", "speedup_vs_naive",
-            "fcl_calls_per_query", "valid_fraction"]
-    print(" ".join(f"{c:>19}" for c in cols))
+    cols = ["scene", "n_objects", "model", "query", "backend", "rate_per_s", "us_per_query",
+            "speedup_vs_fcl", "valid_fraction", "load_1min"]
+    print(" ".join(f"{c:>14}" for c in cols))
     for r in rows:
-        print(" ".join(f"{str(r[c]):>19}" for c in cols))
+        print(" ".join(f"{str(r[c]):>14}" for c in cols))
     print(f"wrote {len(rows)} rows to {out}")
     return 0
 

@@ -508,6 +508,7 @@ class CollisionChecker(_CheckerBase):
             fc.state_code(q, self._arm_f, *self._exact)
             fc.states_codes(q[None], self._arm_f, *self._exact, np.empty(1, np.int8))
             fc.edge_kernel(q, q, self._arm_f, *self._exact, np.zeros(1, np.int64))
+            fc.edge_valid_kernel(q, q, self._arm_f, *self._exact, np.zeros(1, np.int64))
 
     def _pack_arm(self, T_world_base) -> np.ndarray:
         return self._fc.pack_arm(self.arm.lengths_array, self._limits, self.links.segments,
@@ -547,6 +548,20 @@ class CollisionChecker(_CheckerBase):
         return super().check_motion(q0, q1, resolution)
 
     check_motion.__doc__ = _CheckerBase.check_motion.__doc__
+
+    def motion_is_valid(self, q0, q1, resolution: float = 0.01) -> bool:
+        """``check_motion(q0, q1, resolution) is None``, faster where only that is asked
+        (a planner's motion validator): the compiled checker tests the end state first."""
+        if self.backend == "compiled" and self._mesh is None:
+            a = np.asarray(q0, dtype=float)
+            b = np.asarray(q1, dtype=float)
+            if a.shape == (6,) and b.shape == (6,):
+                v = self._fc.edge_valid_kernel(a, b, self._arm_f, *self._exact, self._counts)
+                if v < 0:
+                    raise ValueError("q0 and q1 must be finite")
+                self._motions += 1
+                return v == 1
+        return self.check_motion(q0, q1, resolution) is None
 
     @property
     def stats(self) -> CheckerStats:

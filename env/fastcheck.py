@@ -523,6 +523,34 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
                  bound, front, counts)
 
 
+@numba.njit(cache=True)
+def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
+    """Whether the edge q0 -> q1 is proven valid (:func:`edge_kernel` == FREE), testing the
+    end state q1 exactly first: a planner's rejected extensions mostly end in collision,
+    and then no advancement is needed. -1 for non-finite input, 1 valid, 0 not."""
+    A = np.empty((7, 3))
+    B = np.empty((7, 3))
+    stack = np.empty(128, np.int64)
+    gstack = np.empty(128)
+    al = np.empty(3)
+    bl = np.empty(3)
+    brk = np.empty(8)
+    c1 = _code(q1, arm_f)
+    if c1 == 2 or _code(q0, arm_f) == 2:
+        return -1
+    counts[0] += 1
+    if c1 == 1 or not _state_free(q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+                                  al, bl, brk):
+        return 0
+    q = np.empty(6)
+    dq = np.empty(6)
+    bound = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(N_LINKS + N_PAIRS)
+    s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
+              q, dq, bound, front, counts)
+    return 1 if s == FREE else 0
+
+
 @numba.njit(cache=True, _nrt=False)
 def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,
                 gstack, al, bl, brk, q, dq, bound, front, q0, q1):

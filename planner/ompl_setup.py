@@ -236,7 +236,12 @@ class BatchedMotionValidator(ob.MotionValidator):
 
     def __init__(self, si, check_motion: Callable, resolution_rad: float, counters: Counters):
         super().__init__(si)
-        self._check = check_motion
+        # OMPL asks only valid-or-not: a checker's ``motion_is_valid`` answers that alone
+        # (the compiled checker then tests the end state before certifying the edge).
+        owner = getattr(check_motion, "__self__", None)
+        valid = getattr(owner, "motion_is_valid", None)
+        self._valid = valid if callable(valid) else (
+            lambda q0, q1, res: check_motion(q0, q1, res) is None)
         self._res = resolution_rad
         self._counters = counters
 
@@ -244,9 +249,8 @@ class BatchedMotionValidator(ob.MotionValidator):
         c = self._counters
         c.motions += 1
         c.motion_states += 2
-        return self._check(np.array([s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]]),
-                           np.array([s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]]),
-                           self._res) is None
+        return self._valid(np.array([s1[0], s1[1], s1[2], s1[3], s1[4], s1[5]]),
+                           np.array([s2[0], s2[1], s2[2], s2[3], s2[4], s2[5]]), self._res)
 
 
 @dataclass

@@ -263,3 +263,19 @@ def test_local_step_keeps_every_point_within_the_clearance(q, dq, scale, d, seed
                 back = np.linalg.norm(_apply(inv(Ts[m, j]) @ Ts[m, i], pi)
                                       - _apply(inv(T0[j]) @ T0[i], pi), axis=1).max()
                 assert min(fwd, back) < d * (1 + 1e-9)
+
+
+def test_motion_is_valid_is_check_motion_is_none():
+    scene = random_scene(np.random.default_rng(11), n=40)
+    chk = CollisionChecker(scene, ARM)
+    rng = np.random.default_rng(12)
+    Q0 = random_states(rng, ARM, 300, 0.95)
+    Q1 = Q0 + rng.normal(scale=0.3, size=Q0.shape)
+    want = np.isnan(chk.check_motions(Q0, Q1))
+    assert want.any() and (~want).any()
+    assert [chk.motion_is_valid(a, b) for a, b in zip(Q0, Q1)] == want.tolist()
+    with pytest.raises(ValueError, match="finite"):
+        chk.motion_is_valid(np.zeros(6), np.full(6, np.nan))
+    old = CollisionChecker(scene, ARM, backend="fcl")
+    assert [old.motion_is_valid(a, b, 0.01) for a, b in zip(Q0[:40], Q1[:40])] == \
+        np.isnan(old.check_motions(Q0[:40], Q1[:40], 0.01)).tolist()
