@@ -70,7 +70,8 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
 
 def summarise(rows) -> list[dict]:
     """Per (family, strategy, backend): queries, solved, median planning and total time,
-    and the median ratio of total times against the fcl backend on queries both solved."""
+    and the median ratios of total and of planning times against the fcl backend on the
+    queries both solved."""
     out = []
     keys = sorted({(r["family"], r["strategy"], r["backend"]) for r in rows})
     by_query = {(r["family"], r["seed"], r["target"], r["strategy"], r["backend"]): r
@@ -81,16 +82,20 @@ def summarise(rows) -> list[dict]:
         t_total = np.array([r["total_time_s"] for r in sel])
         t_ok = np.array([r["total_time_s"] for r in sel if r["solved"]])
         ratios = []
+        plan_ratios = []
         for r in sel:
             base = by_query.get((fam, r["seed"], r["target"], strat, "fcl"))
             if base is not None and r["solved"] and base["solved"]:
                 ratios.append(base["total_time_s"] / r["total_time_s"])
+                plan_ratios.append(base["planning_time_s"] / r["planning_time_s"])
         out.append({"family": fam, "strategy": strat, "backend": backend, "queries": len(sel),
                     "solved": int(sum(r["solved"] for r in sel)),
                     "median_planning_time_ms": float(np.median(t_plan) * 1e3),
                     "median_total_time_ms": float(np.median(t_total) * 1e3),
                     "median_solved_total_ms": float(np.median(t_ok) * 1e3) if len(t_ok) else float("nan"),
                     "speedup_vs_fcl": float(np.median(ratios)) if ratios else float("nan"),
+                    "planning_speedup_vs_fcl": (float(np.median(plan_ratios)) if plan_ratios
+                                                else float("nan")),
                     "both_solved": len(ratios),
                     "no_goal": sum(r["status"] == "no_goal" for r in sel)})
     return out
@@ -162,12 +167,14 @@ def main(argv=None) -> int:
         w.writerows(rows)
     print(f"{len(rows)} rows -> {out}")
     print(f"{'family':10s} {'strategy':11s} {'backend':9s} {'solved':>9s} {'no_goal':>7s} "
-          f"{'med plan ms':>11s} {'med total ms':>12s} {'x vs fcl':>8s} {'both':>5s}")
+          f"{'med plan ms':>11s} {'med total ms':>12s} {'x total':>8s} {'x plan':>7s} "
+          f"{'both':>5s}")
     for s in summarise(rows):
         print(f"{s['family']:10s} {s['strategy']:11s} {s['backend']:9s} "
               f"{s['solved']:>4d}/{s['queries']:<4d} {s['no_goal']:>7d} "
               f"{s['median_planning_time_ms']:>11.1f} {s['median_total_time_ms']:>12.1f} "
-              f"{s['speedup_vs_fcl']:>8.1f} {s['both_solved']:>5d}")
+              f"{s['speedup_vs_fcl']:>8.1f} {s['planning_speedup_vs_fcl']:>7.1f} "
+              f"{s['both_solved']:>5d}")
     return 0
 
 
