@@ -96,7 +96,8 @@ def measure(scene, arm, model: str, args, rng) -> list[dict]:
         c.check_motion(E0[0], E1[0], 0.01)
         c.check_motions(R0[:2], R1[:2], 0.01)
         valid = c.is_valid_many(Q[:ns])
-        r = {"states": (ns / _best_time(lambda: c.is_valid_many(Q[:ns]), args.repeats), valid.mean()),
+        t_states = _best_time(lambda: c.is_valid_many(Q[:ns]), args.repeats)
+        r = {"states": (ns / t_states, valid.mean()),
              "states_valid": (nv / _best_time(lambda: c.is_valid_many(Qv[:nv]), args.repeats), 1.0),
              "is_valid": (_median_call_us(c.is_valid, [(q,) for q in Qv[:nv]]), 1.0),
              "edge_free": (_median_call_us(lambda a, b_: c.check_motion(a, b_, 0.01),

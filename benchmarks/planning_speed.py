@@ -77,7 +77,8 @@ def summarise(rows) -> list[dict]:
     by_query = {(r["family"], r["seed"], r["target"], r["strategy"], r["backend"]): r
                 for r in rows}
     for fam, strat, backend in keys:
-        sel = [r for r in rows if (r["family"], r["strategy"], r["backend"]) == (fam, strat, backend)]
+        sel = [r for r in rows
+               if (r["family"], r["strategy"], r["backend"]) == (fam, strat, backend)]
         t_plan = np.array([r["planning_time_s"] for r in sel])
         t_total = np.array([r["total_time_s"] for r in sel])
         t_ok = np.array([r["total_time_s"] for r in sel if r["solved"]])
@@ -92,7 +93,8 @@ def summarise(rows) -> list[dict]:
                     "solved": int(sum(r["solved"] for r in sel)),
                     "median_planning_time_ms": float(np.median(t_plan) * 1e3),
                     "median_total_time_ms": float(np.median(t_total) * 1e3),
-                    "median_solved_total_ms": float(np.median(t_ok) * 1e3) if len(t_ok) else float("nan"),
+                    "median_solved_total_ms": (float(np.median(t_ok) * 1e3) if len(t_ok)
+                                               else float("nan")),
                     "speedup_vs_fcl": float(np.median(ratios)) if ratios else float("nan"),
                     "planning_speedup_vs_fcl": (float(np.median(plan_ratios)) if plan_ratios
                                                 else float("nan")),

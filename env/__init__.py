@@ -1,4 +1,4 @@
-"""env: inspection scenes, the arm's collision geometry and collision checking (compiled, FCL for meshes)."""
+"""env: inspection scenes, the arm's collision geometry and compiled collision checking."""
 
 from env.carving import CarvedLink, CarvedLinks, carve_links, load_carved_links
 from env.collision import CheckerStats, CollisionChecker, NaiveChecker, motion_fractions

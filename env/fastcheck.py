@@ -304,7 +304,8 @@ def state_code(q, arm_f, obj_f, obj_k, node_f, node_i):
     al = np.empty(3)
     bl = np.empty(3)
     brk = np.empty(8)
-    return 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk) else 1
+    free = _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk)
+    return 0 if free else 1
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -445,8 +446,8 @@ def _limit_fraction(q0, q1, arm_f):
 
 
 @numba.njit(cache=True, _nrt=False)
-def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk, q, dq, bound,
-          front, counts):
+def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk, q,
+          dq, bound, front, counts):
     """First fraction of q0 -> q1 not proven valid, FREE (-1) if all of it is, BAD_INPUT
     if not finite; counts[0] += evaluated states."""
     c0 = _code(q0, arm_f)
@@ -519,7 +520,8 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
     front = np.empty(N_LINKS + N_PAIRS)
-    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk, q, dq,
+    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
+                 q, dq,
                  bound, front, counts)
 
 
@@ -558,7 +560,8 @@ def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, 
         for i in range(6):
             q0[i] = Q0[m, i]
             q1[i] = Q1[m, i]
-        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
+        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl,
+                       brk,
                        q, dq, bound, front, counts)
 
 
@@ -675,8 +678,9 @@ def pack_objects(objects, indices, meshes_as_boxes: bool = False):
 
     Returns ``(obj_f (J, 16), obj_k (J, 2), node_f (K, 6), node_i (K, 3))``: per object its
     world rotation (row-major, 0:9), origin (9:12) and parameters (12:15); its type code
-    and index in ``objects``; its bounding radius (15); the hierarchy (``env.bvh``). Meshes are packed as their
-    bounding boxes (``meshes_as_boxes``, for candidate searches only) or rejected.
+    and index in ``objects``; its bounding radius (15); the hierarchy (``env.bvh``).
+    Meshes are packed as their bounding boxes (``meshes_as_boxes``, for candidate searches
+    only) or rejected.
     """
     from env.bvh import build_hierarchy
     from env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE

@@ -243,7 +243,7 @@ def test_local_step_keeps_every_point_within_the_clearance(q, dq, scale, d, seed
     inv = np.linalg.inv
     for e in range(22):
         t = fc.local_step(e, d, A, B, dq, CHECKER._arm_f, bound)
-        assert t * bound[e] >= d * (1 - 1e-12) or not np.isfinite(t)  # never below d / G
+        assert not np.isfinite(t) or t * bound[e] >= d * (1 - 1e-12)  # never below d / G
         if not np.isfinite(t):
             continue
         sig = np.concatenate([[min(t, 50.0)], rng.uniform(0, 1, 4) * min(t, 50.0)])
