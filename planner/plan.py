@@ -55,6 +55,9 @@ class PlanStatistics:
         OMPL's path simplifier.
     ik_time_s : float, seconds
         The analytic IK of the target.
+    setup_time_s : float, seconds
+        Building the collision checker and loading its compiled kernels (0 when a checker
+        is passed in); in a fresh process it includes numba's one-time start-up.
     goal_time_s : float, seconds
         Goal selection: checking candidates, probing ranges, the numeric baseline.
     validation_time_s : float, seconds
@@ -87,6 +90,7 @@ class PlanStatistics:
     planning_time_s: float = 0.0
     simplification_time_s: float = 0.0
     ik_time_s: float = 0.0
+    setup_time_s: float = 0.0
     goal_time_s: float = 0.0
     validation_time_s: float = 0.0
     total_time_s: float = 0.0
@@ -231,7 +235,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
          strategy: str = "all-ranges", time_limit_s: float = 1.0,
          rng: np.random.Generator | None = None, *, arm=None, checker=None,
          model: str = "capsules", settings: PlanSettings | None = None,
-         planner_params: dict | None = None) -> PlanResult:
+         planner_params: dict | None = None, backend: str = "compiled") -> PlanResult:
     """Plan a collision-free joint path from ``start`` to a configuration reaching ``target``.
 
     Parameters
@@ -258,9 +262,11 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
         Default ``ik.Arm()``.
     checker : env.CollisionChecker, optional
         Reuse a checker (it must belong to ``scene`` and ``arm``); default a new
-        ``env.CollisionChecker(scene, arm, model=model)``.
+        ``env.CollisionChecker(scene, arm, model=model, backend=backend)``.
     model : str
         Collision model of the new checker.
+    backend : str
+        Collision backend of the new checker: ``"compiled"`` or ``"fcl"`` (the baseline).
     settings : PlanSettings, optional
     planner_params : dict, optional
         OMPL parameters by declared name (override ``settings.planner_params``).
@@ -281,7 +287,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     """
     t_total = time.perf_counter()
     q = _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, checker,
-               model, settings, planner_params)
+               model, settings, planner_params, backend)
     run = _Run(q, t_total, _solve_ik(q))
     if not q.arm.within_limits(q.start):
         return run.finish(PlanStatus.INVALID_START, "start configuration is outside the joint limits")
@@ -329,10 +335,11 @@ class _Query:
     d_world: np.ndarray
     start: np.ndarray
     T_world_base: np.ndarray
+    setup_time_s: float = 0.0
 
 
 def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, checker, model,
-           settings, planner_params) -> _Query:
+           settings, planner_params, backend="compiled") -> _Query:
     """Check the inputs of ``plan()`` and fill in the defaults (one ValueError per fault)."""
     import ik
 
@@ -353,13 +360,16 @@ def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, chec
     arm = ik.Arm() if arm is None else arm
     target_name, p_world, d_world = _resolve_target(scene, target)
     start = _vec(scene.start if start is None else start, 6, "start")
+    setup_time = 0.0
     if checker is None:
         import env
 
-        checker = env.CollisionChecker(scene, arm, model=model)
+        t0 = time.perf_counter()
+        checker = env.CollisionChecker(scene, arm, model=model, backend=backend)
+        setup_time = time.perf_counter() - t0
     return _Query(planner, strategy, spec, choose, float(time_limit_s), settings, rng, arm,
                   checker, str(getattr(checker, "model", model)), target_name, p_world, d_world,
-                  start, np.asarray(scene.T_world_base, dtype=float))
+                  start, np.asarray(scene.T_world_base, dtype=float), setup_time)
 
 
 def _solve_ik(q: _Query):
@@ -377,7 +387,7 @@ class _Run:
     def __init__(self, q: _Query, t_total: float, ik_solution):
         self.q, self.t_total = q, t_total
         self.ikr, ik_time = ik_solution
-        self.stats: dict[str, Any] = {"ik_time_s": ik_time}
+        self.stats: dict[str, Any] = {"ik_time_s": ik_time, "setup_time_s": q.setup_time_s}
 
     def finish(self, status, reason, path=None, path_raw=None, goal=None, candidates=()):
         q, stats = self.q, self.stats
