@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+import ruckig
+from hypothesis import given, settings, strategies as st
+
+from core.profiles import rest_to_rest_time_s
+
+
+def ruckig_time(d, v, a, j) -> float:
+    """The slow reference: ruckig's time-optimal 1-DoF profile, continuous durations."""
+    inp = ruckig.InputParameter(1)
+    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
+    inp.target_position, inp.target_velocity, inp.target_acceleration = [d], [0.0], [0.0]
+    inp.max_velocity, inp.max_acceleration, inp.max_jerk = [v], [a], [j]
+    traj = ruckig.Trajectory(1)
+    assert ruckig.Ruckig(1).calculate(inp, traj) in (ruckig.Result.Working, ruckig.Result.Finished)
+    return traj.duration
+
+
+log_uniform = st.floats(-3.0, 3.0).map(lambda e: 10.0 ** e)
+
+
+@given(d=log_uniform, v=log_uniform, a=log_uniform, j=log_uniform)
+@settings(max_examples=300, deadline=None)
+def test_matches_ruckig(d, v, a, j):
+    assert rest_to_rest_time_s(d, v, a, j) == pytest.approx(ruckig_time(d, v, a, j), rel=1e-9)
+
+
+@pytest.mark.parametrize("d", [1e-4, 0.05, 0.3, 1.0, 3.0, 20.0])
+def test_every_regime_of_the_mx64_limits(d):
+    # 3.30 rad/s, 8.25 rad/s^2, 41.3 rad/s^3: short moves never reach a or v, long ones cruise.
+    v, a, j = 3.2987, 8.2467, 41.234
+    assert rest_to_rest_time_s(d, v, a, j) == pytest.approx(ruckig_time(d, v, a, j), rel=1e-9)
+
+
+def test_batched_equals_scalar_and_zero_distance_is_instant():
+    rng = np.random.default_rng(0)
+    d, v, a, j = (10.0 ** rng.uniform(-2, 2, 50) for _ in range(4))
+    many = rest_to_rest_time_s(d, v, a, j)
+    assert many.shape == (50,)
+    assert np.allclose(many, [rest_to_rest_time_s(*x) for x in zip(d, v, a, j)], rtol=0, atol=0)
+    assert rest_to_rest_time_s(0.0, 1.0, 1.0, 1.0) == 0.0
+    assert isinstance(rest_to_rest_time_s(1.0, 1.0, 1.0, 1.0), float)
+
+
+def test_monotone_in_distance_and_limits():
+    d = np.linspace(0.0, 5.0, 400)
+    t = rest_to_rest_time_s(d, 1.0, 2.0, 5.0)
+    assert np.all(np.diff(t) > 0.0)
+    assert rest_to_rest_time_s(1.0, 2.0, 2.0, 5.0) < rest_to_rest_time_s(1.0, 1.0, 2.0, 5.0)
+
+
+def test_bad_input():
+    with pytest.raises(ValueError, match="distance"):
+        rest_to_rest_time_s(-1.0, 1.0, 1.0, 1.0)
+    with pytest.raises(ValueError, match="jerk"):
+        rest_to_rest_time_s(1.0, 1.0, 1.0, 0.0)
