@@ -14,10 +14,21 @@ The datasheet gives no acceleration or jerk; we choose them from time constants:
 full speed is reached in 0.4 s (**8.25 rad/s^2**) and full acceleration in 0.2 s
 (**41.3 rad/s^3**), gentle enough not to snap the tendons or excite the 3D-printed links.
 
-At the joints each bound is the most restrictive share over the motors whose tendon crosses
-that joint (:meth:`driver.transmission.Transmission.joint_rate_bound`): with the default
-equal pulleys motor 6 sees the sum of all six joints, so each joint gets one sixth:
-0.55 rad/s, 1.38 rad/s^2 and 6.9 rad/s^3.
+Which limits apply (issue 17)
+-----------------------------
+The servos' limits hold at the motors, where they are per-axis bounds on ``C qd``,
+``C qdd`` and ``C qddd``; the joints have only their position limits. The trajectory
+generator therefore works in motor coordinates by default (``space="motor"`` in
+:func:`driver.timing.time_parameterize` and :func:`driver.tracking.track`), where the
+allowed joint rates depend on the direction of the motion: a move of joint 6 alone, or of
+joint 1 alone (every motor turns by the same amount), may run at the full 3.30 rad/s.
+
+The old timing (``space="joint"``) gives every joint a fixed box, the most restrictive share
+over the motors whose tendon crosses it
+(:meth:`driver.transmission.Transmission.joint_rate_bound`): with the default equal pulleys
+motor 6 sees the sum of all six joints, so each joint gets one sixth: 0.55 rad/s,
+1.38 rad/s^2 and 6.9 rad/s^3. That box keeps every motor within its limits in every
+direction, so it is also what a joint-space brake may use.
 """
 
 from __future__ import annotations
@@ -87,16 +98,35 @@ class JointLimits:
     position_rad : 6 floats
         Symmetric position limits ``|q_i| <= position_rad[i]`` (the arm's limits).
     velocity_rad_s, acceleration_rad_s2, jerk_rad_s3 : 6 floats each
+        The per-joint box (with :meth:`from_servos`: each joint's share of the motors).
+    motor : MotorLimits, optional
+        The servos' limits the box was derived from; set by :meth:`from_servos`. With it
+        (and ``transmission``) trajectories are timed and checked at the motors.
+    transmission : Transmission, optional
+        The tendon routing between the two (only its coupling ``C`` is used here).
     """
 
     position_rad: tuple[float, ...]
     velocity_rad_s: tuple[float, ...]
     acceleration_rad_s2: tuple[float, ...]
     jerk_rad_s3: tuple[float, ...]
+    motor: MotorLimits | None = None
+    transmission: Transmission | None = None
 
     def __post_init__(self):
         for name in ("position_rad", "velocity_rad_s", "acceleration_rad_s2", "jerk_rad_s3"):
             object.__setattr__(self, name, _six_positive(getattr(self, name), name))
+        if (self.motor is None) != (self.transmission is None):
+            raise ValueError("motor and transmission must be given together (or neither)")
+        if self.motor is not None and not isinstance(self.motor, MotorLimits):
+            raise ValueError(f"motor must be a MotorLimits, got {type(self.motor).__name__}")
+        if self.transmission is not None and not isinstance(self.transmission, Transmission):
+            raise ValueError(f"transmission must be a Transmission, got {type(self.transmission).__name__}")
+
+    @property
+    def coupled(self) -> bool:
+        """True when the motor limits and the coupling are known (timing in motor space possible)."""
+        return self.motor is not None
 
     @classmethod
     def from_servos(
@@ -120,6 +150,8 @@ class JointLimits:
             velocity_rad_s=tuple(transmission.joint_rate_bound(motor.velocity_rad_s)),
             acceleration_rad_s2=tuple(transmission.joint_rate_bound(motor.acceleration_rad_s2)),
             jerk_rad_s3=tuple(transmission.joint_rate_bound(motor.jerk_rad_s3)),
+            motor=motor,
+            transmission=transmission,
         )
 
     def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, jerk: float = 1.0) -> "JointLimits":
@@ -127,11 +159,19 @@ class JointLimits:
         for f in (velocity, acceleration, jerk):
             if not 0.0 < f <= 1.0:
                 raise ValueError(f"scale factors must lie in (0, 1], got {f}")
+        motor = None
+        if self.motor is not None:
+            m = self.motor
+            motor = MotorLimits(tuple(np.array(m.velocity_rad_s) * velocity),
+                                tuple(np.array(m.acceleration_rad_s2) * acceleration),
+                                tuple(np.array(m.jerk_rad_s3) * jerk))
         return JointLimits(
             self.position_rad,
             tuple(np.array(self.velocity_rad_s) * velocity),
             tuple(np.array(self.acceleration_rad_s2) * acceleration),
             tuple(np.array(self.jerk_rad_s3) * jerk),
+            motor,
+            self.transmission,
         )
 
 
@@ -143,30 +183,64 @@ def _first_violation(values: np.ndarray, bound: np.ndarray) -> tuple[int, int] |
     return int(k), int(j)
 
 
+def _finite_difference_jerk(times_s: np.ndarray, qdd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Jerk between consecutive samples, ``(qdd[k+1] - qdd[k]) / dt``, and its times.
+
+    The acceleration of a jerk-limited profile is continuous, so by the mean value theorem
+    each difference quotient is a jerk the profile actually reaches: bounding it is a
+    necessary check (it never rejects a trajectory within its limits).
+    """
+    dt = np.diff(times_s)
+    keep = dt > 0.0
+    if qdd.shape[0] < 2 or not keep.any():
+        return np.zeros((0, qdd.shape[1])), np.zeros(0)
+    return np.diff(qdd, axis=0)[keep] / dt[keep, None], times_s[1:][keep]
+
+
 def check_joint_samples(times_s, q, qd, qdd, limits: JointLimits) -> None:
-    """Raise ``DriverError`` (fault ``"joint_limit"``) at the first sample outside the limits.
+    """Raise ``DriverError`` at the first sample outside the limits.
+
+    Positions are checked at the joints (fault ``"joint_limit"``). The rates are checked
+    where the limits hold: with servo-derived limits (``limits.coupled``) at the motors,
+    ``C qd``, ``C qdd`` and the jerk (fault ``"motor_limit"``, naming the motor); otherwise
+    against the joint box (fault ``"joint_limit"``). Jerk comes from the accelerations of
+    consecutive samples (see :func:`_finite_difference_jerk`).
 
     Parameters
     ----------
-    times_s : (N,) float, seconds
+    times_s : (N,) float, seconds, non-decreasing
     q, qd, qdd : (N, 6) float (rad, rad/s, rad/s^2)
     limits : JointLimits
     """
     t = np.asarray(times_s, dtype=float)
-    for arr, bound, what, unit in (
-        (q, limits.position_rad, "position", "rad"),
-        (qd, limits.velocity_rad_s, "velocity", "rad/s"),
-        (qdd, limits.acceleration_rad_s2, "acceleration", "rad/s^2"),
-    ):
-        arr = np.asarray(arr, dtype=float)
-        hit = _first_violation(arr, np.asarray(bound))
-        if hit is not None:
-            k, j = hit
-            raise DriverError(
-                f"joint {j + 1} {what} {arr[k, j]:.4g} {unit} exceeds its limit {bound[j]:.4g} "
-                f"at t = {t[k]:.3f} s; nothing was sent",
-                fault="joint_limit",
-            )
+    q, qd, qdd = (np.atleast_2d(np.asarray(x, dtype=float)) for x in (q, qd, qdd))
+    _raise_first(t, q, limits.position_rad, "joint", "position", "rad", "joint_limit")
+    jerk, t_jerk = _finite_difference_jerk(t, qdd)
+    if limits.coupled:
+        C = limits.transmission.C
+        m = limits.motor
+        rates = ((qd @ C.T, t, m.velocity_rad_s, "velocity", "rad/s"),
+                 (qdd @ C.T, t, m.acceleration_rad_s2, "acceleration", "rad/s^2"),
+                 (jerk @ C.T, t_jerk, m.jerk_rad_s3, "jerk", "rad/s^3"))
+        who, fault = "motor", "motor_limit"
+    else:
+        rates = ((qd, t, limits.velocity_rad_s, "velocity", "rad/s"),
+                 (qdd, t, limits.acceleration_rad_s2, "acceleration", "rad/s^2"),
+                 (jerk, t_jerk, limits.jerk_rad_s3, "jerk", "rad/s^3"))
+        who, fault = "joint", "joint_limit"
+    for values, times, bound, what, unit in rates:
+        _raise_first(times, values, bound, who, what, unit, fault)
+
+
+def _raise_first(t, values, bound, who: str, what: str, unit: str, fault: str) -> None:
+    hit = _first_violation(values, np.asarray(bound))
+    if hit is not None:
+        k, j = hit
+        raise DriverError(
+            f"{who} {j + 1} {what} {values[k, j]:.4g} {unit} exceeds its limit {bound[j]:.4g} "
+            f"at t = {t[k]:.3f} s; nothing was sent",
+            fault=fault,
+        )
 
 
 def check_motor_samples(times_s, ticks, tick_min, tick_max, servo_ids) -> None:
