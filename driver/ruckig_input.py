@@ -82,10 +82,17 @@ class TimingSpace:
         return Q[0] if np.ndim(x) == 1 else Q
 
     def joint_speed_bound(self) -> float:
-        """Largest joint speed (rad/s) any motion within the velocity bounds can reach:
+        """Largest joint speed (rad/s) any motion within the bounds can reach:
         ``max_j sum_i |M^-1_ji| v_i``."""
+        return self._joint_bound(self.velocity)
+
+    def joint_acceleration_bound(self) -> float:
+        """Largest joint acceleration (rad/s^2) any motion within the bounds can reach."""
+        return self._joint_bound(self.acceleration)
+
+    def _joint_bound(self, axis_bound: np.ndarray) -> float:
         Minv = self.joint_from(np.eye(6)).T  # column i is M^-1 e_i
-        return float(np.max(np.abs(Minv) @ self.velocity))
+        return float(np.max(np.abs(Minv) @ axis_bound))
 
     def path_limits(self, delta_q) -> tuple[float, float, float] | None:
         """Bounds on the path parameter ``s`` of ``q0 + s delta_q`` that keep every axis

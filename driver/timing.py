@@ -1,13 +1,17 @@
 """Time-parameterisation of a joint-space path with ruckig: exact (rest to rest) or blended.
 
-Issue 5 part 1. ``exact`` moves along each straight joint-space segment the planner validated
-(one jerk-limited ruckig profile of the path parameter per segment, from rest to rest: the
-phase-synchronised motion, but exactly straight);
-``blended`` passes through the inner waypoints without stopping and re-checks the timed
-motion densely, falling back to ``exact`` for the segments that leave free space.
+Issue 5 part 1, issue 17. ``exact`` moves along each straight joint-space segment the
+planner validated (one jerk-limited ruckig profile of the path parameter per segment, from
+rest to rest: exactly straight), as fast as the tightest motor allows along the segment's
+direction; ``blended`` runs ruckig on the motor coordinates ``phi = C q`` through the inner
+waypoints without stopping, maps back through the exact inverse of the transmission, and
+re-checks the timed motion densely in joint space (position limits and free space), falling
+back to ``exact`` for the segments that leave it. ``space="joint"`` keeps the old timing
+under a fixed per-joint box (each joint's share of the motors).
 
 ruckig's community edition sends ``intermediate_positions`` to a cloud service; this module
-never sets that field: every ruckig call is a single state-to-state segment.
+never sets that field: every ruckig call is a single state-to-state segment
+(:mod:`driver.ruckig_input`).
 """
 
 from __future__ import annotations
@@ -20,8 +24,10 @@ from typing import Callable
 import numpy as np
 import ruckig
 
+from core.profiles import rest_to_rest_time_s
 from driver.errors import DriverError
 from driver.limits import JointLimits
+from driver.ruckig_input import OK, SPACES, VELOCITY_MARGIN, TimingSpace, ruckig_input
 
 log = logging.getLogger(__name__)
 
@@ -35,11 +41,11 @@ BLEND_SCALES = (1.0, 0.6, 0.3, 0.0)
 CHECK_RESOLUTION_RAD = 0.01
 # Consecutive waypoints closer than this are one waypoint (radians).
 DUPLICATE_TOL_RAD = 1e-9
+#: Default coordinates of the timing: the motors, where the servos' limits hold.
+DEFAULT_SPACE = "motor"
 
-# Boundary velocities are kept this fraction inside the velocity limit.
-VELOCITY_MARGIN = 1.0 - 1e-9
-
-_OK = (ruckig.Result.Working, ruckig.Result.Finished)
+__all__ = ["BLEND_FACTOR", "DEFAULT_SPACE", "MODES", "SPACES", "VELOCITY_MARGIN", "Trajectory",
+           "blend_velocities", "segment_optimum_times_s", "time_parameterize"]
 
 
 def _as_path(path) -> np.ndarray:
@@ -77,6 +83,8 @@ class Trajectory:
         Segments the blended mode had to time exactly (collision re-check or ruckig failure).
     calculation_times_s : (K-1,) float, seconds of ruckig computation per segment (last pass)
     limits : JointLimits
+    space : {"motor", "joint"}, the coordinates it was timed in (see
+        :class:`driver.ruckig_input.TimingSpace`; ``TimingSpace.of(limits, space)``)
     """
 
     mode: str
@@ -88,6 +96,7 @@ class Trajectory:
     fallback_segments: tuple[int, ...]
     calculation_times_s: np.ndarray
     limits: JointLimits
+    space: str
     _segments: tuple
 
     @property
@@ -138,29 +147,7 @@ class Trajectory:
         return t, q, qd, qdd
 
 
-def _segment_input(q0, v0, q1, v1, limits: JointLimits) -> ruckig.InputParameter:
-    vmax = np.array(limits.velocity_rad_s) * VELOCITY_MARGIN  # ruckig rejects |v| == vmax + 1 ulp
-    v0 = np.clip(v0, -vmax, vmax)
-    v1 = np.clip(v1, -vmax, vmax)
-    inp = ruckig.InputParameter(6)
-    inp.current_position = list(q0)
-    inp.current_velocity = list(v0)
-    inp.current_acceleration = [0.0] * 6
-    inp.target_position = list(q1)
-    inp.target_velocity = list(v1)
-    inp.target_acceleration = [0.0] * 6
-    inp.max_velocity = list(limits.velocity_rad_s)
-    inp.max_acceleration = list(limits.acceleration_rad_s2)
-    inp.max_jerk = list(limits.jerk_rad_s3)
-    inp.max_position = list(limits.position_rad)
-    inp.min_position = [-v for v in limits.position_rad]
-    rest_to_rest = not (np.any(v0) or np.any(v1))
-    # Phase synchronisation from rest to rest keeps every joint proportional: the motion is
-    # the straight segment itself. With boundary velocities only time synchronisation exists.
-    inp.synchronization = ruckig.Synchronization.Phase if rest_to_rest else ruckig.Synchronization.Time
-    inp.duration_discretization = ruckig.DurationDiscretization.Discrete
-    return inp
-
+# -- segments --------------------------------------------------------------------------------
 
 class _LineSegment:
     """A rest-to-rest straight joint-space segment: a 1-DoF ruckig profile ``s(t)`` in [0, 1]
@@ -180,100 +167,166 @@ class _LineSegment:
         return list(self.q0 + s * self.delta), list(sd * self.delta), list(sdd * self.delta)
 
 
-def _solve_line(q0, q1, limits: JointLimits, dt: float) -> tuple[_LineSegment | None, float]:
-    delta = np.abs(np.asarray(q1, float) - np.asarray(q0, float))
-    if not np.any(delta > 0.0):
-        return _LineSegment(q0, q1, None), 0.0
-    moving = delta > 0.0
+class _BlendSegment:
+    """A 6-DoF ruckig segment in the timing space, mapped back to the joints exactly."""
 
-    def scalar(bound) -> float:  # the path-parameter limit that keeps every joint within its own
-        return float(np.min(np.asarray(bound)[moving] / delta[moving]))
+    def __init__(self, space: TimingSpace, profile: ruckig.Trajectory):
+        self.space = space
+        self.profile = profile
+        self.duration = profile.duration
 
-    inp = ruckig.InputParameter(1)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = [0.0], [0.0], [0.0]
-    inp.target_position, inp.target_velocity, inp.target_acceleration = [1.0], [0.0], [0.0]
-    inp.max_velocity = [scalar(limits.velocity_rad_s)]
-    inp.max_acceleration = [scalar(limits.acceleration_rad_s2)]
-    inp.max_jerk = [scalar(limits.jerk_rad_s3)]
-    inp.duration_discretization = ruckig.DurationDiscretization.Discrete
-    traj = ruckig.Trajectory(1)
-    t0 = time.perf_counter()
-    try:
-        result = ruckig.Ruckig(1, dt).calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as exc:
-        log.debug("ruckig raised on a straight segment: %s", exc)
-        return None, time.perf_counter() - t0
-    elapsed = time.perf_counter() - t0
-    return (_LineSegment(q0, q1, traj) if result in _OK else None), elapsed
+    def at_time(self, t: float):
+        return [list(self.space.joint_from(np.array(x))) for x in self.profile.at_time(t)[:3]]
 
 
-def _solve_segment(otg, q0, v0, q1, v1, limits) -> tuple[ruckig.Trajectory | None, float]:
-    if not (np.any(v0) or np.any(v1)):
-        return _solve_line(q0, q1, limits, otg.delta_time)
-    inp = _segment_input(q0, v0, q1, v1, limits)
-    traj = ruckig.Trajectory(6)
-    t0 = time.perf_counter()
-    try:
-        result = otg.calculate(inp, traj)
-    except (RuntimeError, ruckig.RuckigError) as exc:  # ruckig raises on inputs it cannot handle
-        log.debug("ruckig raised on segment: %s", exc)
-        return None, time.perf_counter() - t0
-    elapsed = time.perf_counter() - t0
-    if result not in _OK:
-        log.debug("ruckig returned %s", result)
-        return None, elapsed
-    return traj, elapsed
+class _Problem:
+    """The waypoints of one path in both coordinates, and how to time one segment."""
+
+    def __init__(self, P: np.ndarray, limits: JointLimits, space: str, rate_hz: float):
+        self.P = P
+        self.space = TimingSpace.of(limits, space)
+        self.X = self.space.from_joint(P)
+        self.dt = 1.0 / rate_hz
+        self.otg = ruckig.Ruckig(6, self.dt)
+        # In joint space ruckig keeps the blended corners within the position limits itself;
+        # in motor space they are a parallelepiped, checked on the samples instead.
+        self.position_limits = limits.position_rad if space == "joint" else None
+
+    @property
+    def n_segments(self) -> int:
+        return self.P.shape[0] - 1
+
+    def segment(self, k: int, V: np.ndarray):
+        """Time segment ``k`` with waypoint velocities ``V`` ((K, 6), timing-space units).
+
+        Returns the segment (or None if ruckig found no profile) and ruckig's time in seconds.
+        """
+        if not (np.any(V[k]) or np.any(V[k + 1])):
+            return self._line(k)
+        vmax = self.space.velocity * VELOCITY_MARGIN  # ruckig rejects |v| == vmax + 1 ulp
+        inp = ruckig_input(self.space.velocity, self.space.acceleration, self.space.jerk,
+                           self.X[k], np.clip(V[k], -vmax, vmax), target_position=self.X[k + 1],
+                           target_velocity=np.clip(V[k + 1], -vmax, vmax),
+                           position_limits=self.position_limits,
+                           synchronization=ruckig.Synchronization.Time, discrete=True)
+        traj, elapsed = self._calculate(self.otg, inp, 6)
+        return (None if traj is None else _BlendSegment(self.space, traj)), elapsed
+
+    def _line(self, k: int):
+        q0, q1 = self.P[k], self.P[k + 1]
+        bounds = self.space.path_limits(q1 - q0)
+        if bounds is None:
+            return _LineSegment(q0, q1, None), 0.0
+        inp = ruckig_input(*([b] for b in bounds), [0.0], target_position=[1.0], discrete=True)
+        traj, elapsed = self._calculate(ruckig.Ruckig(1, self.dt), inp, 1)
+        return (None if traj is None else _LineSegment(q0, q1, traj)), elapsed
+
+    @staticmethod
+    def _calculate(otg, inp, dof: int):
+        traj = ruckig.Trajectory(dof)
+        t0 = time.perf_counter()
+        try:
+            result = otg.calculate(inp, traj)
+        except (RuntimeError, ruckig.RuckigError) as exc:  # ruckig raises on inputs it cannot handle
+            log.debug("ruckig raised: %s", exc)
+            return None, time.perf_counter() - t0
+        elapsed = time.perf_counter() - t0
+        if result not in OK:
+            log.debug("ruckig returned %s", result)
+            return None, elapsed
+        return traj, elapsed
 
 
-def blend_velocities(path: np.ndarray, limits: JointLimits, factor: float = BLEND_FACTOR) -> np.ndarray:
-    """Waypoint velocities for the blended mode.
+# -- the optimum of the exact mode -------------------------------------------------------------
 
-    Each segment gets its cruise velocity ``u = d / T`` with ``T = max_j |d_j| / vmax_j`` (the
-    slowest joint at its limit). At an inner waypoint a joint keeps ``factor`` times the
-    smaller of its two neighbouring cruise speeds if it moves the same way on both sides,
-    and stops otherwise. The end points are at rest.
+def segment_optimum_times_s(path, limits: JointLimits, space: str = DEFAULT_SPACE) -> np.ndarray:
+    """Fastest rest-to-rest time of each straight segment, in closed form.
+
+    The path parameter of segment ``k`` may move at most as fast as the tightest axis
+    allows along its direction (``min_i bound_i / |(M dq)_i|``, see
+    :meth:`driver.ruckig_input.TimingSpace.path_limits`); its jerk-limited rest-to-rest time
+    over [0, 1] is :func:`core.profiles.rest_to_rest_time_s`. Exact mode reaches it up to
+    the rounding of each segment to whole control periods.
+
+    Parameters
+    ----------
+    path : (K, 6) float, radians
+    limits : JointLimits
+    space : {"motor", "joint"}
+
+    Returns
+    -------
+    times_s : (K-1,) float, seconds (0 for a segment that does not move)
+    """
+    P = _as_path(path)
+    sp = TimingSpace.of(limits, space)
+    out = np.zeros(P.shape[0] - 1)
+    for k, dq in enumerate(np.diff(P, axis=0)):
+        bounds = sp.path_limits(dq)
+        out[k] = 0.0 if bounds is None else rest_to_rest_time_s(1.0, *bounds)
+    return out
+
+
+# -- blended waypoint velocities --------------------------------------------------------------
+
+def _cruise_velocities(X: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+    """(K-1, 6): each segment's velocity with its slowest axis at its limit."""
+    D = np.diff(X, axis=0)
+    T = np.max(np.abs(D) / vmax, axis=1)
+    return np.divide(D, T[:, None], out=np.zeros_like(D), where=T[:, None] > 0.0)
+
+
+def _heuristic_velocities(X: np.ndarray, vmax: np.ndarray, factor: float) -> np.ndarray:
+    U = _cruise_velocities(X, vmax)
+    V = np.zeros_like(X)
+    same = np.sign(U[:-1]) * np.sign(U[1:]) > 0.0
+    V[1:-1] = np.where(same, np.sign(U[1:]) * np.minimum(np.abs(U[:-1]), np.abs(U[1:])) * factor, 0.0)
+    return V
+
+
+def blend_velocities(path, limits: JointLimits, factor: float = BLEND_FACTOR,
+                     space: str = DEFAULT_SPACE) -> np.ndarray:
+    """Waypoint velocities for the blended mode (before the local search).
+
+    In the timing space's coordinates ``x`` each segment gets its cruise velocity
+    ``u = dx / T`` with ``T = max_i |dx_i| / vmax_i`` (the slowest axis at its limit). At an
+    inner waypoint an axis keeps ``factor`` times the smaller of its two neighbouring cruise
+    speeds if it moves the same way on both sides, and stops otherwise. The end points are
+    at rest.
 
     Parameters
     ----------
     path : (K, 6) float, radians
     limits : JointLimits
     factor : float in [0, 1]
+    space : {"motor", "joint"}
 
     Returns
     -------
-    velocities : (K, 6) float, rad/s
+    velocities : (K, 6) float, joint rad/s
     """
     P = _as_path(path)
-    vmax = np.array(limits.velocity_rad_s)
-    D = np.diff(P, axis=0)
-    T = np.max(np.abs(D) / vmax, axis=1)
-    U = np.divide(D, T[:, None], out=np.zeros_like(D), where=T[:, None] > 0.0)
-    V = np.zeros_like(P)
-    same = np.sign(U[:-1]) * np.sign(U[1:]) > 0.0
-    V[1:-1] = np.where(same, np.sign(U[1:]) * np.minimum(np.abs(U[:-1]), np.abs(U[1:])) * factor, 0.0)
-    return V
+    sp = TimingSpace.of(limits, space)
+    return sp.joint_from(_heuristic_velocities(sp.from_joint(P), sp.velocity, factor))
 
 
-def _refine_blend(otg, P: np.ndarray, V: np.ndarray, limits: JointLimits) -> np.ndarray:
-    """One coordinate-descent sweep over the inner waypoints' velocities.
+def _refine_blend(prob: _Problem, V: np.ndarray) -> np.ndarray:
+    """One coordinate-descent sweep over the inner waypoints' velocities (timing space).
 
     For each inner waypoint try the heuristic velocity scaled by :data:`BLEND_SCALES` and
     the faster variant (larger of the two cruise speeds); keep whichever makes the two
     adjacent segments shortest. Cheap: a ruckig segment takes tens of microseconds.
     """
-    vmax = np.array(limits.velocity_rad_s)
-    D = np.diff(P, axis=0)
-    T = np.max(np.abs(D) / vmax, axis=1)
-    U = np.divide(D, T[:, None], out=np.zeros_like(D), where=T[:, None] > 0.0)
+    U = _cruise_velocities(prob.X, prob.space.velocity)
     same = np.sign(U[:-1]) * np.sign(U[1:]) > 0.0
     fast = np.where(same, np.sign(U[1:]) * np.maximum(np.abs(U[:-1]), np.abs(U[1:])), 0.0)
     V = V.copy()
 
     def duration(k: int) -> float:
-        seg, _ = _solve_segment(otg, P[k], V[k], P[k + 1], V[k + 1], limits)
+        seg, _ = prob.segment(k, V)
         return np.inf if seg is None else seg.duration
 
-    for k in range(1, P.shape[0] - 1):
+    for k in range(1, prob.P.shape[0] - 1):
         base = V[k].copy()
         candidates = [base * s for s in BLEND_SCALES] + [fast[k - 1] * s for s in BLEND_SCALES[:2]]
         best_d, best_v = np.inf, np.zeros(6)
@@ -286,59 +339,21 @@ def _refine_blend(otg, P: np.ndarray, V: np.ndarray, limits: JointLimits) -> np.
     return V
 
 
-def _dense_times(seg: ruckig.Trajectory, vmax: float, resolution_rad: float) -> np.ndarray:
-    n = max(2, int(np.ceil(seg.duration * vmax / resolution_rad)) + 1)
-    return np.linspace(0.0, seg.duration, n)
+# -- the steps of time_parameterize --------------------------------------------------------------
 
-
-def time_parameterize(
-    path,
-    limits: JointLimits,
-    mode: str = "exact",
-    rate_hz: float = DEFAULT_RATE_HZ,
-    is_valid_many: Callable[[np.ndarray], np.ndarray] | None = None,
-    check_resolution_rad: float = CHECK_RESOLUTION_RAD,
-    blend_factor: float = BLEND_FACTOR,
-) -> Trajectory:
-    """Time a joint-space path with ruckig.
-
-    Parameters
-    ----------
-    path : (K, 6) float, radians, K >= 2
-        The planner's (simplified) path; every waypoint must lie within ``limits``.
-    limits : JointLimits
-    mode : {"exact", "blended"}
-    rate_hz : float
-        Control rate; segment durations are rounded up to whole control periods.
-    is_valid_many : callable, optional
-        ``(N, 6) -> (N,) bool`` state validity (e.g. ``env.CollisionChecker.is_valid_many``).
-        In blended mode every blended segment is sampled every ``check_resolution_rad`` of
-        joint motion and timed exactly instead where a sample is invalid. Without it the
-        blended motion is not re-checked (logged as a warning).
-    check_resolution_rad : float
-        Largest joint motion between two re-check samples.
-    blend_factor : float in [0, 1]
-        See :func:`blend_velocities`; a one-sweep local search then rescales each inner
-        waypoint velocity to shorten its two segments.
-
-    Returns
-    -------
-    Trajectory
-
-    Raises
-    ------
-    ValueError
-        On a bad shape, mode or rate.
-    DriverError
-        If a waypoint breaks a joint limit (fault ``"joint_limit"``) or ruckig cannot time a
-        rest-to-rest segment.
-    """
+def _check_arguments(mode: str, space: str, rate_hz: float, check_resolution_rad: float) -> None:
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if space not in SPACES:
+        raise ValueError(f"space must be one of {SPACES}, got {space!r}")
     if not (np.isfinite(rate_hz) and rate_hz > 0.0):
         raise ValueError(f"rate_hz must be positive, got {rate_hz}")
     if check_resolution_rad <= 0.0:
         raise ValueError("check_resolution_rad must be positive")
+
+
+def _waypoints(path, limits: JointLimits) -> np.ndarray:
+    """The path as (K, 6), K >= 2, every waypoint within the position limits, repeats dropped."""
     P = _as_path(path)
     pos = np.array(limits.position_rad)
     bad = np.argwhere(np.abs(P) > pos)
@@ -355,74 +370,173 @@ def time_parameterize(
     P = P[keep]
     if P.shape[0] < 2:  # the path does not move: one zero-length segment
         P = np.vstack([P[:1], P[:1]])
-    K = P.shape[0]
-    otg = ruckig.Ruckig(6, 1.0 / rate_hz)
-    V = np.zeros_like(P)
-    if mode == "blended":
-        V = _refine_blend(otg, P, blend_velocities(P, limits, blend_factor), limits)
-    segments: list = [None] * (K - 1)
-    calc = np.zeros(K - 1)
+    return P
+
+
+def _is_blended(V: np.ndarray, k: int) -> bool:
+    return bool(np.any(V[k]) or np.any(V[k + 1]))
+
+
+def _solve_dirty(prob: _Problem, V, segments: list, calc, fallback: set, dirty: set) -> None:
+    """Time the segments in ``dirty``; a blended one ruckig cannot time becomes exact."""
+    K1 = prob.n_segments
+    for k in sorted(dirty):
+        seg, calc[k] = prob.segment(k, V)
+        if seg is None and _is_blended(V, k):
+            log.info("segment %d: ruckig found no blended profile; timing it exactly", k)
+            fallback.add(k)
+            V[k] = 0.0
+            V[k + 1] = 0.0
+            seg, calc[k] = prob.segment(k, V)
+            for n in (k - 1, k + 1):  # neighbours lost a boundary velocity
+                if 0 <= n < K1 and n not in dirty:
+                    segments[n] = None
+        if seg is None:
+            raise DriverError(f"ruckig could not time segment {k} from rest to rest", fault="timing")
+        segments[k] = seg
+
+
+def _dense_joint_samples(seg, speed_bound: float, resolution_rad: float) -> tuple[np.ndarray, float]:
+    """Samples of a segment no more than ``resolution_rad`` of joint motion apart, and the
+    time step between them."""
+    n = max(2, int(np.ceil(seg.duration * speed_bound / resolution_rad)) + 1)
+    ts = np.linspace(0.0, seg.duration, n)
+    return np.array([seg.at_time(float(t))[0] for t in ts]), seg.duration / (n - 1)
+
+
+def _offending_segments(prob: _Problem, V, segments, limits: JointLimits, is_valid_many,
+                        resolution_rad: float) -> list[int]:
+    """Blended segments whose dense samples leave the position limits or free space.
+
+    A curve whose acceleration is at most ``A`` rises at most ``A h^2 / 8`` above the
+    samples ``h`` apart, so the samples are held that far inside the position limits.
+    """
+    pos = np.array(limits.position_rad)
+    speed, accel = prob.space.joint_speed_bound(), prob.space.joint_acceleration_bound()
+    out = []
+    for k in range(prob.n_segments):
+        if not _is_blended(V, k):
+            continue  # a rest-to-rest segment is the planner's straight segment
+        Q, h = _dense_joint_samples(segments[k], speed, resolution_rad)
+        ok = np.all(np.abs(Q) <= pos - accel * h * h / 8.0, axis=1)
+        if is_valid_many is not None:
+            valid = np.asarray(is_valid_many(Q), dtype=bool)
+            if valid.shape != (Q.shape[0],):
+                raise ValueError(f"is_valid_many must return shape ({Q.shape[0]},), got {valid.shape}")
+            ok &= valid
+        if not ok.all():
+            out.append(k)
+    return out
+
+
+def _solve_with_fallback(prob: _Problem, V, limits, mode, is_valid_many, resolution_rad):
+    """Time every segment; re-check the blended ones and time the offenders exactly until
+    none is left. Returns the segments, ruckig's times and the fallback segments."""
+    K1 = prob.n_segments
+    segments: list = [None] * K1
+    calc = np.zeros(K1)
     fallback: set[int] = set()
-    dirty = set(range(K - 1))
-    if mode == "blended" and is_valid_many is None:
-        log.warning("blended timing without a validity check: the blended corners are not re-checked")
-    vmax = float(np.max(limits.velocity_rad_s))
-    for _ in range(K + 1):  # each pass zeroes at least one more waypoint velocity
-        for k in sorted(dirty):
-            seg, elapsed = _solve_segment(otg, P[k], V[k], P[k + 1], V[k + 1], limits)
-            calc[k] = elapsed
-            if seg is None and (np.any(V[k]) or np.any(V[k + 1])):
-                log.info("segment %d: ruckig found no blended profile; timing it exactly", k)
-                fallback.add(k)
-                V[k] = 0.0
-                V[k + 1] = 0.0
-                seg, calc[k] = _solve_segment(otg, P[k], V[k], P[k + 1], V[k + 1], limits)
-                for n in (k - 1, k + 1):  # neighbours lost a boundary velocity
-                    if 0 <= n < K - 1 and n not in dirty:
-                        segments[n] = None
-            if seg is None:
-                raise DriverError(f"ruckig could not time segment {k} from rest to rest", fault="timing")
-            segments[k] = seg
-        dirty = {k for k in range(K - 1) if segments[k] is None}
+    dirty = set(range(K1))
+    for _ in range(K1 + 2):  # each pass zeroes at least one more waypoint velocity
+        _solve_dirty(prob, V, segments, calc, fallback, dirty)
+        dirty = {k for k in range(K1) if segments[k] is None}
         if dirty:
             continue
-        if mode != "blended" or is_valid_many is None:
+        if mode != "blended":
             break
-        offending = []
-        for k in range(K - 1):
-            if not (np.any(V[k]) or np.any(V[k + 1])):
-                continue  # a rest-to-rest segment is the planner's straight segment
-            ts = _dense_times(segments[k], vmax, check_resolution_rad)
-            Q = np.array([segments[k].at_time(float(t))[0] for t in ts])
-            ok = np.asarray(is_valid_many(Q), dtype=bool)
-            if ok.shape != (Q.shape[0],):
-                raise ValueError(f"is_valid_many must return shape ({Q.shape[0]},), got {ok.shape}")
-            if not ok.all():
-                offending.append(k)
+        offending = _offending_segments(prob, V, segments, limits, is_valid_many, resolution_rad)
         if not offending:
             break
-        log.info("blended segments %s leave free space; timing them exactly", offending)
+        log.info("blended segments %s leave the joint limits or free space; timing them exactly", offending)
         for k in offending:
             fallback.add(k)
             V[k] = 0.0
             V[k + 1] = 0.0
-        dirty = {n for k in offending for n in (k - 1, k, k + 1) if 0 <= n < K - 1}
-    durations = np.array([s.duration for s in segments])
-    times = np.concatenate([[0.0], np.cumsum(durations)])
-    blended = np.array([bool(np.any(V[k]) or np.any(V[k + 1])) for k in range(K - 1)])
-    log.debug(
-        "timed %d segments (%s): %.3f s, ruckig %.1f us per segment",
-        K - 1, mode, times[-1], 1e6 * calc.mean(),
-    )
+        dirty = {n for k in offending for n in (k - 1, k, k + 1) if 0 <= n < K1}
+    return segments, calc, fallback
+
+
+def time_parameterize(
+    path,
+    limits: JointLimits | None = None,
+    mode: str = "exact",
+    rate_hz: float = DEFAULT_RATE_HZ,
+    is_valid_many: Callable[[np.ndarray], np.ndarray] | None = None,
+    check_resolution_rad: float = CHECK_RESOLUTION_RAD,
+    blend_factor: float = BLEND_FACTOR,
+    space: str = DEFAULT_SPACE,
+) -> Trajectory:
+    """Time a joint-space path with ruckig.
+
+    Parameters
+    ----------
+    path : (K, 6) float, radians, K >= 2
+        The planner's (simplified) path; every waypoint must lie within ``limits``.
+    limits : JointLimits, optional
+        Default ``JointLimits.from_servos(ik.Arm())`` (derated MX-64T, equal pulleys).
+    mode : {"exact", "blended"}
+    rate_hz : float
+        Control rate; segment durations are rounded up to whole control periods.
+    is_valid_many : callable, optional
+        ``(N, 6) -> (N,) bool`` state validity (e.g. ``env.CollisionChecker.is_valid_many``).
+        In blended mode every blended segment is sampled every ``check_resolution_rad`` of
+        joint motion and timed exactly instead where a sample is invalid or outside the
+        position limits. Without it the blended motion is checked against the position
+        limits only (logged as a warning).
+    check_resolution_rad : float
+        Largest joint motion between two re-check samples.
+    blend_factor : float in [0, 1]
+        See :func:`blend_velocities`; a one-sweep local search then rescales each inner
+        waypoint velocity to shorten its two segments.
+    space : {"motor", "joint"}
+        ``"motor"`` (default): ruckig under the servos' own limits at the motors (needs
+        ``limits`` from :meth:`JointLimits.from_servos`); ``"joint"``: the old timing under the
+        per-joint box of ``limits``.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    ValueError
+        On a bad shape, mode, space or rate, or motor space without motor limits.
+    DriverError
+        If a waypoint breaks a joint limit (fault ``"joint_limit"``) or ruckig cannot time a
+        rest-to-rest segment.
+    """
+    _check_arguments(mode, space, rate_hz, check_resolution_rad)
+    if limits is None:
+        import ik
+
+        limits = JointLimits.from_servos(ik.Arm())
+    prob = _Problem(_waypoints(path, limits), limits, space, rate_hz)
+    V = np.zeros_like(prob.X)  # waypoint velocities in the timing space
+    if mode == "blended":
+        V = _refine_blend(prob, _heuristic_velocities(prob.X, prob.space.velocity, blend_factor))
+        V = np.clip(V, -prob.space.velocity * VELOCITY_MARGIN, prob.space.velocity * VELOCITY_MARGIN)
+        if is_valid_many is None:
+            log.warning("blended timing without a validity check: the blended corners are not re-checked "
+                        "for collisions")
+    segments, calc, fallback = _solve_with_fallback(prob, V, limits, mode, is_valid_many, check_resolution_rad)
+    return _assemble(prob, V, segments, calc, fallback, limits, mode, rate_hz)
+
+
+def _assemble(prob: _Problem, V, segments, calc, fallback, limits, mode, rate_hz) -> Trajectory:
+    K1 = prob.n_segments
+    times = np.concatenate([[0.0], np.cumsum([s.duration for s in segments])])
+    log.debug("timed %d segments (%s, %s space): %.3f s, ruckig %.1f us per segment",
+              K1, mode, prob.space.name, times[-1], 1e6 * calc.mean())
     return Trajectory(
         mode=mode,
         rate_hz=float(rate_hz),
-        waypoints=_readonly(P),
+        waypoints=_readonly(prob.P),
         waypoint_times_s=_readonly(times),
-        waypoint_velocities=_readonly(V),
-        segment_blended=np.array(blended),
+        waypoint_velocities=_readonly(prob.space.joint_from(V)),
+        segment_blended=np.array([_is_blended(V, k) for k in range(K1)]),
         fallback_segments=tuple(sorted(fallback)),
         calculation_times_s=_readonly(calc),
         limits=limits,
+        space=prob.space.name,
         _segments=tuple(segments),
     )

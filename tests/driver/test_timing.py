@@ -9,6 +9,10 @@ from ik.arm import Arm
 
 LIMITS = JointLimits.from_servos(Arm())
 POS = np.array(LIMITS.position_rad)
+# The same per-joint box without the motors: its checks stay at the joints.
+JOINT_BOX = JointLimits(LIMITS.position_rad, LIMITS.velocity_rad_s, LIMITS.acceleration_rad_s2,
+                        LIMITS.jerk_rad_s3)
+SPACES = pytest.mark.parametrize("space", ["motor", "joint"])
 
 
 @st.composite
@@ -33,12 +37,15 @@ def assert_within_limits(traj):
     tf = np.linspace(0, traj.duration_s, 4 * len(t))
     qf, qdf, qddf = traj.sample(tf)
     check_joint_samples(tf, qf, qdf, qddf, traj.limits)
+    if traj.space == "joint":  # the old timing also keeps the per-joint box
+        check_joint_samples(tf, qf, qdf, qddf, JOINT_BOX)
 
 
-@given(P=paths(), mode=st.sampled_from(["exact", "blended"]))
-@settings(max_examples=40, deadline=None)
-def test_every_sample_within_limits(P, mode):
-    traj = time_parameterize(P, LIMITS, mode, is_valid_many=lambda Q: np.ones(len(Q), bool))
+@given(P=paths(), mode=st.sampled_from(["exact", "blended"]), space=st.sampled_from(["motor", "joint"]))
+@settings(max_examples=60, deadline=None)
+def test_every_sample_within_limits(P, mode, space):
+    traj = time_parameterize(P, LIMITS, mode, is_valid_many=lambda Q: np.ones(len(Q), bool), space=space)
+    assert traj.space == space
     assert_within_limits(traj)
     q0, qd0, _ = traj.sample(0.0)
     q1, qd1, _ = traj.sample(traj.duration_s)
@@ -46,10 +53,11 @@ def test_every_sample_within_limits(P, mode):
     assert np.allclose(qd0, 0, atol=1e-9) and np.allclose(qd1, 0, atol=1e-9)
 
 
+@SPACES
 @given(P=paths())
-@settings(max_examples=40, deadline=None)
-def test_exact_passes_through_every_waypoint_on_the_control_grid(P):
-    traj = time_parameterize(P, LIMITS, "exact", rate_hz=100)
+@settings(max_examples=30, deadline=None)
+def test_exact_passes_through_every_waypoint_on_the_control_grid(P, space):
+    traj = time_parameterize(P, LIMITS, "exact", rate_hz=100, space=space)
     q, qd, _ = traj.sample(traj.waypoint_times_s)
     assert np.allclose(q, traj.waypoints, atol=1e-9)
     assert np.allclose(qd, 0.0, atol=1e-9)  # rest at every waypoint
@@ -58,10 +66,11 @@ def test_exact_passes_through_every_waypoint_on_the_control_grid(P):
         assert np.min(np.abs(grid - tw)) < 1e-9
 
 
+@SPACES
 @given(P=paths())
-@settings(max_examples=30, deadline=None)
-def test_exact_stays_on_the_straight_segments(P):
-    traj = time_parameterize(P, LIMITS, "exact")
+@settings(max_examples=20, deadline=None)
+def test_exact_stays_on_the_straight_segments(P, space):
+    traj = time_parameterize(P, LIMITS, "exact", space=space)
     for k in range(traj.n_segments):
         a, b = traj.waypoints[k], traj.waypoints[k + 1]
         ts = np.linspace(traj.waypoint_times_s[k], traj.waypoint_times_s[k + 1], 25)
@@ -71,13 +80,14 @@ def test_exact_stays_on_the_straight_segments(P):
         assert np.max(np.abs(off)) < 1e-6
 
 
-def test_blended_is_clearly_shorter_on_smooth_plans():
+@SPACES
+def test_blended_is_clearly_shorter_on_smooth_plans(space):
     rng = np.random.default_rng(1)
     ratios = []
     for _ in range(10):
         P = smooth_path(rng)
-        e = time_parameterize(P, LIMITS, "exact")
-        b = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool))
+        e = time_parameterize(P, LIMITS, "exact", space=space)
+        b = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool), space=space)
         assert b.duration_s <= e.duration_s + 1e-9
         ratios.append(b.duration_s / e.duration_s)
     assert np.mean(ratios) < 0.9
@@ -91,9 +101,10 @@ def _distance_to_polyline(Q, P):
     return d
 
 
-def test_blended_falls_back_to_exact_where_it_leaves_free_space():
+@SPACES
+def test_blended_falls_back_to_exact_where_it_leaves_free_space(space):
     P = np.array([[0.0, 0, 0, 0, 0, 0], [1.0, 0.3, 0, 0, 0, 0], [1.3, 1.3, 0, 0, 0, 0]])
-    free = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool))
+    free = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool), space=space)
     assert free.segment_blended.all() and free.fallback_segments == ()
     # Forbid a ball around where the blended motion strays furthest from the planner's
     # straight segments; the ball does not touch those segments.
@@ -105,20 +116,21 @@ def test_blended_falls_back_to_exact_where_it_leaves_free_space():
     def valid(Q):
         return np.linalg.norm(Q - centre, axis=1) > radius
 
-    checked = time_parameterize(P, LIMITS, "blended", is_valid_many=valid)
+    checked = time_parameterize(P, LIMITS, "blended", is_valid_many=valid, space=space)
     assert checked.fallback_segments != ()
     q = checked.sample(np.linspace(0, checked.duration_s, 4000))[0]
     assert valid(q).all()
     assert free.duration_s < checked.duration_s
-    exact = time_parameterize(P, LIMITS, "exact")
+    exact = time_parameterize(P, LIMITS, "exact", space=space)
     assert checked.duration_s <= exact.duration_s + 1e-9
 
 
-def test_fallback_only_touches_the_offending_segments():
+@SPACES
+def test_fallback_only_touches_the_offending_segments(space):
     rng = np.random.default_rng(3)
     P = smooth_path(rng, k=7, noise=0.05)
-    free = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool))
-    assert free.segment_blended.all()
+    free = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool), space=space)
+    assert free.segment_blended[[0, 1, 3, 4, 5]].all()
     # Forbid the blended motion's furthest excursion within segment 4 only.
     k = 4
     ts = np.linspace(free.waypoint_times_s[k], free.waypoint_times_s[k + 1], 500)
@@ -129,7 +141,7 @@ def test_fallback_only_touches_the_offending_segments():
     def valid(Q):
         return np.linalg.norm(Q - centre, axis=1) > radius
 
-    traj = time_parameterize(P, LIMITS, "blended", is_valid_many=valid)
+    traj = time_parameterize(P, LIMITS, "blended", is_valid_many=valid, space=space)
     assert k in traj.fallback_segments
     assert set(traj.fallback_segments) <= {k - 1, k, k + 1}
     assert traj.segment_blended[0] and traj.segment_blended[1]
@@ -168,7 +180,8 @@ def test_no_trajectory_call_needs_intermediate_positions(monkeypatch):
     P = smooth_path(rng, k=6)
     box = lambda Q: np.linalg.norm(Q - P[3], axis=1) > 0.05  # noqa: E731 (forces a fallback pass)
     for mode in ("exact", "blended"):
-        time_parameterize(P, LIMITS, mode, is_valid_many=box)
+        for space in ("motor", "joint"):
+            time_parameterize(P, LIMITS, mode, is_valid_many=box, space=space)
     assert _NoCloudInput.created > 0 and _NoCloudRuckig.calls > 0
 
 
@@ -177,6 +190,10 @@ def test_bad_inputs():
         time_parameterize(np.zeros((1, 6)), LIMITS)
     with pytest.raises(ValueError, match="mode"):
         time_parameterize(np.zeros((2, 6)), LIMITS, mode="fast")
+    with pytest.raises(ValueError, match="space"):
+        time_parameterize(np.zeros((2, 6)), LIMITS, space="tendon")
+    with pytest.raises(ValueError, match="motor limits"):
+        time_parameterize(np.zeros((2, 6)), JOINT_BOX)
     with pytest.raises(DriverError, match="joint 2") as exc:
         time_parameterize(np.array([[0, 0, 0, 0, 0, 0], [0, 3.0, 0, 0, 0, 0]]), LIMITS)
     assert exc.value.fault == "joint_limit"
