@@ -26,6 +26,8 @@ from driver.errors import DriverError
 from driver.guidance import GuidanceSettings, GuidanceTracker
 from driver.handmotion import BaseMotion
 from driver.limits import JointLimits
+from driver.ruckig_input import OK, TimingSpace, ruckig_input_in
+from driver.timing import DEFAULT_SPACE
 from driver.transmission import Transmission, ticks_from_angle
 
 log = logging.getLogger(__name__)
@@ -333,7 +335,7 @@ def _angle(a, b) -> float:
 class _Loop:
     """One tracking run's state (kept out of :func:`track` for readability)."""
 
-    def __init__(self, arm, target, motion, rate_hz, limits, settings, checker, q0):
+    def __init__(self, arm, target, motion, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE):
         self.arm = arm
         self.p_world = np.asarray(target.position, dtype=float)
         self.d_world = np.asarray(target.direction, dtype=float)
@@ -349,15 +351,13 @@ class _Loop:
         self.level3_dir_world = None
         self.level3_age = 0
         self.ff = np.zeros(6)
-        self.vmax = np.array(limits.velocity_rad_s)
+        # ruckig's online mode runs in the timing space (the motors by default, where the
+        # servos' limits are per-axis bounds); its output maps back to the joints exactly.
+        self.space = TimingSpace.of(limits, space)
         self.otg = ruckig.Ruckig(6, self.dt)
-        self.inp = ruckig.InputParameter(6)
+        self.inp = None  # built at the first cycle, from where the arm starts
         self.out = ruckig.OutputParameter(6)
-        self.inp.max_velocity = list(limits.velocity_rad_s)
-        self.inp.max_acceleration = list(limits.acceleration_rad_s2)
-        self.inp.max_jerk = list(limits.jerk_rad_s3)
         self.qmax = np.array(limits.position_rad)
-        self.started = False
 
     def _solve(self, p, d, R):
         s = self.s
@@ -375,6 +375,21 @@ class _Loop:
         self.level3_dir_world = R @ r.direction if r.level == 3 else None
         self.level3_age = 1
         return r, r.level, r.direction_error, False
+
+    def _ruckig_step(self, q_t, t: float):
+        """One control period of ruckig's online mode toward ``q_t``: the commanded q, qd, qdd."""
+        sp = self.space
+        if self.inp is None:
+            self.inp = ruckig_input_in(sp, q_t if self.q_prev is None else self.q_prev, q_target=q_t)
+        self.inp.target_position = list(sp.from_joint(q_t))
+        vff = sp.from_joint(self.ff)
+        self.inp.target_velocity = list(np.clip(vff, -0.9 * sp.velocity, 0.9 * sp.velocity))
+        res = self.otg.update(self.inp, self.out)
+        if res not in OK:
+            raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
+        self.out.pass_to_input(self.inp)
+        return tuple(sp.joint_from(np.array(x)) for x in
+                     (self.out.new_position, self.out.new_velocity, self.out.new_acceleration))
 
     def cycle(self, t: float, rec) -> None:
         t_start = time.perf_counter()
@@ -431,21 +446,7 @@ class _Loop:
                 self.ff += a * (step / self.dt - self.ff)
         elif held:
             self.ff[:] = 0.0
-        if not self.started:
-            q_start = q_t if self.q_prev is None else self.q_prev
-            self.inp.current_position = list(q_start)
-            self.inp.current_velocity = [0.0] * 6
-            self.inp.current_acceleration = [0.0] * 6
-            self.started = True
-        self.inp.target_position = list(q_t)
-        self.inp.target_velocity = list(np.clip(self.ff, -0.9 * self.vmax, 0.9 * self.vmax))
-        res = self.otg.update(self.inp, self.out)
-        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
-            raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
-        q_cmd = np.array(self.out.new_position)
-        qd = np.array(self.out.new_velocity)
-        qdd = np.array(self.out.new_acceleration)
-        self.out.pass_to_input(self.inp)
+        q_cmd, qd, qdd = self._ruckig_step(q_t, t)
         pointing = result.requested_position - result.position if level == 2 else None
         guidance = self.guide.update(level, pointing, p, d, T) if level else np.zeros(3)
         p_cmd, d_cmd = self.arm.fk(q_cmd)
@@ -474,7 +475,8 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
           duration_s: float | None = None, arm=None, limits: JointLimits | None = None,
           settings: TrackSettings | None = None, checker=None, q0=None,
           bus=None, calibration=None, transmission: Transmission | None = None,
-          on_cycle: Callable[[np.void], None] | None = None) -> TrackingResult:
+          on_cycle: Callable[[np.void], None] | None = None,
+          space: str = DEFAULT_SPACE) -> TrackingResult:
     """Keep the tool on ``target`` while the base follows ``base_motion``.
 
     Parameters
@@ -489,7 +491,7 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
     rate_hz : float, control rate (default 200 Hz)
     duration_s : float, optional, default the motion's duration
     arm : ik.Arm, optional (default ``ik.Arm()``)
-    limits : JointLimits, optional, default ``JointLimits.from_servos(arm)``
+    limits : JointLimits, optional, default ``JointLimits.from_servos(arm, transmission)``
     settings : TrackSettings, optional
     checker : env.CollisionChecker, optional
         Default: one built for ``scene`` and ``arm`` (capsules); it is used with the base
@@ -502,6 +504,9 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
     calibration : driver.Calibration, optional; needed with a bus
     transmission : Transmission, optional (default equal pulleys)
     on_cycle : callable, optional, called with each cycle's record (e.g. live display)
+    space : {"motor", "joint"}
+        Where ruckig's online mode runs: at the motors under the servos' limits (default)
+        or under the old per-joint box (see :func:`driver.timing.time_parameterize`).
 
     Returns
     -------
@@ -513,39 +518,67 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
     DriverError
         No collision-free solution at the start, ruckig failure, a servo fault.
     """
-    import env
-
     arm = arm or ik.Arm()
     if isinstance(target, str):
         target = scene.target(target)
+    settings = settings or TrackSettings()
+    duration_s = _check_track_arguments(base_motion, rate_hz, duration_s)
+    limits = limits or JointLimits.from_servos(arm, transmission)
+    moved = _moved_checker(scene, arm, settings, checker)
+    tr = transmission or Transmission()
+    if bus is not None:
+        tr, q0 = _connect(bus, calibration, tr)
+    loop = _Loop(arm, target, base_motion, rate_hz, limits, settings, moved, q0, space)
+    records, status, n_late = _run_cycles(loop, base_motion.start_s, duration_s, rate_hz, bus, tr, on_cycle)
+    summary = summarize(records, rate_hz, n_late)
+    log.info("tracked %.2f s: %.2f s at level 5, p99 cycle %.2f ms", summary.duration_s,
+             summary.time_at_level_s[5], 1e3 * summary.cycle_compute_s["p99"])
+    return TrackingResult(status, records, summary, float(rate_hz), bus is not None)
+
+
+def _check_track_arguments(base_motion, rate_hz: float, duration_s: float | None) -> float:
+    """Validate the run's timing; returns the duration (default: the motion's)."""
     if not isinstance(base_motion, BaseMotion):
         raise ValueError(f"base_motion must be a driver.BaseMotion, got {type(base_motion).__name__}")
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise ValueError(f"rate_hz must be positive, got {rate_hz!r}")
-    settings = settings or TrackSettings()
-    limits = limits or JointLimits.from_servos(arm, transmission)
     if duration_s is None:
         duration_s = base_motion.duration_s
     if not (math.isfinite(duration_s) and duration_s > 0.0):
         raise ValueError(f"duration_s must be positive, got {duration_s!r}")
-    if settings.check_collisions and checker is None:
-        checker = env.CollisionChecker(scene, arm)
-    moved = _MovedBaseChecker(checker) if (settings.check_collisions and checker) else None
-    tr = transmission or Transmission()
-    if bus is not None:
-        from driver.execute import joint_positions
+    return duration_s
 
-        if calibration is None:
-            raise DriverError("tracking on servos needs a calibration", fault="not_calibrated")
-        calibration.check_ids(bus.config.ids)
-        tr = calibration.apply(tr)
-        if not bus.connected:
-            bus.connect()
-        q0 = joint_positions(bus, tr)
-    loop = _Loop(arm, target, base_motion, rate_hz, limits, settings, moved, q0)
+
+def _moved_checker(scene, arm, settings: TrackSettings, checker):
+    """The collision checker used with the moving base, or None when collisions are not checked."""
+    if not settings.check_collisions:
+        return None
+    if checker is None:
+        import env
+
+        checker = env.CollisionChecker(scene, arm)
+    return _MovedBaseChecker(checker)
+
+
+def _connect(bus, calibration, tr: Transmission):
+    """Calibrated transmission and the arm's configuration read from the servos."""
+    from driver.execute import joint_positions
+
+    if calibration is None:
+        raise DriverError("tracking on servos needs a calibration", fault="not_calibrated")
+    calibration.check_ids(bus.config.ids)
+    tr = calibration.apply(tr)
+    if not bus.connected:
+        bus.connect()
+    return tr, joint_positions(bus, tr)
+
+
+def _run_cycles(loop: _Loop, t0: float, duration_s: float, rate_hz: float, bus, tr: Transmission,
+                on_cycle):
+    """Run the cycles (paced by the wall clock with a bus); returns the records, the status
+    and the number of late cycles."""
     n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
     records = np.zeros(n, dtype=RECORD_DTYPE)
-    t0 = base_motion.start_s
     status = "completed"
     n_late = 0
     k = 0
@@ -573,8 +606,4 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
     except KeyboardInterrupt:
         log.warning("tracking interrupted after %d cycles", k)
         status = "interrupted"
-    records = records[:k]
-    summary = summarize(records, rate_hz, n_late)
-    log.info("tracked %.2f s: %.2f s at level 5, p99 cycle %.2f ms", summary.duration_s,
-             summary.time_at_level_s[5], 1e3 * summary.cycle_compute_s["p99"])
-    return TrackingResult(status, records, summary, float(rate_hz), bus is not None)
+    return records[:k], status, n_late

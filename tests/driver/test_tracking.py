@@ -163,13 +163,15 @@ def test_no_branch_flip_while_the_branch_stays_available(tremor_run):
 
 
 def test_ruckig_output_within_limits_every_cycle(tremor_run):
+    # Online ruckig runs at the motors (issue 17): their rates C qd, C qdd, C qddd are bounded.
     rec = tremor_run.records
     lim = JointLimits.from_servos(ARM)
-    for name, bound in (("q", lim.position_rad), ("qd", lim.velocity_rad_s),
-                        ("qdd", lim.acceleration_rad_s2)):
-        assert np.all(np.abs(rec[name]) <= np.array(bound) * (1 + LIMIT_RTOL) + LIMIT_ATOL), name
+    C, m = lim.transmission.C, lim.motor
+    assert np.all(np.abs(rec["q"]) <= np.array(lim.position_rad) * (1 + LIMIT_RTOL) + LIMIT_ATOL)
+    for name, bound in (("qd", m.velocity_rad_s), ("qdd", m.acceleration_rad_s2)):
+        assert np.all(np.abs(rec[name] @ C.T) <= np.array(bound) * (1 + LIMIT_RTOL) + LIMIT_ATOL), name
     jerk = np.diff(rec["qdd"], axis=0) * tremor_run.rate_hz
-    assert np.all(np.abs(jerk) <= np.array(lim.jerk_rad_s3) * (1 + 1e-3) + 1e-6)
+    assert np.all(np.abs(jerk @ C.T) <= np.array(m.jerk_rad_s3) * (1 + 1e-3) + 1e-6)
 
 
 def test_commanded_q_follows_the_ik_target_when_the_base_is_still():
