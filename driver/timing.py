@@ -131,11 +131,10 @@ class Trajectory:
         starts = self.waypoint_times_s[:-1]
         idx = np.clip(np.searchsorted(starts, ts, side="right") - 1, 0, self.n_segments - 1)
         out = np.empty((3, ts.shape[0], 6))
-        for n, (k, tk) in enumerate(zip(idx, ts)):
+        for k in np.unique(idx):
             seg = self._segments[k]
-            local = min(max(tk - starts[k], 0.0), seg.duration)
-            p, v, a = seg.at_time(local)
-            out[0, n], out[1, n], out[2, n] = p, v, a
+            sel = idx == k
+            out[:, sel] = seg.at_times(np.clip(ts[sel] - starts[k], 0.0, seg.duration))
         if single:
             return out[0, 0], out[1, 0], out[2, 0]
         return out[0], out[1], out[2]
@@ -160,11 +159,17 @@ class _LineSegment:
         self.profile = profile
         self.duration = 0.0 if profile is None else profile.duration
 
-    def at_time(self, t: float):
+    def at_times(self, ts: np.ndarray) -> np.ndarray:
+        """(3, N, 6): q, qd, qdd at the segment's local times ``ts`` (N,)."""
+        out = np.zeros((3, len(ts), 6))
+        out[0] = self.q0
         if self.profile is None:
-            return list(self.q0), [0.0] * 6, [0.0] * 6
-        (s,), (sd,), (sdd,) = self.profile.at_time(t)
-        return list(self.q0 + s * self.delta), list(sd * self.delta), list(sdd * self.delta)
+            return out
+        s = np.array([[x[0] for x in self.profile.at_time(float(t))[:3]] for t in ts]).reshape(-1, 3)
+        out[0] += s[:, 0, None] * self.delta
+        out[1] = s[:, 1, None] * self.delta
+        out[2] = s[:, 2, None] * self.delta
+        return out
 
 
 class _BlendSegment:
@@ -175,8 +180,11 @@ class _BlendSegment:
         self.profile = profile
         self.duration = profile.duration
 
-    def at_time(self, t: float):
-        return [list(self.space.joint_from(np.array(x))) for x in self.profile.at_time(t)[:3]]
+    def at_times(self, ts: np.ndarray) -> np.ndarray:
+        """(3, N, 6): q, qd, qdd at the segment's local times ``ts`` (N,)."""
+        x = np.array([self.profile.at_time(float(t))[:3] for t in ts]).reshape(-1, 3, 6)
+        q = self.space.joint_from(x.transpose(1, 0, 2).reshape(-1, 6))
+        return q.reshape(3, len(ts), 6)
 
 
 class _Problem:
@@ -396,12 +404,18 @@ def _solve_dirty(prob: _Problem, V, segments: list, calc, fallback: set, dirty: 
         segments[k] = seg
 
 
-def _dense_joint_samples(seg, speed_bound: float, resolution_rad: float) -> tuple[np.ndarray, float]:
+def _dense_joint_samples(seg, accel_bound: float, resolution_rad: float, period_s: float) -> tuple[np.ndarray, float]:
     """Samples of a segment no more than ``resolution_rad`` of joint motion apart, and the
-    time step between them."""
-    n = max(2, int(np.ceil(seg.duration * speed_bound / resolution_rad)) + 1)
-    ts = np.linspace(0.0, seg.duration, n)
-    return np.array([seg.at_time(float(t))[0] for t in ts]), seg.duration / (n - 1)
+    time step between them.
+
+    The joint speed is sampled every control period first; between those samples it rises
+    by at most ``accel_bound * period / 2`` above their maximum, which bounds the spacing.
+    """
+    n0 = max(2, int(np.ceil(seg.duration / period_s)) + 1)
+    _, qd, _ = seg.at_times(np.linspace(0.0, seg.duration, n0))
+    speed = np.max(np.abs(qd)) + accel_bound * seg.duration / (n0 - 1) / 2.0
+    n = max(2, int(np.ceil(seg.duration * speed / resolution_rad)) + 1)
+    return seg.at_times(np.linspace(0.0, seg.duration, n))[0], seg.duration / (n - 1)
 
 
 def _offending_segments(prob: _Problem, V, segments, limits: JointLimits, is_valid_many,
@@ -412,12 +426,12 @@ def _offending_segments(prob: _Problem, V, segments, limits: JointLimits, is_val
     samples ``h`` apart, so the samples are held that far inside the position limits.
     """
     pos = np.array(limits.position_rad)
-    speed, accel = prob.space.joint_speed_bound(), prob.space.joint_acceleration_bound()
+    accel = prob.space.joint_acceleration_bound()
     out = []
     for k in range(prob.n_segments):
         if not _is_blended(V, k):
             continue  # a rest-to-rest segment is the planner's straight segment
-        Q, h = _dense_joint_samples(segments[k], speed, resolution_rad)
+        Q, h = _dense_joint_samples(segments[k], accel, resolution_rad, prob.dt)
         ok = np.all(np.abs(Q) <= pos - accel * h * h / 8.0, axis=1)
         if is_valid_many is not None:
             valid = np.asarray(is_valid_many(Q), dtype=bool)
