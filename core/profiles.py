@@ -52,3 +52,33 @@ def rest_to_rest_time_s(distance, velocity, acceleration, jerk):
     out = np.where(cruise, t_cruise, t_no_cruise)
     out = np.where(d > 0.0, out, 0.0)
     return float(out) if scalar else out
+
+
+def straight_line_time_s(delta, velocity, acceleration, jerk):
+    """Duration of the fastest rest-to-rest move along a straight line under per-axis bounds.
+
+    The line ``x0 + s delta`` (s from 0 to 1) keeps every axis within its bounds when the
+    path parameter obeys the tightest of them, ``min_i bound_i / |delta_i|`` over the
+    moving axes; the move then lasts :func:`rest_to_rest_time_s` of 1 under those. With
+    motor coordinates ``delta = C dq`` this is the coupled-tendon arm's straight joint move.
+
+    Parameters
+    ----------
+    delta : (n,) or (N, n) float, the move(s), in the unit of the bounds
+    velocity, acceleration, jerk : (n,) float, > 0, per-axis bounds
+
+    Returns
+    -------
+    duration_s : float, or (N,) float for (N, n) input; 0 for a move that does not move
+    """
+    D = np.abs(np.atleast_2d(np.asarray(delta, dtype=float)))
+    bounds = [np.asarray(b, dtype=float) for b in (velocity, acceleration, jerk)]
+    if D.ndim != 2 or any(b.shape != (D.shape[1],) for b in bounds):
+        raise ValueError(f"delta must be (n,) or (N, n) with n = {bounds[0].shape} bounds, got {np.shape(delta)}")
+    with np.errstate(divide="ignore"):
+        v, a, j = (np.min(np.where(D > 0.0, b / D, np.inf), axis=1) for b in bounds)
+    moving = np.isfinite(v)
+    out = np.zeros(D.shape[0])
+    if moving.any():
+        out[moving] = rest_to_rest_time_s(np.ones(int(moving.sum())), v[moving], a[moving], j[moving])
+    return float(out[0]) if np.ndim(delta) == 1 else out

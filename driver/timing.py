@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import ruckig
 
-from core.profiles import rest_to_rest_time_s
+from core.profiles import straight_line_time_s
 from driver.errors import DriverError
 from driver.limits import JointLimits
 from driver.ruckig_input import OK, SPACES, VELOCITY_MARGIN, TimingSpace, ruckig_input
@@ -253,7 +253,7 @@ def segment_optimum_times_s(path, limits: JointLimits, space: str = DEFAULT_SPAC
     The path parameter of segment ``k`` may move at most as fast as the tightest axis
     allows along its direction (``min_i bound_i / |(M dq)_i|``, see
     :meth:`driver.ruckig_input.TimingSpace.path_limits`); its jerk-limited rest-to-rest time
-    over [0, 1] is :func:`core.profiles.rest_to_rest_time_s`. Exact mode reaches it up to
+    over [0, 1] is :func:`core.profiles.straight_line_time_s`. Exact mode reaches it up to
     the rounding of each segment to whole control periods.
 
     Parameters
@@ -268,11 +268,7 @@ def segment_optimum_times_s(path, limits: JointLimits, space: str = DEFAULT_SPAC
     """
     P = _as_path(path)
     sp = TimingSpace.of(limits, space)
-    out = np.zeros(P.shape[0] - 1)
-    for k, dq in enumerate(np.diff(P, axis=0)):
-        bounds = sp.path_limits(dq)
-        out[k] = 0.0 if bounds is None else rest_to_rest_time_s(1.0, *bounds)
-    return out
+    return straight_line_time_s(sp.from_joint(np.diff(P, axis=0)), sp.velocity, sp.acceleration, sp.jerk)
 
 
 # -- blended waypoint velocities --------------------------------------------------------------

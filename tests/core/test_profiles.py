@@ -3,7 +3,7 @@ import pytest
 import ruckig
 from hypothesis import given, settings, strategies as st
 
-from core.profiles import rest_to_rest_time_s
+from core.profiles import rest_to_rest_time_s, straight_line_time_s
 
 
 def ruckig_time(d, v, a, j) -> float:
@@ -55,3 +55,22 @@ def test_bad_input():
         rest_to_rest_time_s(-1.0, 1.0, 1.0, 1.0)
     with pytest.raises(ValueError, match="jerk"):
         rest_to_rest_time_s(1.0, 1.0, 1.0, 0.0)
+
+
+def test_straight_line_time_is_the_tightest_axis():
+    rng = np.random.default_rng(1)
+    vmax, amax, jmax = rng.uniform(1, 4, 3), rng.uniform(5, 10, 3), rng.uniform(30, 50, 3)
+    for _ in range(50):
+        delta = rng.normal(0, 1.0, 3)
+        k = np.argmin(vmax / np.abs(delta))  # scaling the line: each axis bound divides by |delta_i|
+        t = straight_line_time_s(delta, vmax, amax, jmax)
+        s_v = np.min(vmax / np.abs(delta))
+        s_a = np.min(amax / np.abs(delta))
+        s_j = np.min(jmax / np.abs(delta))
+        assert t == pytest.approx(ruckig_time(1.0, s_v, s_a, s_j), rel=1e-9)
+        # no axis goes faster than its limit: the slowest-allowed axis is at it exactly
+        assert s_v * abs(delta[k]) == pytest.approx(vmax[k])
+    many = straight_line_time_s(np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]), vmax, amax, jmax)
+    assert many[0] == 0.0 and many[1] == pytest.approx(rest_to_rest_time_s(1.0, vmax[0], amax[0], jmax[0]))
+    with pytest.raises(ValueError, match="delta"):
+        straight_line_time_s(np.zeros(4), vmax, amax, jmax)
