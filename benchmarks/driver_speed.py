@@ -147,6 +147,11 @@ def _stream_once(sim, protocol, rate, rep, P, limits, space) -> dict:
         res = execute(traj, bus, cal, settings=ExecuteSettings(read_rate_hz=min(25.0, rate)),
                       is_valid_many=always_valid)
         wall = time.perf_counter() - t0
+    peak = np.max(np.abs(traj.samples()[2]), axis=0)  # each joint's top speed, rad/s
+    moving = peak > 1e-3
+    # The simulated servo is a first-order position loop: it lags by speed / gain, so the
+    # lag time (error over speed) compares runs at different speeds.
+    lag = np.max(res.tracking_error_max_rad[moving] / peak[moving]) if moving.any() else 0.0
     return {
         "protocol": protocol,
         "rate_target_hz": rate,
@@ -163,6 +168,8 @@ def _stream_once(sim, protocol, rate, rep, P, limits, space) -> dict:
         "tracking_error_max_deg": round(float(np.degrees(res.tracking_error_max_rad.max())), 4),
         "tracking_error_rms_deg": round(float(np.degrees(res.tracking_error_rms_rad.mean())), 4),
         "final_error_max_deg": round(float(np.degrees(np.nanmax(res.final_error_rad))), 4),
+        "peak_joint_speed_deg_s": round(float(np.degrees(peak.max())), 2),
+        "tracking_lag_max_ms": round(1e3 * float(lag), 2),
     }
 
 
@@ -193,10 +200,17 @@ def bench_tracking(seconds: float, seeds: int, rate_hz: float = 200.0) -> list[d
                         "pos_err_all_p50_mm": round(1e3 * r.summary.position_error_m["p50"], 3),
                         "pos_err_all_p99_mm": round(1e3 * r.summary.position_error_m["p99"], 3),
                     })
-                    x = rows[-1]
-                    print(f"  track {scene_name} {motion_name} seed {seed} {space:5s}: level-5 error p50 "
-                          f"{x['pos_err_l5_p50_mm']} mm p99 {x['pos_err_l5_p99_mm']} mm", flush=True)
     return rows
+
+
+def summarize_tracking(rows: list[dict]) -> None:
+    for scene in sorted({r["scene"] for r in rows}):
+        for motion in ("tremor", "hand"):
+            for space in SPACES:
+                sel = [r for r in rows if r["scene"] == scene and r["motion"] == motion and r["space"] == space]
+                print(f"  track {scene:15s} {motion:6s} {space:5s}: level 5 {np.mean([r['time_level5_s'] for r in sel]):.2f} s,"
+                      f" error at level 5 p50 {np.median([r['pos_err_l5_p50_mm'] for r in sel]):.2f} mm, p99 "
+                      f"{np.median([r['pos_err_l5_p99_mm'] for r in sel]):.2f} mm (median over seeds)")
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
@@ -232,7 +246,9 @@ def summarize_bus(rows: list[dict]) -> None:
               f"error max median {np.median([r['tracking_error_max_deg'] for r in sel]):.3f} deg "
               f"(worst {max(r['tracking_error_max_deg'] for r in sel):.3f}), rms median "
               f"{np.median([r['tracking_error_rms_deg'] for r in sel]):.3f} deg, final max "
-              f"{max(r['final_error_max_deg'] for r in sel):.3f} deg")
+              f"{max(r['final_error_max_deg'] for r in sel):.3f} deg, peak joint speed median "
+              f"{np.median([r['peak_joint_speed_deg_s'] for r in sel]):.1f} deg/s, lag (error / speed) median "
+              f"{np.median([r['tracking_lag_max_ms'] for r in sel]):.1f} ms")
 
 
 def main(argv=None) -> int:
@@ -268,6 +284,7 @@ def main(argv=None) -> int:
     if args.track_seconds > 0:
         tracking = bench_tracking(args.track_seconds, args.track_seeds)
         write_csv(tracking, out / "driver_tracking.csv")
+        summarize_tracking(tracking)
     print(f"load average at end: {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     print(f"wrote {out / 'driver_timing.csv'}" + (f" and {out / 'driver_bus.csv'}" if rates else ""))
     return 0

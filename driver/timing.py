@@ -37,6 +37,8 @@ DEFAULT_RATE_HZ = 100.0
 BLEND_FACTOR = 1.0
 # Scales of the heuristic waypoint velocity tried by the local search of the blended mode.
 BLEND_SCALES = (1.0, 0.6, 0.3, 0.0)
+# Coordinate-descent sweeps of that local search.
+BLEND_SWEEPS = 2
 # Joint-space distance between two samples of the dense collision re-check (radians).
 CHECK_RESOLUTION_RAD = 0.01
 # Consecutive waypoints closer than this are one waypoint (radians).
@@ -314,32 +316,37 @@ def blend_velocities(path, limits: JointLimits, factor: float = BLEND_FACTOR,
     return sp.joint_from(_heuristic_velocities(sp.from_joint(P), sp.velocity, factor))
 
 
-def _refine_blend(prob: _Problem, V: np.ndarray) -> np.ndarray:
-    """One coordinate-descent sweep over the inner waypoints' velocities (timing space).
+def _blend_candidates(V_k: np.ndarray, u_in: np.ndarray, u_out: np.ndarray) -> list[np.ndarray]:
+    """Velocities tried at one inner waypoint: the current one scaled by :data:`BLEND_SCALES`,
+    the faster variant (larger of the two cruise speeds where both agree in sign), the mean
+    of the two cruise velocities, and half of either."""
+    same = np.sign(u_in) * np.sign(u_out) > 0.0
+    fast = np.where(same, np.sign(u_out) * np.maximum(np.abs(u_in), np.abs(u_out)), 0.0)
+    mean = 0.5 * (u_in + u_out)
+    return ([V_k * s for s in BLEND_SCALES] + [fast * s for s in BLEND_SCALES[:2]]
+            + [mean, 0.6 * mean, 0.5 * u_in, 0.5 * u_out])
 
-    For each inner waypoint try the heuristic velocity scaled by :data:`BLEND_SCALES` and
-    the faster variant (larger of the two cruise speeds); keep whichever makes the two
-    adjacent segments shortest. Cheap: a ruckig segment takes tens of microseconds.
-    """
+
+def _refine_blend(prob: _Problem, V: np.ndarray) -> np.ndarray:
+    """:data:`BLEND_SWEEPS` coordinate-descent sweeps over the inner waypoints' velocities
+    (timing space): at each, keep the candidate of :func:`_blend_candidates` that makes the
+    two adjacent segments shortest. Cheap: a ruckig segment takes a few microseconds."""
     U = _cruise_velocities(prob.X, prob.space.velocity)
-    same = np.sign(U[:-1]) * np.sign(U[1:]) > 0.0
-    fast = np.where(same, np.sign(U[1:]) * np.maximum(np.abs(U[:-1]), np.abs(U[1:])), 0.0)
     V = V.copy()
 
     def duration(k: int) -> float:
         seg, _ = prob.segment(k, V)
         return np.inf if seg is None else seg.duration
 
-    for k in range(1, prob.P.shape[0] - 1):
-        base = V[k].copy()
-        candidates = [base * s for s in BLEND_SCALES] + [fast[k - 1] * s for s in BLEND_SCALES[:2]]
-        best_d, best_v = np.inf, np.zeros(6)
-        for cand in candidates:
-            V[k] = cand
-            d = duration(k - 1) + duration(k)
-            if d < best_d - 1e-12:
-                best_d, best_v = d, cand
-        V[k] = best_v
+    for _ in range(BLEND_SWEEPS):
+        for k in range(1, prob.P.shape[0] - 1):
+            best_d, best_v = np.inf, np.zeros(6)
+            for cand in _blend_candidates(V[k].copy(), U[k - 1], U[k]):
+                V[k] = cand
+                d = duration(k - 1) + duration(k)
+                if d < best_d - 1e-12:
+                    best_d, best_v = d, cand
+            V[k] = best_v
     return V
 
 
@@ -496,8 +503,8 @@ def time_parameterize(
     check_resolution_rad : float
         Largest joint motion between two re-check samples.
     blend_factor : float in [0, 1]
-        See :func:`blend_velocities`; a one-sweep local search then rescales each inner
-        waypoint velocity to shorten its two segments.
+        See :func:`blend_velocities`; a local search (:data:`BLEND_SWEEPS` sweeps) then
+        picks each inner waypoint velocity among a few candidates to shorten its two segments.
     space : {"motor", "joint"}
         ``"motor"`` (default): ruckig under the servos' own limits at the motors (needs
         ``limits`` from :meth:`JointLimits.from_servos`); ``"joint"``: the old timing under the
