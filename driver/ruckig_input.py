@@ -118,6 +118,7 @@ def ruckig_input(
     position_limits=None,
     synchronization: ruckig.Synchronization | None = None,
     discrete: bool = False,
+    minimum_duration_s: float | None = None,
 ) -> ruckig.InputParameter:
     """A ruckig input for one move from the current state to a target state.
 
@@ -133,6 +134,7 @@ def ruckig_input(
     position_limits : (n,) float, optional, symmetric bounds ``|x| <= position_limits``
     synchronization : ruckig.Synchronization, optional (ruckig's default: time)
     discrete : bool, round durations up to whole control periods
+    minimum_duration_s : float, optional, stretch the move to at least this long (seconds)
 
     Returns
     -------
@@ -162,6 +164,8 @@ def ruckig_input(
         inp.synchronization = synchronization
     if discrete:
         inp.duration_discretization = ruckig.DurationDiscretization.Discrete
+    if minimum_duration_s is not None:
+        inp.minimum_duration = float(minimum_duration_s)
     return inp
 
 

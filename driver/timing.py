@@ -16,6 +16,7 @@ never sets that field: every ruckig call is a single state-to-state segment
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -74,8 +75,9 @@ class Trajectory:
     mode : str
         ``"exact"`` or ``"blended"`` (what was asked; see ``segment_blended``).
     rate_hz : float
-        Control rate; every segment lasts a whole number of control periods, so the control
-        grid :attr:`times_s` hits every waypoint time exactly.
+        Control rate. In exact mode every segment lasts a whole number of control periods,
+        so the control grid :attr:`times_s` hits every waypoint time exactly; in blended
+        mode the whole motion does (the inner waypoint times are continuous).
     waypoints : (K, 6) float, radians
     waypoint_times_s : (K,) float, seconds
     waypoint_velocities : (K, 6) float, rad/s (all zero in exact mode)
@@ -192,8 +194,13 @@ class _BlendSegment:
 class _Problem:
     """The waypoints of one path in both coordinates, and how to time one segment."""
 
-    def __init__(self, P: np.ndarray, limits: JointLimits, space: str, rate_hz: float):
+    def __init__(self, P: np.ndarray, limits: JointLimits, space: str, rate_hz: float, discrete: bool):
         self.P = P
+        # Exact mode rounds every segment to whole control periods (the arm rests at each
+        # waypoint on the control grid). Blended mode keeps the inner segments' durations
+        # continuous (short segments at full speed cannot be rounded without a detour) and
+        # stretches only the last one so the whole motion ends on the grid.
+        self.discrete = discrete
         self.space = TimingSpace.of(limits, space)
         self.X = self.space.from_joint(P)
         self.dt = 1.0 / rate_hz
@@ -206,28 +213,31 @@ class _Problem:
     def n_segments(self) -> int:
         return self.P.shape[0] - 1
 
-    def segment(self, k: int, V: np.ndarray):
-        """Time segment ``k`` with waypoint velocities ``V`` ((K, 6), timing-space units).
+    def segment(self, k: int, V: np.ndarray, minimum_duration_s: float | None = None):
+        """Time segment ``k`` with waypoint velocities ``V`` ((K, 6), timing-space units),
+        lasting at least ``minimum_duration_s`` if given.
 
         Returns the segment (or None if ruckig found no profile) and ruckig's time in seconds.
         """
         if not (np.any(V[k]) or np.any(V[k + 1])):
-            return self._line(k)
+            return self._line(k, minimum_duration_s)
         vmax = self.space.velocity * VELOCITY_MARGIN  # ruckig rejects |v| == vmax + 1 ulp
         inp = ruckig_input(self.space.velocity, self.space.acceleration, self.space.jerk,
                            self.X[k], np.clip(V[k], -vmax, vmax), target_position=self.X[k + 1],
                            target_velocity=np.clip(V[k + 1], -vmax, vmax),
                            position_limits=self.position_limits,
-                           synchronization=ruckig.Synchronization.Time, discrete=True)
+                           synchronization=ruckig.Synchronization.Time, discrete=self.discrete,
+                           minimum_duration_s=minimum_duration_s)
         traj, elapsed = self._calculate(self.otg, inp, 6)
         return (None if traj is None else _BlendSegment(self.space, traj)), elapsed
 
-    def _line(self, k: int):
+    def _line(self, k: int, minimum_duration_s: float | None):
         q0, q1 = self.P[k], self.P[k + 1]
         bounds = self.space.path_limits(q1 - q0)
         if bounds is None:
             return _LineSegment(q0, q1, None), 0.0
-        inp = ruckig_input(*([b] for b in bounds), [0.0], target_position=[1.0], discrete=True)
+        inp = ruckig_input(*([b] for b in bounds), [0.0], target_position=[1.0], discrete=self.discrete,
+                           minimum_duration_s=minimum_duration_s)
         traj, elapsed = self._calculate(ruckig.Ruckig(1, self.dt), inp, 1)
         return (None if traj is None else _LineSegment(q0, q1, traj)), elapsed
 
@@ -283,11 +293,64 @@ def _cruise_velocities(X: np.ndarray, vmax: np.ndarray) -> np.ndarray:
 
 
 def _heuristic_velocities(X: np.ndarray, vmax: np.ndarray, factor: float) -> np.ndarray:
+    """Per axis: the smaller neighbouring cruise speed where both agree in sign, else 0."""
     U = _cruise_velocities(X, vmax)
     V = np.zeros_like(X)
     same = np.sign(U[:-1]) * np.sign(U[1:]) > 0.0
     V[1:-1] = np.where(same, np.sign(U[1:]) * np.minimum(np.abs(U[:-1]), np.abs(U[1:])) * factor, 0.0)
     return V
+
+
+def _speed_change_distance(v0: float, v1: float, a: float, j: float) -> float:
+    """Distance covered by the fastest jerk-limited change of speed from ``v0`` to ``v1``
+    (zero acceleration at both ends; the profile is symmetric, so its mean speed is the
+    mean of the two)."""
+    dv = abs(v1 - v0)
+    t = 2.0 * np.sqrt(dv / j) if dv <= a * a / j else dv / a + a / j
+    return 0.5 * (v0 + v1) * t
+
+
+def _reachable_speed(v0: float, length: float, a: float, j: float) -> float:
+    """Largest speed reachable from ``v0`` within ``length`` (bisection on
+    :func:`_speed_change_distance`, which grows with the final speed)."""
+    lo, hi = v0, v0 + np.sqrt(a * length) + np.cbrt(length * length * j) + 1.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if _speed_change_distance(v0, mid, a, j) <= length else (lo, mid)
+    return lo
+
+
+def _tangent_velocities(X: np.ndarray, vmax, amax, jmax, factor: float) -> np.ndarray:
+    """Waypoint velocities along the path's tangent, as fast as the axes and the distance
+    from the neighbouring waypoints allow.
+
+    In coordinates scaled by the velocity bounds (``y = x / vmax``) the tangent at an inner
+    waypoint bisects its two segments' directions (rest where they turn by more than 90
+    degrees); its speed is capped by the velocity bounds and, forward then backward along
+    the path, by what the acceleration and jerk bounds reach over each segment
+    (:func:`_reachable_speed`). Short, nearly collinear segments (a simplified plan) then
+    keep a speed the axes can change to, where per-axis cruise speeds would each stop and
+    restart, or overshoot and come back.
+    """
+    Y = X / vmax
+    D = np.diff(Y, axis=0)
+    length = np.linalg.norm(D, axis=1)
+    unit = np.divide(D, length[:, None], out=np.zeros_like(D), where=length[:, None] > 0.0)
+    a_y, j_y = float(np.min(amax / vmax)), float(np.min(jmax / vmax))
+    tangent = np.zeros_like(Y)
+    tangent[1:-1] = unit[:-1] + unit[1:]
+    turn_ok = np.einsum("ij,ij->i", unit[:-1], unit[1:]) > 0.0
+    tangent[1:-1][~turn_ok] = 0.0
+    norm = np.linalg.norm(tangent, axis=1)
+    tangent = np.divide(tangent, norm[:, None], out=np.zeros_like(tangent), where=norm[:, None] > 0.0)
+    peak = np.max(np.abs(tangent), axis=1)
+    speed = np.divide(factor, peak, out=np.zeros_like(peak), where=peak > 0.0)
+
+    for k in range(1, len(Y)):
+        speed[k] = min(speed[k], _reachable_speed(speed[k - 1], length[k - 1], a_y, j_y))
+    for k in range(len(Y) - 2, -1, -1):
+        speed[k] = min(speed[k], _reachable_speed(speed[k + 1], length[k], a_y, j_y))
+    return tangent * speed[:, None] * vmax
 
 
 def blend_velocities(path, limits: JointLimits, factor: float = BLEND_FACTOR,
@@ -325,6 +388,19 @@ def _blend_candidates(V_k: np.ndarray, u_in: np.ndarray, u_out: np.ndarray) -> l
     mean = 0.5 * (u_in + u_out)
     return ([V_k * s for s in BLEND_SCALES] + [fast * s for s in BLEND_SCALES[:2]]
             + [mean, 0.6 * mean, 0.5 * u_in, 0.5 * u_out])
+
+
+def _initial_blend(prob: _Problem, factor: float) -> np.ndarray:
+    """The better (shorter in total) of the per-axis and the tangent waypoint velocities."""
+    sp = prob.space
+    best, best_d = None, np.inf
+    for V in (_heuristic_velocities(prob.X, sp.velocity, factor),
+              _tangent_velocities(prob.X, sp.velocity, sp.acceleration, sp.jerk, factor)):
+        segs = [prob.segment(k, V)[0] for k in range(prob.n_segments)]
+        d = sum(np.inf if s is None else s.duration for s in segs)
+        if d < best_d:
+            best, best_d = V, d
+    return best if best is not None else np.zeros_like(prob.X)
 
 
 def _refine_blend(prob: _Problem, V: np.ndarray) -> np.ndarray:
@@ -446,6 +522,20 @@ def _offending_segments(prob: _Problem, V, segments, limits: JointLimits, is_val
     return out
 
 
+def _end_on_the_grid(prob: _Problem, V, segments: list, calc) -> None:
+    """Stretch the last segment so the whole motion lasts whole control periods."""
+    k = prob.n_segments - 1
+    before = float(sum(s.duration for s in segments[:k]))
+    total = before + segments[k].duration
+    end = np.ceil(total / prob.dt - 1e-9) * prob.dt
+    if end - total <= 1e-12 or segments[k].duration == 0.0:
+        return
+    seg, calc[k] = prob.segment(k, V, minimum_duration_s=end - before)
+    if seg is None:
+        raise DriverError(f"ruckig could not stretch the last segment to {end:.3f} s", fault="timing")
+    segments[k] = seg
+
+
 def _solve_with_fallback(prob: _Problem, V, limits, mode, is_valid_many, resolution_rad):
     """Time every segment; re-check the blended ones and time the offenders exactly until
     none is left. Returns the segments, ruckig's times and the fallback segments."""
@@ -461,6 +551,7 @@ def _solve_with_fallback(prob: _Problem, V, limits, mode, is_valid_many, resolut
             continue
         if mode != "blended":
             break
+        _end_on_the_grid(prob, V, segments, calc)
         offending = _offending_segments(prob, V, segments, limits, is_valid_many, resolution_rad)
         if not offending:
             break
@@ -493,7 +584,8 @@ def time_parameterize(
         Default ``JointLimits.from_servos(ik.Arm())`` (derated MX-64T, equal pulleys).
     mode : {"exact", "blended"}
     rate_hz : float
-        Control rate; segment durations are rounded up to whole control periods.
+        Control rate; exact-mode segment durations, and the blended motion's total, are
+        rounded up to whole control periods.
     is_valid_many : callable, optional
         ``(N, 6) -> (N,) bool`` state validity (e.g. ``env.CollisionChecker.is_valid_many``).
         In blended mode every blended segment is sampled every ``check_resolution_rad`` of
@@ -527,16 +619,29 @@ def time_parameterize(
         import ik
 
         limits = JointLimits.from_servos(ik.Arm())
-    prob = _Problem(_waypoints(path, limits), limits, space, rate_hz)
+    prob = _Problem(_waypoints(path, limits), limits, space, rate_hz, discrete=mode == "exact")
     V = np.zeros_like(prob.X)  # waypoint velocities in the timing space
     if mode == "blended":
-        V = _refine_blend(prob, _heuristic_velocities(prob.X, prob.space.velocity, blend_factor))
+        V = _refine_blend(prob, _initial_blend(prob, blend_factor))
         V = np.clip(V, -prob.space.velocity * VELOCITY_MARGIN, prob.space.velocity * VELOCITY_MARGIN)
         if is_valid_many is None:
             log.warning("blended timing without a validity check: the blended corners are not re-checked "
                         "for collisions")
     segments, calc, fallback = _solve_with_fallback(prob, V, limits, mode, is_valid_many, check_resolution_rad)
-    return _assemble(prob, V, segments, calc, fallback, limits, mode, rate_hz)
+    traj = _assemble(prob, V, segments, calc, fallback, limits, mode, rate_hz)
+    if mode == "blended":
+        traj = _no_longer_than_exact(traj, path, limits, rate_hz, space)
+    return traj
+
+
+def _no_longer_than_exact(traj: Trajectory, path, limits, rate_hz: float, space: str) -> Trajectory:
+    """The blended trajectory, or the exact one (every segment a fallback) if it is shorter."""
+    exact = time_parameterize(path, limits, "exact", rate_hz, space=space)
+    if traj.duration_s <= exact.duration_s:
+        return traj
+    log.info("blending made the motion longer (%.2f s vs %.2f s): timing it exactly",
+             traj.duration_s, exact.duration_s)
+    return dataclasses.replace(exact, mode="blended", fallback_segments=tuple(range(exact.n_segments)))
 
 
 def _assemble(prob: _Problem, V, segments, calc, fallback, limits, mode, rate_hz) -> Trajectory:

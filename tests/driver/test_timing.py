@@ -128,11 +128,12 @@ def test_blended_falls_back_to_exact_where_it_leaves_free_space(space):
 @SPACES
 def test_fallback_only_touches_the_offending_segments(space):
     rng = np.random.default_rng(3)
-    P = smooth_path(rng, k=7, noise=0.05)
+    P = smooth_path(rng, k=9, noise=0.05)
     free = time_parameterize(P, LIMITS, "blended", is_valid_many=lambda Q: np.ones(len(Q), bool), space=space)
-    assert free.segment_blended[[0, 1, 3, 4, 5]].all()
-    # Forbid the blended motion's furthest excursion within segment 4 only.
-    k = 4
+    # Forbid the blended motion's furthest excursion within one late blended segment k only.
+    b = free.segment_blended
+    k = max(n for n in range(3, free.n_segments) if b[n])
+    assert b.sum() >= 4 and b[:k - 1].any()
     ts = np.linspace(free.waypoint_times_s[k], free.waypoint_times_s[k + 1], 500)
     q = free.sample(ts)[0]
     dev = _distance_to_polyline(q, P)
@@ -144,7 +145,8 @@ def test_fallback_only_touches_the_offending_segments(space):
     traj = time_parameterize(P, LIMITS, "blended", is_valid_many=valid, space=space)
     assert k in traj.fallback_segments
     assert set(traj.fallback_segments) <= {k - 1, k, k + 1}
-    assert traj.segment_blended[0] and traj.segment_blended[1]
+    early = np.flatnonzero(b[:k - 1])  # blended segments before the fallback stay blended
+    assert traj.segment_blended[early].all() and early.size
     assert valid(traj.sample(np.linspace(0, traj.duration_s, 4000))[0]).all()
 
 
