@@ -355,7 +355,8 @@ def _tangent_velocities(X: np.ndarray, vmax, amax, jmax, factor: float) -> np.nd
 
 def blend_velocities(path, limits: JointLimits, factor: float = BLEND_FACTOR,
                      space: str = DEFAULT_SPACE) -> np.ndarray:
-    """Waypoint velocities for the blended mode (before the local search).
+    """Per-axis waypoint velocities: one of the blended mode's two starting points (the other
+    follows the path's tangent; the shorter one seeds the local search).
 
     In the timing space's coordinates ``x`` each segment gets its cruise velocity
     ``u = dx / T`` with ``T = max_i |dx_i| / vmax_i`` (the slowest axis at its limit). At an
