@@ -178,3 +178,23 @@ def test_motor_timing_is_much_faster_on_plan_like_paths():
             new = time_parameterize(P, LIMITS, mode, is_valid_many=always_valid)
             ratios[mode].append(old.duration_s / new.duration_s)
     assert np.median(ratios["exact"]) > 1.5 and np.median(ratios["blended"]) > 1.3
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_tracking_keeps_every_motor_within_its_limits_under_random_pulleys(seed):
+    import env
+    from driver import TrackSettings, synthetic_hand_motion, track
+
+    P_TARGET, D_TARGET = np.array([0.2405, -0.033, 0.022]), np.array([1.0, 0.0, 0.0])
+    scene = env.Scene(name="free", targets=(env.Target("t", tuple(P_TARGET), tuple(D_TARGET)),))
+    rng = np.random.default_rng(seed)
+    tr = Transmission.from_pulleys(rng.uniform(0.4, 2.5, (6, 6)), rng.choice([-1.0, 1.0], (6, 6)))
+    motion = synthetic_hand_motion(np.eye(4), 2.0, np.random.default_rng(seed))
+    r = track(scene, "t", motion, rate_hz=200, arm=ARM, transmission=tr,
+              settings=TrackSettings(check_collisions=False))
+    rec = r.records
+    m, C = MotorLimits.mx64(), tr.C
+    for x, bound in ((rec["qd"], m.velocity_rad_s), (rec["qdd"], m.acceleration_rad_s2),
+                     (np.diff(rec["qdd"], axis=0) * 200.0, m.jerk_rad_s3)):
+        assert np.all(np.abs(x @ C.T) <= np.array(bound) * (1 + 1e-6) + 1e-6)
+    assert np.max(np.abs(rec["qd"] @ C.T)) > 0.0
