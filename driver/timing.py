@@ -562,6 +562,8 @@ def _solve_with_fallback(prob: _Problem, V, limits, mode, is_valid_many, resolut
             V[k] = 0.0
             V[k + 1] = 0.0
         dirty = {n for k in offending for n in (k - 1, k, k + 1) if 0 <= n < K1}
+    else:  # never reached: the passes run out only if a re-check never settles
+        raise DriverError("blended timing did not settle on a checked trajectory", fault="timing")
     return segments, calc, fallback
 
 

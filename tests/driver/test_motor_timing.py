@@ -58,6 +58,10 @@ def test_no_motor_exceeds_its_limits_under_random_pulleys(tr, P, mode):
     assert traj.space == "motor"
     motor_rates_within(traj, limits.motor, tr.C)
     assert np.allclose(traj.sample(traj.duration_s)[0], P[-1], atol=1e-9)
+    # The motion ends on the control grid: its last goal is the plan's goal, at rest.
+    assert traj.times_s[-1] == pytest.approx(traj.duration_s, abs=1e-9)
+    q_end, qd_end, _ = traj.sample(traj.times_s[-1])
+    assert np.allclose(q_end, P[-1], atol=1e-9) and np.allclose(qd_end, 0.0, atol=1e-9)
 
 
 @given(P=paths(max_k=5, reach=0.995), mode=st.sampled_from(["exact", "blended"]))
