@@ -5,8 +5,8 @@ from ik import jitcache
 jitcache.refresh()  # before the jitted modules load their cached code
 
 from ik.arm import Arm  # noqa: E402
-from ik.errors import TentacleError  # noqa: E402
+from ik.errors import IKInputError, TentacleError  # noqa: E402
 from ik.result import IKResult, SolutionRange  # noqa: E402
 from ik.solve import solve, solve_many  # noqa: E402
 
-__all__ = ["Arm", "IKResult", "SolutionRange", "TentacleError", "solve", "solve_many"]
+__all__ = ["Arm", "IKInputError", "IKResult", "SolutionRange", "TentacleError", "solve", "solve_many"]

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ik.errors import IKInputError
+
 DEFAULT_LENGTHS_M = (0.05,) * 7
 DEFAULT_LIMITS_DEG = (135.0, 150.0, 135.0, 125.0, 150.0, 150.0)
 
@@ -30,7 +32,7 @@ def _as_q(q) -> tuple[np.ndarray, bool]:
         return arr[None, :], True
     if arr.ndim == 2 and arr.shape[1] == 6:
         return arr, False
-    raise ValueError(f"q must have shape (6,) or (N, 6), got {arr.shape}")
+    raise IKInputError(f"q must have shape (6,) or (N, 6), got {arr.shape}")
 
 
 @dataclass(frozen=True)
@@ -56,13 +58,13 @@ class Arm:
         lengths = np.asarray(self.lengths, dtype=float)
         limits = np.asarray(self.limits, dtype=float)
         if lengths.shape != (7,):
-            raise ValueError(f"lengths must be 7 values (a0..a6), got shape {lengths.shape}")
+            raise IKInputError(f"lengths must be 7 values (a0..a6), got shape {lengths.shape}")
         if limits.shape != (6,):
-            raise ValueError(f"limits must be 6 values (m1..m6), got shape {limits.shape}")
+            raise IKInputError(f"limits must be 6 values (m1..m6), got shape {limits.shape}")
         if not np.all(np.isfinite(lengths)) or np.any(lengths <= 0.0):
-            raise ValueError(f"lengths must be finite and positive, got {lengths.tolist()}")
+            raise IKInputError(f"lengths must be finite and positive, got {lengths.tolist()}")
         if not np.all(np.isfinite(limits)) or np.any(limits <= 0.0) or np.any(limits >= np.pi):
-            raise ValueError(f"limits must lie in (0, pi) radians, got {limits.tolist()}")
+            raise IKInputError(f"limits must lie in (0, pi) radians, got {limits.tolist()}")
         object.__setattr__(self, "lengths", tuple(float(v) for v in lengths))
         object.__setattr__(self, "limits", tuple(float(v) for v in limits))
 

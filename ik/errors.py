@@ -1,5 +1,10 @@
-"""Re-export of the toolkit's root error for ``ik`` (it lives in ``core.errors``)."""
+"""The ik package's errors: the toolkit's root error (it lives in ``core.errors``) and bad IK input."""
 
 from core.errors import TentacleError
 
-__all__ = ["TentacleError"]
+
+class IKInputError(TentacleError, ValueError):
+    """A bad argument to the IK (shape, non-finite or out-of-range value): the message names it."""
+
+
+__all__ = ["IKInputError", "TentacleError"]

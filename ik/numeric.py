@@ -12,6 +12,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from ik.arm import Arm
+from ik.errors import IKInputError
 from ik.selfcollision import planar_self_collision_free
 
 
@@ -78,10 +79,10 @@ def solve_numeric(arm: Arm, position, direction, *, rng: np.random.Generator,
     p = np.asarray(position, dtype=float)
     d = np.asarray(direction, dtype=float)
     if p.shape != (3,) or d.shape != (3,) or not (np.all(np.isfinite(p)) and np.all(np.isfinite(d))):
-        raise ValueError("position and direction must be finite (3,) vectors")
+        raise IKInputError("position and direction must be finite (3,) vectors")
     n = np.linalg.norm(d)
     if n < 1e-12:
-        raise ValueError("direction must be non-zero")
+        raise IKInputError("direction must be non-zero")
     d = d / n
     lim = np.array(arm.limits)
     found: list[np.ndarray] = []

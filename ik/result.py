@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ik import kernel
+from ik.errors import IKInputError
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,10 +60,10 @@ class SolutionRange:
         """Joint configuration (6,) radians with joint 4 at position s (metres) along L."""
         s = float(s)
         if not np.isfinite(s):
-            raise ValueError(f"s must be finite, got {s}")
+            raise IKInputError(f"s must be finite, got {s}")
         slack = 1e-9 * self._ctx.scale
         if s < self.s_min - slack or s > self.s_max + slack:
-            raise ValueError(f"s = {s} m lies outside the range [{self.s_min}, {self.s_max}] m")
+            raise IKInputError(f"s = {s} m lies outside the range [{self.s_min}, {self.s_max}] m")
         return self.at_many(np.array([s]))[0]
 
     def at_many(self, s) -> np.ndarray:
@@ -143,7 +144,7 @@ class IKResult:
     def nearest(self, q) -> np.ndarray:
         """The solution nearest q in joint space (Euclidean)."""
         if self.solutions.shape[0] == 0:
-            raise ValueError("this result has no solution")
+            raise IKInputError("this result has no solution")
         q = np.asarray(q, dtype=float).reshape(6)
         return self.solutions[np.argmin(np.linalg.norm(self.solutions - q, axis=1))]
 

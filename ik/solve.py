@@ -16,7 +16,12 @@ import numpy as np
 
 from ik import degrade, kernel
 from ik.arm import Arm
+from ik.errors import IKInputError
 from ik.result import IKResult
+
+# Largest |coordinate| of a target (metres): far beyond any reach, small enough that squared
+# distances stay finite (a 1e300 m target would overflow to inf and then NaN).
+MAX_POSITION_M = 1e6
 
 log = logging.getLogger(__name__)
 
@@ -38,16 +43,19 @@ def _check_pose(position, direction) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(position, dtype=float)
     d = np.asarray(direction, dtype=float)
     if p.shape != (3,):
-        raise ValueError(f"position must have shape (3,), got {p.shape}")
+        raise IKInputError(f"position must have shape (3,), got {p.shape}")
     if d.shape != (3,):
-        raise ValueError(f"direction must have shape (3,), got {d.shape}")
+        raise IKInputError(f"direction must have shape (3,), got {d.shape}")
     if not np.all(np.isfinite(p)):
-        raise ValueError(f"position must be finite, got {p.tolist()}")
+        raise IKInputError(f"position must be finite, got {p.tolist()}")
+    if np.max(np.abs(p)) > MAX_POSITION_M:
+        raise IKInputError(f"position must lie within {MAX_POSITION_M:g} m of the base, got {p.tolist()}")
     if not np.all(np.isfinite(d)):
-        raise ValueError(f"direction must be finite, got {d.tolist()}")
-    n = float(np.linalg.norm(d))
-    if n < 1e-12:
-        raise ValueError(f"direction must be non-zero, got {d.tolist()}")
+        raise IKInputError(f"direction must be finite, got {d.tolist()}")
+    n = float(np.linalg.norm(d / max(np.max(np.abs(d)), 1e-300)))  # scaled: no overflow at 1e300
+    n *= float(np.max(np.abs(d)))
+    if not n >= 1e-12:
+        raise IKInputError(f"direction must be non-zero, got {d.tolist()}")
     return p, d / n
 
 
@@ -55,15 +63,20 @@ def _check_batch(positions, directions) -> tuple[np.ndarray, np.ndarray]:
     P = np.asarray(positions, dtype=float)
     D = np.asarray(directions, dtype=float)
     if P.ndim != 2 or P.shape[1] != 3:
-        raise ValueError(f"positions must have shape (N, 3), got {P.shape}")
+        raise IKInputError(f"positions must have shape (N, 3), got {P.shape}")
     if D.shape != P.shape:
-        raise ValueError(f"directions must have shape {P.shape}, got {D.shape}")
+        raise IKInputError(f"directions must have shape {P.shape}, got {D.shape}")
     bad = ~(np.all(np.isfinite(P), axis=1) & np.all(np.isfinite(D), axis=1))
     if bad.any():
-        raise ValueError(f"positions/directions must be finite; row {int(np.argmax(bad))} is not")
-    n = np.linalg.norm(D, axis=1)
+        raise IKInputError(f"positions/directions must be finite; row {int(np.argmax(bad))} is not")
+    far = np.max(np.abs(P), axis=1) > MAX_POSITION_M
+    if far.any():
+        raise IKInputError(f"positions must lie within {MAX_POSITION_M:g} m of the base; "
+                           f"row {int(np.argmax(far))} does not")
+    big = np.max(np.abs(D), axis=1)
+    n = np.linalg.norm(D / np.where(big > 0, big, 1.0)[:, None], axis=1) * big  # no overflow
     if np.any(n < 1e-12):
-        raise ValueError(f"directions must be non-zero; row {int(np.argmax(n < 1e-12))} is zero")
+        raise IKInputError(f"directions must be non-zero; row {int(np.argmax(n < 1e-12))} is zero")
     return P, D / n[:, None]
 
 
@@ -125,9 +138,9 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
     IKResult
     """
     if not isinstance(arm, Arm):
-        raise ValueError(f"arm must be an ik.Arm, got {type(arm).__name__}")
+        raise IKInputError(f"arm must be an ik.Arm, got {type(arm).__name__}")
     if degrade_to not in (2, 3, 4, 5):
-        raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {degrade_to!r}")
+        raise IKInputError(f"degrade_to must be 2, 3, 4 or 5, got {degrade_to!r}")
     p, d = _check_pose(position, direction)
     L, M, scale = _params(arm.lengths, arm.limits)
     p_n = p / scale
@@ -165,7 +178,7 @@ def solve_many(arm: Arm, positions, directions, *, degrade_to: int = 2) -> list[
     Poses that are out of reach are degraded one by one (as ``solve`` does).
     """
     if not isinstance(arm, Arm):
-        raise ValueError(f"arm must be an ik.Arm, got {type(arm).__name__}")
+        raise IKInputError(f"arm must be an ik.Arm, got {type(arm).__name__}")
     P, D = _check_batch(positions, directions)
     L, M, scale = _params(arm.lengths, arm.limits)
     Pn = np.ascontiguousarray(P / scale)

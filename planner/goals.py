@@ -17,6 +17,7 @@ from typing import Callable
 
 import numpy as np
 
+from planner.errors import PlannerInputError
 from planner.settings import DIRECTION_TOLERANCE, POSE_TOLERANCE_M, PlanSettings
 
 log = logging.getLogger(__name__)
@@ -270,7 +271,7 @@ def strategy(name: str) -> Strategy:
     try:
         return STRATEGIES[name]
     except KeyError:
-        raise ValueError(f"unknown strategy {name!r}; choose one of {list(STRATEGIES)}") from None
+        raise PlannerInputError(f"unknown strategy {name!r}; choose one of {list(STRATEGIES)}") from None
 
 
 # ---------------------------------------------------------------------------------------

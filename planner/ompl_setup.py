@@ -31,6 +31,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
+from planner.errors import PlannerInputError
 from planner.settings import GOAL_THRESHOLD_RAD
 
 log = logging.getLogger(__name__)
@@ -144,7 +145,7 @@ def planner_spec(name: str) -> PlannerSpec:
     try:
         return PLANNERS[name]
     except KeyError:
-        raise ValueError(f"unknown planner {name!r}; choose one of {planner_names()}") from None
+        raise PlannerInputError(f"unknown planner {name!r}; choose one of {planner_names()}") from None
 
 
 def _setter_name(param: str, planner: str) -> str:
@@ -173,7 +174,7 @@ def set_planner_parameters(planner, name: str, params: Mapping[str, Any]) -> Non
         setter = getattr(planner, _setter_name(key, name), None)
         if key not in declared or setter is None:
             settable = sorted(k for k in declared if hasattr(planner, _setter_name(k, name)))
-            raise ValueError(f"planner {name} has no settable parameter {key!r}; it has {settable}")
+            raise PlannerInputError(f"planner {name} has no settable parameter {key!r}; it has {settable}")
         current = declared[key]
         try:
             if isinstance(value, str):
@@ -189,7 +190,7 @@ def set_planner_parameters(planner, name: str, params: Mapping[str, Any]) -> Non
             except TypeError:
                 setter(int(value) if float(value).is_integer() else float(value))
         except (TypeError, ValueError) as exc:
-            raise ValueError(f"planner {name}: bad value {value!r} for {key!r}: {exc}") from None
+            raise PlannerInputError(f"planner {name}: bad value {value!r} for {key!r}: {exc}") from None
         log.debug("%s: %s = %r", name, key, value)
 
 

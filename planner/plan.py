@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from planner import goals as goals_mod
+from planner.errors import PlannerInputError
 from planner.settings import (
     DIRECTION_TOLERANCE,
     LIMIT_SLACK_RAD,
@@ -172,9 +173,9 @@ class PlanResult:
 def _vec(x, n: int, what: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (n,):
-        raise ValueError(f"{what} must have shape ({n},), got {a.shape}")
+        raise PlannerInputError(f"{what} must have shape ({n},), got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{what} must be finite, got {a.tolist()}")
+        raise PlannerInputError(f"{what} must be finite, got {a.tolist()}")
     return a
 
 
@@ -185,7 +186,7 @@ def _resolve_target(scene, target) -> tuple[str | None, np.ndarray, np.ndarray]:
             t = scene.target(target)
         except KeyError:
             names = [t.name for t in getattr(scene, "targets", ())]
-            raise ValueError(f"scene has no target {target!r}; it has {names}") from None
+            raise PlannerInputError(f"scene has no target {target!r}; it has {names}") from None
         return target, _vec(t.position, 3, "target position"), _unit(t.direction)
     if hasattr(target, "position") and hasattr(target, "direction"):
         return (getattr(target, "name", None), _vec(target.position, 3, "target position"),
@@ -193,7 +194,7 @@ def _resolve_target(scene, target) -> tuple[str | None, np.ndarray, np.ndarray]:
     try:
         p, d = target
     except (TypeError, ValueError):
-        raise ValueError("target must be a scene target name, a Target, or a pair "
+        raise PlannerInputError("target must be a scene target name, a Target, or a pair "
                          f"(position (3,), direction (3,)); got {target!r}") from None
     return None, _vec(p, 3, "target position"), _unit(d)
 
@@ -202,7 +203,7 @@ def _unit(d) -> np.ndarray:
     d = _vec(d, 3, "target direction")
     n = float(np.linalg.norm(d))
     if n < 1e-12:
-        raise ValueError("target direction must be non-zero")
+        raise PlannerInputError("target direction must be non-zero")
     return d / n
 
 
@@ -317,7 +318,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     choose = goals_mod.strategy(strategy)
     rng = np.random.default_rng() if rng is None else rng
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        raise PlannerInputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     arm = ik.Arm() if arm is None else arm
     target_name, p_world, d_world = _resolve_target(scene, target)
     start = _vec(scene.start if start is None else start, 6, "start")

@@ -10,6 +10,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from planner.errors import PlannerInputError
+
 #: Default largest step of any one joint (radians) between two consecutive configurations
 #: checked along an edge (env.CollisionChecker's ``resolution``). At 0.05 m links the
 #: tool tip moves at most ~6 mm between checks; the dense re-check catches the rest.
@@ -39,10 +41,10 @@ def _frozen_params(params: Mapping[str, Any] | None) -> tuple[tuple[str, Any], .
     if isinstance(params, tuple):
         params = dict(params)
     if not isinstance(params, Mapping):
-        raise ValueError(f"planner_params must be a mapping name -> value, got {type(params)}")
+        raise PlannerInputError(f"planner_params must be a mapping name -> value, got {type(params)}")
     for k in params:
         if not isinstance(k, str):
-            raise ValueError(f"planner parameter names must be strings, got {k!r}")
+            raise PlannerInputError(f"planner parameter names must be strings, got {k!r}")
     return tuple(sorted(params.items()))
 
 
@@ -101,12 +103,12 @@ class PlanSettings:
         for name in ("time_limit_s", "resolution_rad", "simplify_time_s"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+                raise PlannerInputError(f"{name} must be a positive finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
         for name in ("range_batch", "range_probe", "materialised_per_range", "numeric_attempts"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be a positive integer, got {v!r}")
+                raise PlannerInputError(f"{name} must be a positive integer, got {v!r}")
 
     @property
     def dense_resolution_rad(self) -> float:
