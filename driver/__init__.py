@@ -1,14 +1,23 @@
 """driver: from a planned joint path to six Dynamixel MX-64 servos (paper II-A.1, II-B)."""
 
 from driver.calibration import Calibration, calibrate, default_calibration_path
-from driver.errors import DriverError
-from driver.execute import ExecuteSettings, ExecutionResult, check_trajectory, execute, joint_positions
+from driver.errors import DriverError, DriverInputError
+from driver.execute import (
+    ExecuteSettings,
+    ExecutionProgress,
+    ExecutionResult,
+    MotionChecker,
+    check_collisions,
+    check_trajectory,
+    execute,
+    joint_positions,
+)
 from driver.limits import JointLimits, MotorLimits
 from driver.plan import Plan, load_plan
 from driver.timing import Trajectory, time_parameterize
 from driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
 from driver.dynamixel import ServoBus, ServoBusConfig
-from driver.simbus import SimulatedBus, SimulatedBusConfig
+from driver.simbus import SimulatedBus, SimulatedBusConfig, power_up_calibration, ticks_at_pose
 from driver.handmotion import BaseMotion, HandMotionSettings, load_base_motion, synthetic_hand_motion
 from driver.guidance import Guidance, GuidanceSettings, guidance_search
 from driver.tracking import RECORD_DTYPE, TrackSettings, TrackingResult, TrackingSummary, branch_of, track
@@ -29,8 +38,11 @@ __all__ = [
     "track",
     "Calibration",
     "DriverError",
+    "DriverInputError",
     "ExecuteSettings",
+    "ExecutionProgress",
     "ExecutionResult",
+    "MotionChecker",
     "JointLimits",
     "MotorLimits",
     "Plan",
@@ -42,12 +54,15 @@ __all__ = [
     "Transmission",
     "angle_from_ticks",
     "calibrate",
+    "check_collisions",
     "check_trajectory",
     "coupling_from_pulleys",
     "default_calibration_path",
     "execute",
     "joint_positions",
     "load_plan",
+    "power_up_calibration",
+    "ticks_at_pose",
     "ticks_from_angle",
     "time_parameterize",
 ]

@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from driver.errors import DriverError
+from core.files import write_text_atomic
+from driver.errors import DriverError, DriverInputError
 from driver.transmission import Transmission, angle_from_ticks
 
 log = logging.getLogger(__name__)
@@ -54,10 +55,11 @@ class Calibration:
     def __post_init__(self):
         off = np.asarray(self.offsets_rad, dtype=float)
         if off.shape != (6,) or not np.all(np.isfinite(off)):
-            raise ValueError(f"offsets_rad must be 6 finite values, got {list(np.ravel(off))}")
+            raise DriverInputError("offsets_rad must be 6 finite values (radians), got "
+                                   f"[{', '.join(f'{float(v):g}' for v in np.ravel(off))}]")
         ids = tuple(int(i) for i in self.servo_ids)
         if len(ids) != 6 or len(set(ids)) != 6:
-            raise ValueError(f"servo_ids must be 6 distinct ids, got {self.servo_ids}")
+            raise DriverInputError(f"servo_ids must be 6 distinct ids, got {list(self.servo_ids)}")
         object.__setattr__(self, "offsets_rad", tuple(float(v) for v in off))
         object.__setattr__(self, "servo_ids", ids)
 
@@ -79,15 +81,15 @@ class Calibration:
         """Write the calibration as JSON (atomically: a temporary file, then a rename)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(self.to_dict(), indent=2) + "\n")
-        os.replace(tmp, path)
+        write_text_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
         log.info("calibration saved to %s", path)
         return path
 
     @classmethod
-    def load(cls, path) -> "Calibration":
+    def load(cls, path, port: str | None = None) -> "Calibration":
         """Read a calibration file.
+
+        ``port`` (the bus the calibration is for) is named in the "missing" message.
 
         Raises
         ------
@@ -99,7 +101,8 @@ class Calibration:
         if not path.exists():
             raise DriverError(
                 f"no calibration file at {path}: hold the arm at its zero pose and run "
-                "`tentacle calibrate`, or pass --uncalibrated",
+                f"`tentacle calibrate --port {port or 'PORT'}` (or pass --calibration FILE, "
+                "or --uncalibrated)",
                 fault="not_calibrated",
             )
         try:

@@ -1,11 +1,12 @@
 """The driver's exception: every refused trajectory and every servo fault raises a ``DriverError``.
 
-Bad arguments (wrong shapes, unknown names) raise ``ValueError`` as everywhere in the toolkit.
+Bad arguments (wrong shapes, unknown names, out-of-range settings) raise a
+``DriverInputError``, which is also a ``ValueError``.
 """
 
 from __future__ import annotations
 
-from ik.errors import TentacleError
+from core.errors import TentacleError
 
 
 class DriverError(TentacleError):
@@ -28,3 +29,7 @@ class DriverError(TentacleError):
         super().__init__(message)
         self.servo_id = servo_id
         self.fault = fault
+
+
+class DriverInputError(TentacleError, ValueError):
+    """A bad argument to the driver (shape, range, unknown name): the message names it."""

@@ -1,9 +1,11 @@
 """Executing a timed trajectory on the servos: checks first, then a fixed-rate goal stream.
 
-Issue 5 part 3. Before anything is sent the whole motion (including the approach move to
-the plan's start) is checked against the joint limits, the motor rate limits and the servos'
-tick range; then goals are streamed with one GroupSyncWrite per control cycle, present
-positions are read back at a lower rate, and faults or Ctrl-C stop the motion safely.
+Issue 5 part 3, issue 16 part 1. Before anything is sent the whole motion (including the
+approach move to the plan's start) is checked against the joint limits, the motor rate limits
+and the servos' tick range, and re-checked against the scene: the swept motion between every
+two consecutive control samples, so the blended corners and the approach are covered. Then
+goals are streamed with one GroupSyncWrite per control cycle, present positions are read back
+at a lower rate, and faults or Ctrl-C stop the motion safely.
 """
 
 from __future__ import annotations
@@ -12,13 +14,13 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Protocol
 
 import numpy as np
 import ruckig
 
 from driver.calibration import Calibration
-from driver.errors import DriverError
+from driver.errors import DriverError, DriverInputError
 from driver.limits import MotorLimits, check_joint_samples, check_motor_samples, LIMIT_ATOL, LIMIT_RTOL
 from driver.timing import Trajectory, time_parameterize
 from driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
@@ -26,6 +28,13 @@ from driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
 log = logging.getLogger(__name__)
 
 REACTIONS = ("hold", "release")
+
+
+class MotionChecker(Protocol):
+    """What the executor needs of a collision checker (``env.CollisionChecker`` is one)."""
+
+    def check_motions(self, Q0, Q1, resolution: float = ...) -> np.ndarray:
+        """(M,) first invalid fraction of each straight motion ``Q0[m] -> Q1[m]``, NaN where free."""
 
 
 @dataclass(frozen=True)
@@ -39,7 +48,10 @@ class ExecuteSettings:
     on_fault : {"hold", "release"}, reaction to a servo fault or Ctrl-C after stopping
     approach : bool, move to the plan's start first if the arm is elsewhere (else refuse)
     start_tolerance_rad : float, largest joint distance counted as "at the start"
-    approach_resolution_rad : float, spacing of the collision checks along the approach
+    check_resolution_rad : float, largest joint step between two collision checks along the
+        swept motion between control samples (approach and trajectory alike)
+    require_scene_check : bool, refuse to move without a collision checker (False: move
+        unchecked, with a warning in the log)
     max_tracking_error_rad : float or None, largest motor-angle tracking error tolerated
     settle_s : float, wait after the last goal before the final read
     allow_uncalibrated : bool, move with zero offsets when no calibration is given
@@ -51,7 +63,8 @@ class ExecuteSettings:
     on_fault: str = "hold"
     approach: bool = True
     start_tolerance_rad: float = math.radians(1.0)
-    approach_resolution_rad: float = 0.01
+    check_resolution_rad: float = 0.01
+    require_scene_check: bool = True
     max_tracking_error_rad: float | None = 0.35
     settle_s: float = 0.3
     allow_uncalibrated: bool = False
@@ -59,9 +72,39 @@ class ExecuteSettings:
 
     def __post_init__(self):
         if self.at_end not in REACTIONS or self.on_fault not in REACTIONS:
-            raise ValueError(f"at_end and on_fault must be one of {REACTIONS}")
-        if self.read_rate_hz <= 0.0:
-            raise ValueError("read_rate_hz must be positive")
+            raise DriverInputError(f"at_end and on_fault must be one of {REACTIONS}, "
+                                   f"got {self.at_end!r} and {self.on_fault!r}")
+        for name, hi in (("read_rate_hz", 1e4), ("start_tolerance_rad", math.pi),
+                         ("check_resolution_rad", 0.5), ("settle_s", 60.0)):
+            v = getattr(self, name)
+            low_ok = v >= 0.0 if name == "settle_s" else v > 0.0
+            if not (math.isfinite(v) and low_ok and v <= hi):
+                raise DriverInputError(f"{name} must lie in (0, {hi:g}], got {v!r}")
+        lim = self.max_tracking_error_rad
+        if lim is not None and not (math.isfinite(lim) and lim > 0.0):
+            raise DriverInputError(f"max_tracking_error_rad must be positive or None, got {lim!r}")
+
+
+@dataclass(frozen=True)
+class ExecutionProgress:
+    """Where the execution is, passed to ``execute``'s ``progress`` callback at every read-back.
+
+    Attributes
+    ----------
+    phase : {"approach", "trajectory"}
+    time_s : float, time since the phase began (scheduled, seconds)
+    duration_s : float, the phase's duration
+    segment : int, index of the path segment being executed (0-based)
+    n_segments : int
+    tracking_error_rad : float, largest joint error |read - commanded| at this read
+    """
+
+    phase: str
+    time_s: float
+    duration_s: float
+    segment: int
+    n_segments: int
+    tracking_error_rad: float
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,6 +174,98 @@ def check_trajectory(trajectory: Trajectory, transmission: Transmission, tick_ra
     check_motor_samples(t, ticks, tick_range[0], tick_range[1], servo_ids)
 
 
+def check_collisions(trajectory: Trajectory, checker: MotionChecker,
+                     resolution_rad: float = 0.01, what: str = "the trajectory") -> None:
+    """Refuse a trajectory whose swept motion touches an obstacle (or the arm itself).
+
+    Every straight joint motion between two consecutive control samples, which is what the
+    servos move through, is checked with ``checker.check_motions``; blended corners and
+    approach moves are therefore covered, not only the waypoints.
+
+    Parameters
+    ----------
+    trajectory : Trajectory
+    checker : MotionChecker, e.g. ``env.CollisionChecker`` of the plan's scene
+    resolution_rad : float, largest joint step between two checked configurations
+    what : str, named in the error ("the trajectory", "the approach move")
+
+    Raises
+    ------
+    DriverError
+        Fault ``"collision"``, naming the first colliding time and configuration.
+    """
+    t, q, _, _ = trajectory.samples()
+    q0, q1 = (q[:-1], q[1:]) if len(q) > 1 else (q, q)
+    s = np.asarray(checker.check_motions(q0, q1, resolution_rad), dtype=float)
+    if s.shape != (len(q0),):
+        raise DriverInputError(f"check_motions must return shape ({len(q0)},), got {s.shape}")
+    hit = np.flatnonzero(~np.isnan(s))
+    if hit.size == 0:
+        return
+    k = int(hit[0])
+    dt = (t[k + 1] - t[k]) if len(t) > 1 else 0.0
+    q_hit = q0[k] + s[k] * (q1[k] - q0[k])
+    deg = ", ".join(f"{v:.1f}" for v in np.degrees(q_hit))
+    raise DriverError(
+        f"{what} collides at t = {t[k] + s[k] * dt:.3f} s, q = ({deg}) deg; nothing was sent",
+        fault="collision",
+    )
+
+
+def _calibrated(tr: Transmission, calibration: Calibration | None, settings: ExecuteSettings,
+                ids) -> Transmission:
+    """The transmission with the calibration's offsets (refuses to go without one unless allowed)."""
+    if calibration is not None:
+        calibration.check_ids(ids)
+        return calibration.apply(tr)
+    if not settings.allow_uncalibrated:
+        raise DriverError(
+            "no calibration: hold the arm at its zero pose and run `tentacle calibrate` "
+            "(or allow uncalibrated motion explicitly)",
+            fault="not_calibrated",
+        )
+    log.warning("moving UNCALIBRATED: zero encoder offsets assumed")
+    return tr.with_offsets(np.zeros(6))
+
+
+def _approach(trajectory: Trajectory, q_now: np.ndarray, settings: ExecuteSettings) -> Trajectory | None:
+    """The straight rest-to-rest move from where the arm is to the start, or None if it is there."""
+    start = trajectory.waypoints[0]
+    far = float(np.max(np.abs(q_now - start)))
+    if far <= settings.start_tolerance_rad:
+        return None
+    if not settings.approach:
+        raise DriverError(
+            f"the arm is {math.degrees(far):.1f} deg from the plan's start and the approach move is disabled",
+            fault="not_at_start",
+        )
+    lim = np.array(trajectory.limits.position_rad)
+    if np.any(np.abs(q_now) > lim):
+        j = int(np.argmax(np.abs(q_now) - lim))
+        raise DriverError(
+            f"the arm is outside joint {j + 1}'s limit ({math.degrees(q_now[j]):.1f} deg): move it by hand",
+            fault="joint_limit",
+        )
+    approach = time_parameterize(np.vstack([q_now, start]), trajectory.limits, "exact", trajectory.rate_hz)
+    log.info("approach move of %.1f deg, %.2f s", math.degrees(far), approach.duration_s)
+    return approach
+
+
+def _check_scene(motions: list, checker: MotionChecker | None, settings: ExecuteSettings) -> None:
+    if checker is None:
+        if settings.require_scene_check:
+            raise DriverError(
+                "no collision checker: the motion cannot be re-checked against the scene "
+                "(pass the scene's checker, or disable the scene check explicitly)",
+                fault="collision",
+            )
+        log.warning("executing WITHOUT a collision check of the motion against the scene")
+        return
+    for phase, traj in motions:
+        what = "the approach move to the start" if phase == "approach" else "the trajectory"
+        check_collisions(traj, checker, settings.check_resolution_rad, what)
+
+
 class _Stream:
     """Accumulates the streaming statistics across the approach and the main motion."""
 
@@ -141,14 +276,38 @@ class _Stream:
         self.t_first = None
         self.t_last = None
         self.last_cmd = None  # (q, qd, qdd) of the last goal sent
+        self.traj = None  # the trajectory being streamed
 
 
-def _stream(bus, tr: Transmission, traj: Trajectory, settings: ExecuteSettings, st: _Stream) -> None:
+def _segment(traj: Trajectory, t: float) -> int:
+    k = int(np.searchsorted(traj.waypoint_times_s, t, side="right")) - 1
+    return min(max(k, 0), traj.n_segments - 1)
+
+
+def _read_back(bus, tr: Transmission, q_cmd: np.ndarray, limit: float | None, st: _Stream) -> float:
+    """Read the present positions, record the joint error, stop on a lagging servo."""
+    read = bus.read_positions()
+    phi_err = angle_from_ticks(read) - tr.motor_from_joint(q_cmd)
+    err = np.abs(tr.joint_from_motor(angle_from_ticks(read)) - q_cmd)
+    st.errors.append(err)
+    if limit is not None and np.max(np.abs(phi_err)) > limit:
+        i = int(np.argmax(np.abs(phi_err)))
+        sid = bus.config.ids[i]
+        raise DriverError(
+            f"servo {sid} lags its goal by {math.degrees(abs(phi_err[i])):.1f} deg "
+            f"(limit {math.degrees(limit):.1f}): blocked or stalled?",
+            servo_id=sid, fault="tracking",
+        )
+    return float(np.max(err))
+
+
+def _stream(bus, tr: Transmission, phase: str, traj: Trajectory, settings: ExecuteSettings, st: _Stream,
+            progress: Callable[[ExecutionProgress], None] | None) -> None:
     t, q, qd, qdd = traj.samples()
     ticks = ticks_from_angle(tr.motor_from_joint(q))
     period = 1.0 / traj.rate_hz
     read_every = max(1, int(round(traj.rate_hz / settings.read_rate_hz)))
-    limit = settings.max_tracking_error_rad
+    st.traj = traj
     t0 = time.perf_counter()
     for k in range(t.shape[0]):
         deadline = t0 + k * period
@@ -164,23 +323,15 @@ def _stream(bus, tr: Transmission, traj: Trajectory, settings: ExecuteSettings, 
         st.t_first = sent if st.t_first is None else st.t_first
         st.t_last = sent
         if k % read_every == 0 or k == t.shape[0] - 1:
-            read = bus.read_positions()
-            phi_err = angle_from_ticks(read) - tr.motor_from_joint(q[k])
-            q_read = tr.joint_from_motor(angle_from_ticks(read))
-            st.errors.append(np.abs(q_read - q[k]))
-            if limit is not None and np.max(np.abs(phi_err)) > limit:
-                i = int(np.argmax(np.abs(phi_err)))
-                sid = bus.config.ids[i]
-                raise DriverError(
-                    f"servo {sid} lags its goal by {math.degrees(abs(phi_err[i])):.1f} deg "
-                    f"(limit {math.degrees(limit):.1f}): blocked or stalled?",
-                    servo_id=sid, fault="tracking",
-                )
+            err = _read_back(bus, tr, q[k], settings.max_tracking_error_rad, st)
+            if progress is not None:
+                progress(ExecutionProgress(phase, float(t[k]), traj.duration_s, _segment(traj, float(t[k])),
+                                           traj.n_segments, err))
 
 
-def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory) -> None:
+def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory | None) -> None:
     """Stop smoothly from the last commanded state with ruckig's online mode (velocity to 0)."""
-    if st.last_cmd is None:
+    if st.last_cmd is None or traj is None:
         return
     q, qd, qdd = st.last_cmd
     limits = traj.limits
@@ -226,9 +377,10 @@ def execute(
     *,
     transmission: Transmission | None = None,
     settings: ExecuteSettings | None = None,
-    is_valid_many: Callable[[np.ndarray], np.ndarray] | None = None,
+    checker: MotionChecker | None = None,
+    progress: Callable[[ExecutionProgress], None] | None = None,
 ) -> ExecutionResult:
-    """Run a trajectory on the servos.
+    """Run a trajectory on the servos, after checking all of it.
 
     Parameters
     ----------
@@ -241,9 +393,12 @@ def execute(
     transmission : Transmission, optional
         The tendon routing (default equal pulleys); its offsets are replaced by the calibration's.
     settings : ExecuteSettings, optional
-    is_valid_many : callable, optional
-        ``(N, 6) -> (N,) bool``: needed to check the approach move when the arm is not at
-        the start.
+    checker : MotionChecker, optional
+        The plan scene's collision checker: the approach move and the whole timed trajectory
+        are re-checked with it before anything moves. Without one the execution is refused
+        unless ``settings.require_scene_check`` is False.
+    progress : callable, optional
+        Called with an :class:`ExecutionProgress` at every read-back (the library never prints).
 
     Returns
     -------
@@ -254,76 +409,37 @@ def execute(
     ------
     DriverError
         Before sending anything: no calibration, a limit broken, the arm away from the start
-        with the approach disabled or colliding. While running: a servo fault, after
-        stopping the stream and holding or releasing as configured.
+        with the approach disabled, a collision of the approach or the trajectory, no checker.
+        While running: a servo fault, after stopping the stream and holding or releasing as
+        configured.
     """
     settings = settings or ExecuteSettings()
-    tr = transmission or Transmission()
-    ids = bus.config.ids
-    if calibration is None:
-        if not settings.allow_uncalibrated:
-            raise DriverError(
-                "no calibration: hold the arm at its zero pose and run `tentacle calibrate` "
-                "(or allow uncalibrated motion explicitly)",
-                fault="not_calibrated",
-            )
-        log.warning("moving UNCALIBRATED: zero encoder offsets assumed")
-        tr = tr.with_offsets(np.zeros(6))
-    else:
-        calibration.check_ids(ids)
-        tr = calibration.apply(tr)
+    tr = _calibrated(transmission or Transmission(), calibration, settings, bus.config.ids)
     if not bus.connected:
         bus.connect()
-    check_trajectory(trajectory, tr, bus.tick_range, ids, settings.motor_limits)
-    start = trajectory.waypoints[0]
-    q_now = joint_positions(bus, tr)
-    plans = []
-    if np.max(np.abs(q_now - start)) > settings.start_tolerance_rad:
-        far = np.degrees(np.max(np.abs(q_now - start)))
-        if not settings.approach:
-            raise DriverError(
-                f"the arm is {far:.1f} deg from the plan's start and the approach move is disabled",
-                fault="not_at_start",
-            )
-        if is_valid_many is None:
-            raise DriverError(
-                f"the arm is {far:.1f} deg from the plan's start and there is no collision checker "
-                "to validate the approach move",
-                fault="collision",
-            )
-        lim = np.array(trajectory.limits.position_rad)
-        if np.any(np.abs(q_now) > lim):
-            j = int(np.argmax(np.abs(q_now) - lim))
-            raise DriverError(
-                f"the arm is outside joint {j + 1}'s limit ({np.degrees(q_now[j]):.1f} deg): move it by hand",
-                fault="joint_limit",
-            )
-        n = int(math.ceil(np.max(np.abs(start - q_now)) / settings.approach_resolution_rad)) + 1
-        Q = q_now + np.linspace(0.0, 1.0, n)[:, None] * (start - q_now)
-        ok = np.asarray(is_valid_many(Q), dtype=bool)
-        if not ok.all():
-            k = int(np.argmin(ok))
-            raise DriverError(
-                f"the approach move to the start collides at {100.0 * k / (n - 1):.0f}% of the way; "
-                "move the arm closer to the start by hand",
-                fault="collision",
-            )
-        approach = time_parameterize(np.vstack([q_now, start]), trajectory.limits, "exact", trajectory.rate_hz)
-        check_trajectory(approach, tr, bus.tick_range, ids, settings.motor_limits)
-        log.info("approach move of %.1f deg, %.2f s", far, approach.duration_s)
-        plans.append(approach)
-    plans.append(trajectory)
+    motions = [("trajectory", trajectory)]
+    approach = _approach(trajectory, joint_positions(bus, tr), settings)
+    if approach is not None:
+        motions.insert(0, ("approach", approach))
+    for _, traj in motions:
+        check_trajectory(traj, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
+    _check_scene(motions, checker, settings)
+    return _run(motions, bus, tr, settings, progress)
+
+
+def _run(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progress) -> ExecutionResult:
+    """Stream every motion; brake on Ctrl-C, react to a fault; then settle and measure."""
     st = _Stream()
     status = "completed"
     bus.set_torque(True)
     try:
-        for traj in plans:
-            _stream(bus, tr, traj, settings, st)
+        for phase, traj in motions:
+            _stream(bus, tr, phase, traj, settings, st, progress)
     except KeyboardInterrupt:
         log.warning("interrupted: braking")
         status = "interrupted"
         try:
-            _brake(bus, tr, st, trajectory)
+            _brake(bus, tr, st, st.traj)
         except (KeyboardInterrupt, DriverError) as exc:
             log.warning("braking aborted (%s)", type(exc).__name__)
         _react(bus, settings.on_fault)
@@ -334,22 +450,36 @@ def execute(
         except DriverError as exc2:  # the bus may be gone altogether
             log.error("reaction failed: %s", exc2)
         raise
-    final_q = q_now
-    final_err = np.full(6, np.nan)
-    if status == "completed":
-        time.sleep(settings.settle_s)
-        final_q = joint_positions(bus, tr)
-        final_err = np.abs(final_q - trajectory.waypoints[-1])
-        if settings.at_end == "release":
-            bus.set_torque(False)
+    final_q, final_err = _final_pose(bus, tr, status, motions[-1][1], settings, st)
+    return _result(status, motions, st, final_q, final_err)
+
+
+def _final_pose(bus, tr: Transmission, status: str, trajectory: Trajectory, settings: ExecuteSettings,
+                st: _Stream) -> tuple[np.ndarray, np.ndarray]:
+    """Where the arm ended (read back) and its error to the goal (NaN when interrupted)."""
+    if status != "completed":
+        try:
+            return joint_positions(bus, tr), np.full(6, np.nan)
+        except DriverError as exc:  # the bus may be gone: report the last goal sent
+            log.warning("cannot read the final pose (%s): reporting the last goal", exc)
+            last = st.last_cmd[0] if st.last_cmd is not None else np.full(6, np.nan)
+            return np.array(last, dtype=float), np.full(6, np.nan)
+    time.sleep(settings.settle_s)
+    final_q = joint_positions(bus, tr)
+    if settings.at_end == "release":
+        bus.set_torque(False)
+    return final_q, np.abs(final_q - trajectory.waypoints[-1])
+
+
+def _result(status: str, motions: list, st: _Stream, final_q, final_err) -> ExecutionResult:
     errs = np.array(st.errors) if st.errors else np.zeros((1, 6))
     late = np.array(st.lateness) if st.lateness else np.zeros(1)
     n = len(st.lateness)
     span = (st.t_last - st.t_first) if n > 1 else 0.0
     return ExecutionResult(
         status=status,
-        approach_duration_s=plans[0].duration_s if len(plans) == 2 else 0.0,
-        duration_s=trajectory.duration_s,
+        approach_duration_s=sum(t.duration_s for phase, t in motions if phase == "approach"),
+        duration_s=motions[-1][1].duration_s,
         n_cycles=n,
         n_late_cycles=int(st.n_late),
         achieved_rate_hz=(n - 1) / span if span > 0 else 0.0,

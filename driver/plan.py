@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from driver.errors import DriverInputError
 from ik.arm import Arm
 
 SCHEMA = "tentacle.plan/1"
@@ -45,8 +46,8 @@ class Plan:
     target_name: str | None
 
 
-def _err(path, key, msg) -> ValueError:
-    return ValueError(f"{path}: key {key!r}: {msg}")
+def _err(path, key, msg) -> DriverInputError:
+    return DriverInputError(f"{path}: key {key!r}: {msg}")
 
 
 def _floats(data, key, shape, path) -> np.ndarray:
@@ -85,9 +86,9 @@ def load_plan(path) -> Plan:
     try:
         data = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
-        raise ValueError(f"{path}: not valid JSON ({exc})") from exc
+        raise DriverInputError(f"{path}: not valid JSON ({exc})") from exc
     if not isinstance(data, dict):
-        raise ValueError(f"{path}: the plan must be a JSON object")
+        raise DriverInputError(f"{path}: the plan must be a JSON object")
     if data.get("schema") != SCHEMA:
         raise _err(path, "schema", f"must be {SCHEMA!r}, got {data.get('schema')!r}")
     for key in ("arm", "start", "path", "status"):

@@ -81,6 +81,49 @@ class SimulatedBusConfig:
             raise ValueError(f"ids must be distinct in 0..252, got {self.ids}")
 
 
+def ticks_at_pose(q, transmission=None, zero_ticks=DEFAULT_INITIAL_TICKS) -> tuple[int, ...]:
+    """Encoder readings of a simulated arm resting at joint angles ``q``.
+
+    The arm keeps the power-up offsets of ``zero_ticks`` (its readings at the zero pose), so
+    :func:`power_up_calibration` stays its calibration wherever it starts.
+
+    Parameters
+    ----------
+    q : (6,) float, radians
+    transmission : driver.transmission.Transmission, optional (default equal pulleys)
+    zero_ticks : 6 ints, the readings at the zero pose
+
+    Returns
+    -------
+    tuple of 6 int, for :attr:`SimulatedBusConfig.initial_ticks`
+    """
+    import numpy as np
+
+    from driver.errors import DriverInputError
+    from driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
+
+    q = np.asarray(q, dtype=float)
+    if q.shape != (6,) or not np.all(np.isfinite(q)):
+        raise DriverInputError(f"q must be 6 finite joint angles in radians, got {q.tolist()}")
+    tr = (transmission or Transmission()).with_offsets(angle_from_ticks(np.asarray(zero_ticks)))
+    return tuple(int(t) for t in ticks_from_angle(tr.motor_from_joint(q)))
+
+
+def power_up_calibration(config: "SimulatedBusConfig", zero_ticks=DEFAULT_INITIAL_TICKS):
+    """The calibration of a simulated arm: its encoder readings at the zero pose.
+
+    What ``tentacle calibrate`` would measure if the arm were put at its zero pose; valid
+    wherever :func:`ticks_at_pose` started it.
+    """
+    import numpy as np
+
+    from driver.calibration import Calibration
+    from driver.transmission import angle_from_ticks
+
+    return Calibration(offsets_rad=tuple(angle_from_ticks(np.asarray(zero_ticks))),
+                       servo_ids=config.ids, protocol=config.protocol, created_utc="simulated")
+
+
 @dataclass
 class _Servo:
     """One simulated servo: its control table and its mechanics (server process only)."""

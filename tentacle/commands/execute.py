@@ -1,8 +1,23 @@
-"""``tentacle execute plan.json``: time the plan with ruckig and run it on the servos."""
+"""``tentacle execute plan.json``: time the plan with ruckig, re-check it against its scene and
+run it on the servos (or only check it, ``--dry-run``).
+
+Nothing moves before the plan's scene is loaded, the plan's start is found to be the scene's,
+and the whole timed motion (approach, corners and all) is re-checked for collisions: a
+hand-edited plan that runs through an obstacle is refused, in the dry run as in the real run.
+"""
 
 from __future__ import annotations
 
+import math
+import sys
+
+from tentacle.commands.args import CommandInputError, joint_vector, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
+
+# Joint distance (radians) within which the plan's start counts as its scene's start.
+START_MATCH_TOL_RAD = 1e-6
+# Plain progress lines (not a TTY) are printed this often (seconds of motion).
+PROGRESS_PERIOD_S = 1.0
 
 
 def register(subparsers) -> None:
@@ -11,93 +26,150 @@ def register(subparsers) -> None:
     add_bus_arguments(p)
     p.add_argument("--mode", choices=("exact", "blended"), default="exact",
                    help="exact: stop at every waypoint; blended: pass through them (re-checked)")
-    p.add_argument("--rate", type=float, default=100.0, help="control rate in Hz (default 100)")
-    p.add_argument("--read-rate", type=float, default=25.0, help="read-back rate in Hz (default 25)")
+    p.add_argument("--rate", type=rate_hz, default=100.0, help="control rate in Hz, (0, 1000] (default 100)")
+    p.add_argument("--read-rate", type=rate_hz, default=25.0, help="read-back rate in Hz, (0, 1000] (default 25)")
     p.add_argument("--dry-run", action="store_true", help="time and check the motion, send nothing")
     p.add_argument("--no-approach", action="store_true", help="refuse if the arm is not at the plan's start")
+    p.add_argument("--no-scene-check", action="store_true",
+                   help="execute even without a loadable scene to re-check the motion against (UNSAFE)")
+    p.add_argument("--sim-start", type=joint_vector, default=None, metavar="Q1,...,Q6",
+                   help="with --port sim: the simulated arm's starting joint angles in radians "
+                   "(default: the plan's start)")
     p.add_argument("--calibration", default=None, help="calibration file (default: the one `tentacle "
-                   "calibrate` writes; with --port sim the simulated arm is calibrated at power-up)")
+                   "calibrate` writes; with --port sim the simulated arm's own)")
     p.add_argument("--uncalibrated", action="store_true", help="move with zero encoder offsets (unsafe)")
     p.add_argument("--at-end", choices=("hold", "release"), default="hold", help="torque after the motion")
     p.add_argument("--on-fault", choices=("hold", "release"), default="hold", help="torque after a fault")
     p.set_defaults(func=run)
 
 
-def _checker(plan):
-    """The plan scene's ``is_valid_many``, or None (with the reason) if env cannot provide it."""
-    try:
-        import env
-    except ImportError as exc:
-        return None, f"env is not available ({exc})"
-    try:
-        scene = env.Scene.load(str(plan.scene)) if plan.scene is not None else env.Scene(name="empty")
-        checker = env.CollisionChecker(scene, plan.arm, model=plan.model)
-    except Exception as exc:  # env's own errors: report and carry on without a checker
-        return None, f"cannot load the scene ({type(exc).__name__}: {exc})"
-    return checker.is_valid_many, None
+def _scene_checker(plan, no_scene_check: bool):
+    """The plan scene's collision checker, after checking that the plan belongs to that scene.
 
-
-def run(args) -> int:
+    Returns None (with a warning) only when there is no loadable scene and the user said
+    ``--no-scene-check``; otherwise a missing or mismatched scene is refused.
+    """
     import numpy as np
 
-    from driver import (
-        Calibration,
-        DriverError,
-        ExecuteSettings,
-        JointLimits,
-        Transmission,
-        calibrate,
-        check_trajectory,
-        default_calibration_path,
-        execute,
-        load_plan,
-        time_parameterize,
-    )
+    import env
+
+    problem = None
+    if plan.scene is None:
+        problem = f"plan {plan.path_file} names no scene"
+    elif not plan.scene.is_file():
+        problem = f"the plan's scene {plan.scene} does not exist"
+    if problem is None:
+        try:
+            scene = env.Scene.load(str(plan.scene))
+        except env.SceneError as exc:
+            problem = f"the plan's scene cannot be loaded ({exc})"
+    if problem is not None:
+        if not no_scene_check:
+            raise CommandInputError(f"{problem}: the motion cannot be re-checked for collisions; "
+                                    "refusing (pass --no-scene-check to execute it unchecked)")
+        print(f"warning: {problem}; --no-scene-check: the motion is NOT checked for collisions",
+              file=sys.stderr)
+        return None
+    gap = float(np.max(np.abs(plan.start - scene.start_array)))
+    if gap > START_MATCH_TOL_RAD:
+        raise CommandInputError(
+            f"the plan's start differs from its scene's start by {math.degrees(gap):.3f} deg "
+            f"({plan.scene}): the scene changed since planning; plan again")
+    return env.CollisionChecker(scene, plan.arm, model=plan.model)
+
+
+def _timed(plan, limits, args, checker):
+    from driver import time_parameterize
+
+    exact = time_parameterize(plan.path, limits, "exact", args.rate)
+    if args.mode == "exact":
+        print(f"duration: exact {exact.duration_s:.2f} s ({exact.n_segments} segments)")
+        return exact
+    if checker is None:
+        raise CommandInputError("--mode blended needs the plan's scene to re-check the corners; "
+                                "use --mode exact with --no-scene-check")
+    traj = time_parameterize(plan.path, limits, "blended", args.rate, is_valid_many=checker.is_valid_many)
+    note = f", segments {list(traj.fallback_segments)} fell back to exact" if traj.fallback_segments else ""
+    print(f"durations: exact {exact.duration_s:.2f} s, blended {traj.duration_s:.2f} s{note}")
+    return traj
+
+
+def _calibration(args):
+    """The calibration file's offsets, or None (the simulated arm's own, or --uncalibrated)."""
+    from driver import Calibration, default_calibration_path
+
+    if args.calibration or (args.port != "sim" and not args.uncalibrated):
+        return Calibration.load(args.calibration or default_calibration_path(), port=args.port)
+    return None
+
+
+def _dry_run(traj, calibration, checker, args, settings) -> int:
+    import numpy as np
+
+    from driver import Transmission, check_collisions, check_trajectory
     from driver.control_table import control_table
 
-    plan = load_plan(args.plan)
-    limits = JointLimits.from_servos(plan.arm, Transmission())
-    is_valid_many, why = _checker(plan)
-    if is_valid_many is None:
-        print(f"warning: no collision checker: {why}")
-        if args.mode == "blended":
-            print("tentacle execute: blended mode needs the collision checker to re-check the corners")
-            return 1
-    exact = time_parameterize(plan.path, limits, "exact", args.rate)
-    traj = exact
-    if args.mode == "blended":
-        traj = time_parameterize(plan.path, limits, "blended", args.rate, is_valid_many=is_valid_many)
-        note = f", segments {list(traj.fallback_segments)} fell back to exact" if traj.fallback_segments else ""
-        print(f"durations: exact {exact.duration_s:.2f} s, blended {traj.duration_s:.2f} s{note}")
-    else:
-        print(f"duration: exact {exact.duration_s:.2f} s ({exact.n_segments} segments)")
-    settings = ExecuteSettings(
-        read_rate_hz=args.read_rate,
-        at_end=args.at_end,
-        on_fault=args.on_fault,
-        approach=not args.no_approach,
-        allow_uncalibrated=args.uncalibrated,
-    )
-    calibration = None
-    if args.calibration or (args.port != "sim" and not args.uncalibrated):
-        calibration = Calibration.load(args.calibration or default_calibration_path())
-    if args.dry_run:
-        ct = control_table(args.protocol)
-        tr = Transmission().with_offsets(calibration.offsets_rad if calibration else np.zeros(6))
-        check_trajectory(traj, tr, ct.multi_turn_range, tuple(int(v) for v in args.ids.split(",")),
-                         settings.motor_limits)
-        print(f"dry run: {len(traj.times_s)} goals at {args.rate:g} Hz within every joint and motor limit; nothing sent")
-        return 0
-    with open_bus(args) as (bus, sim):
+    if checker is not None:  # what driver.execute re-checks before moving: the same verdict
+        check_collisions(traj, checker, settings.check_resolution_rad)
+    tr = Transmission().with_offsets(calibration.offsets_rad if calibration else np.zeros(6))
+    check_trajectory(traj, tr, control_table(args.protocol).multi_turn_range, args.ids, settings.motor_limits)
+    scene = "collision-free in its scene" if checker is not None else "NOT checked for collisions"
+    print(f"dry run: {len(traj.times_s)} goals at {args.rate:g} Hz within every joint and motor limit, "
+          f"{scene}; nothing sent")
+    return 0
+
+
+class _Progress:
+    """Prints execution progress: one rewritten line on a TTY, a plain line a second otherwise."""
+
+    def __init__(self, stream=None):
+        self.stream = stream or sys.stdout
+        self.tty = self.stream.isatty()
+        self.last = None  # (phase, time) of the last plain line
+
+    def __call__(self, p) -> None:
+        text = (f"{p.phase} t {p.time_s:6.2f}/{p.duration_s:.2f} s  segment {p.segment + 1}/{p.n_segments}  "
+                f"tracking error {math.degrees(p.tracking_error_rad):.2f} deg")
+        if self.tty:
+            self.stream.write("\r" + text + "\033[K")
+            self.stream.flush()
+            return
+        if self.last is None or self.last[0] != p.phase or p.time_s - self.last[1] >= PROGRESS_PERIOD_S \
+                or p.time_s >= p.duration_s - 1e-3:
+            print(text, file=self.stream, flush=True)
+            self.last = (p.phase, p.time_s)
+
+    def done(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+
+
+def _on_bus(traj, plan, calibration, checker, args, settings) -> int:
+    from driver import DriverError, execute, power_up_calibration
+
+    q_sim = args.sim_start if args.sim_start is not None else plan.start
+    with open_bus(args, sim_start=q_sim) as (bus, sim):
         bus.connect()
         if calibration is None and sim is not None and not args.uncalibrated:
-            calibration = calibrate(bus)
-            print("simulated arm calibrated at power-up (it starts at its zero pose)")
+            calibration = power_up_calibration(sim.config)
+            where = "--sim-start" if args.sim_start is not None else "the plan's start"
+            print(f"simulated arm at {where}, calibrated at its zero pose")
+        progress = _Progress()
         try:
-            result = execute(traj, bus, calibration, settings=settings, is_valid_many=is_valid_many)
+            result = execute(traj, bus, calibration, settings=settings, checker=checker, progress=progress)
         except DriverError as exc:
+            progress.done()
+            if exc.fault == "collision":  # refused before anything was sent: the plan is unsafe
+                raise
             print(f"tentacle execute: stopped: {exc}")
             return 2
+        progress.done()
+    return _report(result, args)
+
+
+def _report(result, args) -> int:
+    import numpy as np
+
     if result.status == "interrupted":
         print("interrupted: the arm was braked and is holding" if args.on_fault == "hold"
               else "interrupted: the arm was braked and released")
@@ -112,3 +184,25 @@ def run(args) -> int:
     print("tracking error rms (deg): " + " ".join(f"{v:.2f}" for v in deg(result.tracking_error_rms_rad)))
     print("final error (deg):        " + " ".join(f"{v:.2f}" for v in deg(result.final_error_rad)))
     return 0
+
+
+def run(args) -> int:
+    from driver import ExecuteSettings, JointLimits, Transmission, load_plan
+
+    if args.sim_start is not None and args.port != "sim":
+        raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")
+    plan = load_plan(args.plan)
+    checker = _scene_checker(plan, args.no_scene_check)
+    settings = ExecuteSettings(
+        read_rate_hz=min(args.read_rate, args.rate),
+        at_end=args.at_end,
+        on_fault=args.on_fault,
+        approach=not args.no_approach,
+        require_scene_check=not args.no_scene_check,
+        allow_uncalibrated=args.uncalibrated,
+    )
+    calibration = _calibration(args)
+    traj = _timed(plan, JointLimits.from_servos(plan.arm, Transmission()), args, checker)
+    if args.dry_run:
+        return _dry_run(traj, calibration, checker, args, settings)
+    return _on_bus(traj, plan, calibration, checker, args, settings)

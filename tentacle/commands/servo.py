@@ -5,35 +5,34 @@ from __future__ import annotations
 
 import contextlib
 
+from tentacle.commands.args import baud, servo_ids
+
 
 def add_bus_arguments(p) -> None:
     """The options that say which bus to talk to."""
     p.add_argument("--port", required=True, help="serial device, or 'sim' for the simulated bus")
     p.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="Dynamixel protocol (default 2)")
-    p.add_argument("--baud", type=int, default=1_000_000, help="baud rate (default 1000000)")
-    p.add_argument("--ids", default="1,2,3,4,5,6", help="servo ids of joints 1-6 (default 1,2,3,4,5,6)")
-
-
-def parse_ids(text: str) -> tuple[int, ...]:
-    try:
-        ids = tuple(int(v) for v in text.split(","))
-    except ValueError:
-        raise ValueError(f"--ids must be 6 comma-separated integers, got {text!r}") from None
-    if len(ids) != 6:
-        raise ValueError(f"--ids must list 6 servo ids, got {len(ids)}")
-    return ids
+    p.add_argument("--baud", type=baud, default=1_000_000, help="baud rate (default 1000000)")
+    p.add_argument("--ids", type=servo_ids, default=(1, 2, 3, 4, 5, 6),
+                   help="servo ids of joints 1-6 (default 1,2,3,4,5,6)")
 
 
 @contextlib.contextmanager
-def open_bus(args):
-    """Yield ``(bus, sim)``: an opened ``ServoBus`` and the ``SimulatedBus`` behind it (or None)."""
-    from driver import ServoBus, ServoBusConfig, SimulatedBus
+def open_bus(args, sim_start=None):
+    """Yield ``(bus, sim)``: an opened ``ServoBus`` and the ``SimulatedBus`` behind it (or None).
 
-    ids = parse_ids(args.ids)
+    ``sim_start`` (6 joint angles, radians) is where a simulated arm starts (default: its zero pose).
+    """
+    from driver import ServoBus, ServoBusConfig, SimulatedBus, SimulatedBusConfig, ticks_at_pose
+
+    ids = args.ids
     sim = None
     port = args.port
     if port == "sim":
-        sim = SimulatedBus(protocol=args.protocol, ids=ids).start()
+        config = SimulatedBusConfig(protocol=args.protocol, ids=ids)
+        if sim_start is not None:
+            config = SimulatedBusConfig(protocol=args.protocol, ids=ids, initial_ticks=ticks_at_pose(sim_start))
+        sim = SimulatedBus(config).start()
         port = sim.port
         print(f"simulated bus (protocol {args.protocol}) on {port}")
     try:
