@@ -417,12 +417,12 @@ def execute(
     tr = _calibrated(transmission or Transmission(), calibration, settings, bus.config.ids)
     if not bus.connected:
         bus.connect()
+    check_trajectory(trajectory, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
     motions = [("trajectory", trajectory)]
     approach = _approach(trajectory, joint_positions(bus, tr), settings)
     if approach is not None:
+        check_trajectory(approach, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
         motions.insert(0, ("approach", approach))
-    for _, traj in motions:
-        check_trajectory(traj, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
     _check_scene(motions, checker, settings)
     return _run(motions, bus, tr, settings, progress)
 

@@ -18,6 +18,37 @@ def always_valid(Q):
     return np.ones(len(Q), dtype=bool)
 
 
+class StateChecker:
+    """A test checker with env.CollisionChecker's interface, from a state-validity function.
+
+    ``check_motions`` samples each motion with the toolkit's one edge-sampling rule
+    (``core.motion.motion_fractions``) and returns the first invalid fraction, NaN where free.
+    """
+
+    def __init__(self, is_valid_many=always_valid):
+        self._valid = is_valid_many
+        self.n_motions = 0
+
+    def is_valid_many(self, Q):
+        return np.asarray(self._valid(np.asarray(Q, dtype=float)), dtype=bool)
+
+    def check_motions(self, Q0, Q1, resolution=0.01):
+        from core.motion import motion_fractions
+
+        Q0, Q1 = np.atleast_2d(Q0), np.atleast_2d(Q1)
+        out = np.full(len(Q0), np.nan)
+        for m, (a, b) in enumerate(zip(Q0, Q1)):
+            f = motion_fractions(a, b, resolution)
+            ok = self.is_valid_many(a + f[:, None] * (b - a))
+            if not ok.all():
+                out[m] = f[int(np.argmin(ok))]
+        self.n_motions += len(Q0)
+        return out
+
+
+FREE = StateChecker()
+
+
 @pytest.fixture(scope="session")
 def plan():
     return load_plan(EXAMPLE_PLAN)

@@ -33,25 +33,27 @@ def test_calibrate_writes_the_file(tmp_path, capsys):
 
 
 def test_execute_dry_run(capsys):
-    assert run(["execute", str(EXAMPLE_PLAN), "--port", "/dev/null", "--dry-run", "--uncalibrated"]) == 0
-    assert "nothing sent" in capsys.readouterr().out
+    assert run(["execute", str(EXAMPLE_PLAN), "--port", "/dev/null", "--dry-run", "--uncalibrated",
+                "--no-scene-check"]) == 0
+    captured = capsys.readouterr()
+    assert "nothing sent" in captured.out and "NOT checked for collisions" in captured.out
+    assert "names no scene" in captured.err
 
 
 def test_execute_refuses_without_calibration(tmp_path, monkeypatch):
     from driver import DriverError
 
     monkeypatch.setenv("TENTACLE_CALIBRATION", str(tmp_path / "missing.json"))
-    with pytest.raises(DriverError, match="tentacle calibrate"):
-        run(["execute", str(EXAMPLE_PLAN), "--port", "/dev/ttyUSB9"])
+    with pytest.raises(DriverError, match="tentacle calibrate --port /dev/ttyUSB9"):
+        run(["execute", str(EXAMPLE_PLAN), "--port", "/dev/ttyUSB9", "--no-scene-check"])
 
 
 def test_execute_on_the_simulated_bus(tmp_path, capsys):
-    # A plan starting at the simulated arm's power-up pose (its zero), so no approach is needed.
+    # A short plan without a scene: the simulated arm starts at the plan's start, no approach.
     data = json.loads(EXAMPLE_PLAN.read_text())
-    data["start"] = [0.0] * 6
-    data["path"] = [[0.0] * 6, [0.1, -0.1, 0.05, 0.1, 0.0, -0.05]]
+    data["path"] = data["path"][:2]
     plan = tmp_path / "plan.json"
     plan.write_text(json.dumps(data))
-    assert run(["execute", str(plan), "--port", "sim", "--protocol", "2"]) == 0
+    assert run(["execute", str(plan), "--port", "sim", "--protocol", "2", "--no-scene-check"]) == 0
     out = capsys.readouterr().out
     assert "tracking error max (deg)" in out and "final error" in out

@@ -18,7 +18,7 @@ from driver import (
     ticks_from_angle,
     time_parameterize,
 )
-from tests.driver.conftest import always_valid
+from tests.driver.conftest import FREE, StateChecker, always_valid
 
 
 def _place_at(sim, cal, q):
@@ -41,7 +41,7 @@ def test_executes_exact_and_blended_to_the_goal(bus, sim, plan, limits):
     cal = calibrate(bus)
     for mode in ("exact", "blended"):
         traj = time_parameterize(plan.path, limits, mode, is_valid_many=always_valid)
-        res = execute(traj, bus, cal, is_valid_many=always_valid)
+        res = execute(traj, bus, cal, checker=FREE)
         assert res.status == "completed"
         assert res.n_cycles >= len(traj.times_s) and res.n_reads > 0
         # One tick of quantisation per motor, seen through C^-1: well under half a degree.
@@ -54,21 +54,21 @@ def test_release_at_end(bus, sim, plan, limits):
     cal = calibrate(bus)
     _place_at(sim, cal, plan.start)
     traj = _short(plan, limits)
-    res = execute(traj, bus, cal, settings=ExecuteSettings(at_end="release"))  # no approach needed
+    res = execute(traj, bus, cal, checker=FREE, settings=ExecuteSettings(at_end="release"))  # no approach
     assert res.approach_duration_s == 0.0
     assert not any(s["torque"] for s in sim.state().values())
 
 
 def test_refuses_without_calibration(bus, sim, plan, limits):
     with pytest.raises(DriverError, match="calibrate") as exc:
-        execute(_short(plan, limits), bus, None, is_valid_many=always_valid)
+        execute(_short(plan, limits), bus, None, checker=FREE)
     assert exc.value.fault == "not_calibrated"
     assert not any(s["torque"] for s in sim.state().values())
 
 
 def test_uncalibrated_when_told(bus, sim, plan, limits):
     _place_at(sim, Calibration(offsets_rad=(0.0,) * 6), plan.start)
-    res = execute(_short(plan, limits), bus, None, settings=ExecuteSettings(allow_uncalibrated=True))
+    res = execute(_short(plan, limits), bus, None, checker=FREE, settings=ExecuteSettings(allow_uncalibrated=True))
     assert res.status == "completed"
 
 
@@ -81,10 +81,10 @@ def test_approach_is_collision_checked_or_refused(bus, sim, plan, limits):
     with pytest.raises(DriverError, match="no collision checker"):
         execute(traj, bus, cal)
     with pytest.raises(DriverError, match="collides") as exc:
-        execute(traj, bus, cal, is_valid_many=lambda Q: np.linalg.norm(Q - 0.5 * plan.start, axis=1) > 0.02)
+        execute(traj, bus, cal, checker=StateChecker(lambda Q: np.linalg.norm(Q - 0.5 * plan.start, axis=1) > 0.02))
     assert exc.value.fault == "collision"
     assert not any(s["torque"] for s in sim.state().values())  # nothing was sent
-    res = execute(traj, bus, cal, is_valid_many=always_valid)
+    res = execute(traj, bus, cal, checker=FREE)
     assert res.approach_duration_s > 0.0
     assert np.allclose(joint_positions(bus, cal.apply(Transmission())), plan.path[1], atol=np.radians(0.5))
 
@@ -99,7 +99,7 @@ def test_motor_limit_violation_is_refused_before_sending(sim, plan, limits):
         traj = time_parameterize(P, limits)
         before = sim.state()[1]["packets"]
         with pytest.raises(DriverError, match="servo 6") as exc:
-            execute(traj, b, cal, is_valid_many=always_valid)
+            execute(traj, b, cal, checker=FREE)
         assert exc.value.fault == "motor_limit"
         after = sim.state()[1]["packets"]
         assert after == before  # refused before a single packet was sent
@@ -116,7 +116,7 @@ def test_a_servo_that_stops_answering_stops_the_motion(bus, sim, plan, limits):
     timer.start()
     try:
         with pytest.raises(DriverError, match="servo 4") as exc:
-            execute(traj, bus, cal, is_valid_many=always_valid, settings=ExecuteSettings(on_fault="release"))
+            execute(traj, bus, cal, checker=FREE, settings=ExecuteSettings(on_fault="release"))
     finally:
         timer.cancel()
     assert exc.value.fault == "no_reply" and exc.value.servo_id == 4
@@ -132,7 +132,7 @@ def test_overload_during_motion(bus, sim, plan, limits):
     timer.start()
     try:
         with pytest.raises(DriverError, match="servo 2 reports overload"):
-            execute(traj, bus, cal, is_valid_many=always_valid)
+            execute(traj, bus, cal, checker=FREE)
     finally:
         timer.cancel()
 
@@ -142,7 +142,7 @@ def test_stuck_servo_is_a_tracking_fault(bus, sim, plan, limits):
     _place_at(sim, cal, plan.start)
     sim.inject(1, "stuck")
     with pytest.raises(DriverError, match="servo 1 lags") as exc:
-        execute(_short(plan, limits), bus, cal, is_valid_many=always_valid,
+        execute(_short(plan, limits), bus, cal, checker=FREE,
                 settings=ExecuteSettings(max_tracking_error_rad=0.05))
     assert exc.value.fault == "tracking"
 
@@ -154,7 +154,7 @@ def test_ctrl_c_brakes_and_holds(bus, sim, plan, limits):
     timer = threading.Timer(0.5, _thread.interrupt_main)
     timer.start()
     try:
-        res = execute(traj, bus, cal, is_valid_many=always_valid)
+        res = execute(traj, bus, cal, checker=FREE)
     finally:
         timer.cancel()
     assert res.status == "interrupted"
