@@ -13,7 +13,6 @@ from driver.execute import (
     joint_positions,
 )
 from driver.limits import JointLimits, MotorLimits
-from driver.plan import Plan, load_plan
 from driver.timing import Trajectory, time_parameterize
 from driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
 from driver.dynamixel import ServoBus, ServoBusConfig
@@ -45,7 +44,6 @@ __all__ = [
     "MotionChecker",
     "JointLimits",
     "MotorLimits",
-    "Plan",
     "ServoBus",
     "ServoBusConfig",
     "SimulatedBus",
@@ -60,7 +58,6 @@ __all__ = [
     "default_calibration_path",
     "execute",
     "joint_positions",
-    "load_plan",
     "power_up_calibration",
     "ticks_at_pose",
     "ticks_from_angle",

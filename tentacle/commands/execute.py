@@ -11,11 +11,14 @@ from __future__ import annotations
 import math
 import sys
 
+from core.tolerances import PLAN_START_TOL_RAD
 from tentacle.commands.args import CommandInputError, joint_vector, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
-# Joint distance (radians) within which the plan's start counts as its scene's start.
-START_MATCH_TOL_RAD = 1e-6
+# The plan's start counts as its scene's start within this joint distance (radians), and its
+# base pose as the scene's within this on every entry of the 4x4 transform (metres, unitless).
+START_MATCH_TOL_RAD = PLAN_START_TOL_RAD
+BASE_MATCH_TOL = 1e-6
 # Plain progress lines (not a TTY) are printed this often (seconds of motion).
 PROGRESS_PERIOD_S = 1.0
 
@@ -43,38 +46,52 @@ def register(subparsers) -> None:
     p.set_defaults(func=run)
 
 
-def _scene_checker(plan, no_scene_check: bool):
-    """The plan scene's collision checker, after checking that the plan belongs to that scene.
-
-    Returns None (with a warning) only when there is no loadable scene and the user said
-    ``--no-scene-check``; otherwise a missing or mismatched scene is refused.
-    """
-    import numpy as np
-
+def _load_scene(plan, no_scene_check: bool):
+    """The plan's scene, or None (with a warning) when there is none and --no-scene-check."""
     import env
 
     problem = None
-    if plan.scene is None:
-        problem = f"plan {plan.path_file} names no scene"
-    elif not plan.scene.is_file():
-        problem = f"the plan's scene {plan.scene} does not exist"
-    if problem is None:
+    if plan.scene_path is None:
+        problem = f"plan {plan.source} names no scene"
+    elif not plan.scene_path.is_file():
+        problem = f"the plan's scene {plan.scene_path} does not exist"
+    else:
         try:
-            scene = env.Scene.load(str(plan.scene))
+            return env.Scene.load(str(plan.scene_path))
         except env.SceneError as exc:
             problem = f"the plan's scene cannot be loaded ({exc})"
-    if problem is not None:
-        if not no_scene_check:
-            raise CommandInputError(f"{problem}: the motion cannot be re-checked for collisions; "
-                                    "refusing (pass --no-scene-check to execute it unchecked)")
-        print(f"warning: {problem}; --no-scene-check: the motion is NOT checked for collisions",
-              file=sys.stderr)
-        return None
+    if not no_scene_check:
+        raise CommandInputError(f"{problem}: the motion cannot be re-checked for collisions; "
+                                "refusing (pass --no-scene-check to execute it unchecked)")
+    print(f"warning: {problem}; --no-scene-check: the motion is NOT checked for collisions",
+          file=sys.stderr)
+    return None
+
+
+def _check_plan_matches(plan, scene) -> None:
+    """The plan was made in this scene: same start, same base pose (the scene may have changed)."""
+    import numpy as np
+
     gap = float(np.max(np.abs(plan.start - scene.start_array)))
     if gap > START_MATCH_TOL_RAD:
         raise CommandInputError(
             f"the plan's start differs from its scene's start by {math.degrees(gap):.3f} deg "
-            f"({plan.scene}): the scene changed since planning; plan again")
+            f"({plan.scene_path}): the scene changed since planning; plan again")
+    moved = float(np.max(np.abs(plan.T_world_base - scene.T_world_base)))
+    if moved > BASE_MATCH_TOL:
+        raise CommandInputError(
+            f"the plan's base pose is not its scene's ({plan.scene_path}): the scene changed since "
+            "planning; plan again")
+
+
+def _scene_checker(plan, no_scene_check: bool):
+    """The plan scene's collision checker for the plan's arm and model, or None (--no-scene-check)."""
+    import env
+
+    scene = _load_scene(plan, no_scene_check)
+    if scene is None:
+        return None
+    _check_plan_matches(plan, scene)
     return env.CollisionChecker(scene, plan.arm, model=plan.model)
 
 
@@ -187,11 +204,12 @@ def _report(result, args) -> int:
 
 
 def run(args) -> int:
-    from driver import ExecuteSettings, JointLimits, Transmission, load_plan
+    from driver import ExecuteSettings, JointLimits, Transmission
+    from planner.planfile import PlanFile
 
     if args.sim_start is not None and args.port != "sim":
         raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")
-    plan = load_plan(args.plan)
+    plan = PlanFile.read(args.plan).require_solved()
     checker = _scene_checker(plan, args.no_scene_check)
     settings = ExecuteSettings(
         read_rate_hz=min(args.read_rate, args.rate),

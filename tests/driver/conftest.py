@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
-from driver import JointLimits, ServoBus, SimulatedBus, load_plan
+from driver import JointLimits, ServoBus, SimulatedBus
 from driver.simbus import DEFAULT_INITIAL_TICKS
+from ik import Arm
 
 DATA = Path(__file__).parent / "data"
 EXAMPLE_PLAN = DATA / "example_plan.json"
@@ -51,7 +54,10 @@ FREE = StateChecker()
 
 @pytest.fixture(scope="session")
 def plan():
-    return load_plan(EXAMPLE_PLAN)
+    """The example plan's arm, start and path: the driver takes arrays, not files."""
+    data = json.loads(EXAMPLE_PLAN.read_text())
+    arm = Arm(lengths=tuple(data["arm"]["lengths"]), limits=tuple(data["arm"]["limits"]))
+    return SimpleNamespace(arm=arm, start=np.array(data["start"]), path=np.array(data["path"]))
 
 
 @pytest.fixture(scope="session")
