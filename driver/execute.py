@@ -21,7 +21,9 @@ import ruckig
 
 from driver.calibration import Calibration
 from driver.errors import DriverError, DriverInputError
-from driver.limits import MotorLimits, check_joint_samples, check_motor_samples, LIMIT_ATOL, LIMIT_RTOL
+from driver.limits import LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples, check_motor_samples
+from driver.ruckig_input import OK as RUCKIG_OK
+from driver.ruckig_input import TimingSpace, ruckig_input_in
 from driver.timing import Trajectory, time_parameterize
 from driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
 
@@ -246,7 +248,8 @@ def _approach(trajectory: Trajectory, q_now: np.ndarray, settings: ExecuteSettin
             f"the arm is outside joint {j + 1}'s limit ({math.degrees(q_now[j]):.1f} deg): move it by hand",
             fault="joint_limit",
         )
-    approach = time_parameterize(np.vstack([q_now, start]), trajectory.limits, "exact", trajectory.rate_hz)
+    approach = time_parameterize(np.vstack([q_now, start]), trajectory.limits, "exact", trajectory.rate_hz,
+                                 space=trajectory.space)
     log.info("approach move of %.1f deg, %.2f s", math.degrees(far), approach.duration_s)
     return approach
 
@@ -330,30 +333,25 @@ def _stream(bus, tr: Transmission, phase: str, traj: Trajectory, settings: Execu
 
 
 def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory | None) -> None:
-    """Stop smoothly from the last commanded state with ruckig's online mode (velocity to 0)."""
+    """Stop smoothly from the last commanded state with ruckig's online mode (velocity to 0),
+    in the coordinates the trajectory was timed in (the servos' limits are at the motors)."""
     if st.last_cmd is None or traj is None:
         return
     q, qd, qdd = st.last_cmd
-    limits = traj.limits
+    space = TimingSpace.of(traj.limits, traj.space)
     dt = 1.0 / traj.rate_hz
     otg = ruckig.Ruckig(6, dt)
-    inp = ruckig.InputParameter(6)
+    inp = ruckig_input_in(space, q, qd, qdd)
     out = ruckig.OutputParameter(6)
-    inp.current_position, inp.current_velocity, inp.current_acceleration = list(q), list(qd), list(qdd)
-    inp.control_interface = ruckig.ControlInterface.Velocity
-    inp.target_velocity = [0.0] * 6
-    inp.target_acceleration = [0.0] * 6
-    inp.max_velocity = list(limits.velocity_rad_s)
-    inp.max_acceleration = list(limits.acceleration_rad_s2)
-    inp.max_jerk = list(limits.jerk_rad_s3)
+    pos = np.array(traj.limits.position_rad)
     log.info("braking from joint speeds %s rad/s", np.round(qd, 3).tolist())
     t_next = time.perf_counter()
     for _ in range(int(10.0 / dt)):  # bounded: braking from the limits takes well under 10 s
         res = otg.update(inp, out)
-        if res not in (ruckig.Result.Working, ruckig.Result.Finished):
+        if res not in RUCKIG_OK:
             log.warning("ruckig could not brake (%s); holding the last goal", res)
             return
-        target = np.clip(np.array(out.new_position), -np.array(limits.position_rad), np.array(limits.position_rad))
+        target = np.clip(space.joint_from(np.array(out.new_position)), -pos, pos)
         t_next += dt
         time.sleep(max(0.0, t_next - time.perf_counter()))
         bus.write_goals(ticks_from_angle(tr.motor_from_joint(target)))
