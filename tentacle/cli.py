@@ -26,11 +26,10 @@ EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_ACHIEVED, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse with usage errors on exit code 1 (2 means "valid request, not achieved")."""
+    """argparse with usage errors in one line on exit code 1 (2 means "valid request, not achieved")."""
 
     def error(self, message: str):
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}\n")
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def build_parser() -> argparse.ArgumentParser:

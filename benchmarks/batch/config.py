@@ -44,6 +44,10 @@ class ConfigError(TentacleError, ValueError):
 
 
 #: Keys a config may have at the top level.
+# Runs per (scene, target, planner, strategy): far above any study, low enough that a typo
+# (1e8) is refused instead of expanding a hundred million runs.
+MAX_REPEATS = 10_000
+
 TOP_KEYS = ("name", "seed", "time_limit_s", "repeats", "targets", "model", "scenes",
             "planners", "strategies", "settings", "clearance_samples", "timeout",
             "experiment_per", "output")
@@ -185,7 +189,7 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
         raise err("name", f"must be a non-empty string without spaces, got {name!r}")
     seed = _int(data.get("seed", 0), "seed", err, minimum=0)
     time_limit_s = _positive(data.get("time_limit_s", 1.0), "time_limit_s", err)
-    repeats = _int(data.get("repeats", 1), "repeats", err, minimum=1)
+    repeats = _int(data.get("repeats", 1), "repeats", err, minimum=1, maximum=MAX_REPEATS)
     clearance_samples = _int(data.get("clearance_samples", 12), "clearance_samples", err, minimum=0)
     model = data.get("model", "capsules")
     if model not in env.collision.MODELS:
@@ -286,11 +290,13 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
     )
 
 
-def _int(v, key, err, minimum=None) -> int:
+def _int(v, key, err, minimum=None, maximum=None) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
         raise err(key, f"must be an integer, got {v!r}")
     if minimum is not None and v < minimum:
         raise err(key, f"must be at least {minimum}, got {v}")
+    if maximum is not None and v > maximum:
+        raise err(key, f"must be at most {maximum}, got {v}")
     return int(v)
 
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 
 from core.errors import TentacleError
@@ -20,6 +21,7 @@ MAX_RATE_HZ = 1000.0  # servo control and tracking loops (the MX-64 bus tops out
 MAX_DURATION_S = 3600.0  # one tracking run or one planning budget
 MAX_SEED = 2**63 - 1
 PORT_RANGE = (1, 65535)
+MIN_IMAGE_PX, MAX_IMAGE_PX = 100, 8192
 ALLOWED_BAUDS = (9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)
 
 
@@ -129,3 +131,23 @@ def servo_ids(text: str) -> tuple[int, ...]:
     if len(ids) != 6 or len(set(ids)) != 6 or not all(0 <= i <= 252 for i in ids):
         raise argparse.ArgumentTypeError(f"must be 6 distinct servo ids in 0..252, got {text!r}")
     return ids
+
+
+def robot_name(text: str) -> str:
+    """A ``type=`` for a name that is safe in XML attributes and file names."""
+    if not re.fullmatch(r"[A-Za-z][A-Za-z0-9_-]{0,63}", text):
+        raise argparse.ArgumentTypeError(
+            f"must be 1-64 letters, digits, _ or - starting with a letter, got {text!r}")
+    return text
+
+
+def image_size(text: str) -> tuple[int, int]:
+    """A ``type=`` for WIDTHxHEIGHT in pixels, each in [MIN_IMAGE_PX, MAX_IMAGE_PX]."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be WIDTHxHEIGHT in pixels, got {text!r}") from None
+    if not (MIN_IMAGE_PX <= w <= MAX_IMAGE_PX and MIN_IMAGE_PX <= h <= MAX_IMAGE_PX):
+        raise argparse.ArgumentTypeError(
+            f"width and height must be in [{MIN_IMAGE_PX}, {MAX_IMAGE_PX}] pixels, got {text!r}")
+    return w, h

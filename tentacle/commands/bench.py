@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import sys
 
+from tentacle.commands.args import duration_s, number, output_folder
+
+MAX_REPEATS = 10_000
+MAX_WORKERS = 256
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -14,15 +19,16 @@ def register(sub) -> None:
         "OUT gets runs.csv, OMPL benchmark logs (ompl/*.log), their SQLite database "
         "(benchmark.db, by OMPL's ompl_benchmark_statistics), summary.md and PNG plots.")
     p.add_argument("config", help="benchmark config YAML (see benchmarks/configs/)")
-    p.add_argument("-o", "--out", help="output directory (default: the config's output, "
+    p.add_argument("-o", "--out", type=output_folder, help="output directory (default: the config's output, "
                    "else bench-NAME)")
-    p.add_argument("-j", "--workers", type=int, default=None,
-                   help="local worker processes (default: every core)")
+    p.add_argument("-j", "--workers", type=number(1, MAX_WORKERS, integer=True), default=None,
+                   help=f"local worker processes, 1..{MAX_WORKERS} (default: every core)")
     p.add_argument("--scheduler", metavar="tcp://HOST:8786",
                    help="run on this Dask distributed scheduler instead of the local pool")
-    p.add_argument("--time-limit", type=float, metavar="S", help="override time_limit_s")
-    p.add_argument("--repeats", type=int, help="override repeats")
-    p.add_argument("--seeds", type=int, metavar="N",
+    p.add_argument("--time-limit", type=duration_s, metavar="S", help="override time_limit_s, (0, 3600]")
+    p.add_argument("--repeats", type=number(1, MAX_REPEATS, integer=True),
+                   help=f"override repeats, 1..{MAX_REPEATS}")
+    p.add_argument("--seeds", type=number(1, MAX_REPEATS, integer=True), metavar="N",
                    help="use only the first N seeds of each family (a quick look)")
     p.add_argument("--report-only", action="store_true",
                    help="do not run anything; rebuild the outputs from OUT/runs.jsonl")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from tentacle.commands.args import output_file
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
 
@@ -11,7 +12,7 @@ def register(subparsers) -> None:
         help="store the encoder offsets at the arm's zero pose (redo after re-tensioning the cables)",
     )
     add_bus_arguments(p)
-    p.add_argument("--output", default=None, help="calibration file (default $TENTACLE_CALIBRATION or "
+    p.add_argument("--output", type=output_file(".json"), default=None, help="calibration file (default $TENTACLE_CALIBRATION or "
                    "~/.config/tentacle/calibration.json)")
     p.set_defaults(func=run)
 

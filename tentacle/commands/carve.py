@@ -2,6 +2,14 @@
 
 from __future__ import annotations
 
+from tentacle.commands.args import CommandInputError, number, output_folder
+
+# The carving step's lower bound: the sweep of each joint is cut into range/step hulls, and
+# below half a degree the hull union takes minutes for no visible change (the carved surface
+# lies at most the arc bulge, r (1 - cos(step/2)), 2 um at 0.5 deg, outside the exact sweep).
+STEP_DEG_RANGE = (0.5, 45.0)
+HALF_WIDTH_MM_RANGE = (1.0, 20.0)
+
 
 def register(sub) -> None:
     from tentacle.commands.ik import add_arm_arguments
@@ -10,11 +18,11 @@ def register(sub) -> None:
                        description="Start from a stock block per link, subtract what the "
                        "neighbouring links sweep through their joint ranges, write one STL "
                        "per link and report volumes and masses (ABS, 1.04 g/cm^3).")
-    p.add_argument("--out", required=True, help="output folder for l0.stl .. l6.stl")
-    p.add_argument("--half-width-mm", type=float, default=8.0,
-                   help="half side of each stock block's square section (default 8 mm)")
-    p.add_argument("--step-deg", type=float, default=5.0,
-                   help="largest angle between sweep poses (default 5 degrees)")
+    p.add_argument("--out", type=output_folder, required=True, help="output folder for l0.stl .. l6.stl")
+    p.add_argument("--half-width-mm", type=number(*HALF_WIDTH_MM_RANGE, unit="mm"), default=8.0,
+                   help="half side of each stock block's square section, [1, 20] mm (default 8 mm)")
+    p.add_argument("--step-deg", type=number(*STEP_DEG_RANGE, unit="degrees"), default=5.0,
+                   help="largest angle between sweep poses, [0.5, 45] degrees (default 5)")
     add_arm_arguments(p)
     p.set_defaults(func=run)
 
@@ -26,11 +34,36 @@ def run(args) -> int:
     arm = arm_from_args(args)
     print(f"carving 7 links (stock half-width {args.half_width_mm:g} mm, "
           f"sweep step {args.step_deg:g} deg) ...", flush=True)
-    carved = env.carve_links(arm, half_width_m=args.half_width_mm * 1e-3,
-                             step_deg=args.step_deg, out_dir=args.out)
+    try:
+        carved = env.carve_links(arm, half_width_m=args.half_width_mm * 1e-3, step_deg=args.step_deg)
+    except ValueError as exc:  # env.carving's "carved away entirely": the stock is too thick
+        raise CommandInputError(f"--half-width-mm {args.half_width_mm:g}: {exc}") from exc
+    carved = _written(carved, args.out)
     print(f"{'link':<5} {'stock cm^3':>11} {'carved cm^3':>12} {'mass g':>8}  file")
     for link, path in zip(carved.links, carved.files):
         print(f"{link.name:<5} {link.stock_volume_m3 * 1e6:>11.2f} {link.volume_m3 * 1e6:>12.2f} "
               f"{link.mass_kg * 1e3:>8.2f}  {path}")
     print(f"total mass {carved.total_mass_kg * 1e3:.1f} g (ABS {carved.density_kg_m3:g} kg/m^3)")
     return 0
+
+
+def _written(carved, out_dir):
+    """Write the STL files (into a temporary folder first: a failure leaves none behind)."""
+    import dataclasses
+    import os
+    import shutil
+    import tempfile
+    from pathlib import Path
+
+    from env.carving import write_carved_links
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".carve-", dir=out))
+    try:
+        names = [Path(f).name for f in write_carved_links(carved.links, tmp)]
+        for name in names:
+            os.replace(tmp / name, out / name)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return dataclasses.replace(carved, files=tuple(str(out / n) for n in names))

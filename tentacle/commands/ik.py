@@ -7,13 +7,18 @@ import json
 
 import numpy as np
 
+from tentacle.commands.args import finite, number
+
+LINK_LENGTH_M = number(0.0, 10.0, lo_open=True, unit="m")
+LIMIT_DEG = number(0.0, 179.999, lo_open=True, unit="degrees")
+
 
 def add_arm_arguments(parser: argparse.ArgumentParser) -> None:
     """--lengths / --limits-deg, shared by the commands that build an Arm."""
-    parser.add_argument("--lengths", type=float, nargs=7, metavar="A",
-                        help="link lengths a0..a6 in metres (default 0.05 each)")
-    parser.add_argument("--limits-deg", type=float, nargs=6, metavar="M",
-                        help="joint limits m1..m6 in degrees (default the paper's)")
+    parser.add_argument("--lengths", type=LINK_LENGTH_M, nargs=7, metavar="A",
+                        help="link lengths a0..a6 in metres, (0, 10] (default 0.05 each)")
+    parser.add_argument("--limits-deg", type=LIMIT_DEG, nargs=6, metavar="M",
+                        help="joint limits m1..m6 in degrees, (0, 180) (default the paper's)")
 
 
 def arm_from_args(args):
@@ -29,9 +34,9 @@ def register(sub) -> None:
                        description="Every solution range of a tool pose, degrading "
                        "gracefully when it is out of reach.")
     for name in ("x", "y", "z"):
-        p.add_argument(name, type=float, help=f"tool-tip {name} in metres, base frame")
+        p.add_argument(name, type=finite, help=f"tool-tip {name} in metres, base frame")
     for name in ("dx", "dy", "dz"):
-        p.add_argument(name, type=float, help=f"tool direction {name[1]} component")
+        p.add_argument(name, type=finite, help=f"tool direction {name[1]} component")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.add_argument("--radians", action="store_true", help="print angles in radians")
     add_arm_arguments(p)

@@ -7,7 +7,9 @@ from __future__ import annotations
 
 import argparse
 
-DEGREES_PER_RADIAN = 57.29577951308232
+from tentacle.commands.args import CommandInputError, duration_s, finite, output_file, seed
+
+MODELS = ("capsules", "carved")
 
 
 def register(sub) -> None:
@@ -21,11 +23,11 @@ def register(sub) -> None:
     p.add_argument("scene", help="scene YAML file")
     which = p.add_mutually_exclusive_group(required=True)
     which.add_argument("--target", metavar="NAME", help="a target of the scene")
-    which.add_argument("--pose", type=float, nargs=6, metavar=("X", "Y", "Z", "DX", "DY", "DZ"),
+    which.add_argument("--pose", type=finite, nargs=6, metavar=("X", "Y", "Z", "DX", "DY", "DZ"),
                        help="tool-tip position (m) and direction, world frame")
     which.add_argument("--all", action="store_true",
                        help="plan every target of the scene and print a table (plan files "
-                       "OUT-STEM-TARGET.json)")
+                       "OUT-STEM-TARGET.json, pictures PNG-STEM-TARGET.png)")
     p.add_argument("--planner", default="RRTConnect",
                    help="OMPL planner: RRTConnect (default), RRT, RRTstar, InformedRRTstar, "
                    "SORRTstar, BITstar, AORRTC, PRM, PRMstar, KPIECE1, BKPIECE1, LBKPIECE1, "
@@ -33,16 +35,17 @@ def register(sub) -> None:
     p.add_argument("--strategy", default="all-ranges",
                    help="goal selection: all-ranges (default), all-midpoints, nearest, "
                    "clearance, random-one, numeric")
-    p.add_argument("--time", type=float, default=1.0, metavar="SECONDS",
-                   help="planning time limit in seconds (default 1.0)")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default: unseeded)")
-    p.add_argument("--model", default="capsules", help="collision model: capsules or carved")
+    p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
+                   help="planning time limit in seconds, (0, 3600] (default 1.0)")
+    p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
+    p.add_argument("--model", choices=MODELS, default="capsules", help="collision model (default capsules)")
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="OMPL planner parameter, e.g. range=0.5 (repeatable)")
     p.add_argument("--first-solution", action="store_true",
                    help="optimising planners stop at their first solution")
-    p.add_argument("--out", default="plan.json", help="plan file to write (default plan.json)")
-    p.add_argument("--png", help="also write a picture of the plan here")
+    p.add_argument("--out", type=output_file(".json"), default="plan.json",
+                   help="plan file to write (default plan.json)")
+    p.add_argument("--png", type=output_file(".png"), help="also write a picture of the plan here")
     add_arm_arguments(p)
     p.set_defaults(func=run)
 
@@ -51,7 +54,7 @@ def _params(pairs) -> dict:
     out = {}
     for item in pairs or []:
         if "=" not in item:
-            raise ValueError(f"--param wants NAME=VALUE, got {item!r}")
+            raise CommandInputError(f"--param wants NAME=VALUE, got {item!r}")
         k, v = item.split("=", 1)
         low = v.strip().lower()
         if low in ("true", "false"):
@@ -63,8 +66,35 @@ def _params(pairs) -> dict:
                 try:
                     out[k] = float(v)
                 except ValueError:
-                    raise ValueError(f"--param {k}: {v!r} is not a number or true/false") from None
+                    raise CommandInputError(f"--param {k}: {v!r} is not a number or true/false") from None
     return out
+
+
+def _check_names(args) -> None:
+    """The planner and strategy exist (before the scene is loaded or anything is planned)."""
+    import planner
+
+    if args.planner not in planner.PLANNERS:
+        raise CommandInputError(f"--planner: unknown planner {args.planner!r}; choose one of "
+                                f"{planner.planner_names()}")
+    if args.strategy not in planner.STRATEGIES:
+        raise CommandInputError(f"--strategy: unknown strategy {args.strategy!r}; choose one of "
+                                f"{list(planner.STRATEGIES)}")
+
+
+def _write(result, scene, out, png, args) -> None:
+    """The plan file and its picture, both or neither (atomic writes, committed together)."""
+    import contextlib
+
+    import planner
+    from core.files import atomic_path
+    from planner.render import render_plan
+
+    with contextlib.ExitStack() as stack:
+        if png:
+            render_plan(result, scene, stack.enter_context(atomic_path(png)))
+        with atomic_path(out) as tmp:
+            planner.write_plan(result, tmp, scene_path=args.scene, seed=args.seed)  # same folder as out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,17 +104,18 @@ def run(args: argparse.Namespace) -> int:
     import planner
     from tentacle.commands.ik import arm_from_args
 
+    _check_names(args)
+    params = _params(args.param)
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
-    if args.time <= 0:
-        raise ValueError(f"--time must be positive, got {args.time}")
     if args.target is not None:
         target = args.target
+        if target not in {t.name for t in scene.targets}:
+            _no_target(scene, target)
     elif args.pose is not None:
         target = (args.pose[:3], args.pose[3:])
     rng = np.random.default_rng(args.seed)
     settings = planner.PlanSettings(stop_at_first_solution=args.first_solution)
-    params = _params(args.param)
 
     def one(target):
         return planner.plan(scene, target, planner=args.planner, strategy=args.strategy,
@@ -94,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     if args.all:
         return _run_all(args, scene, one)
     result = one(target)
-    planner.write_plan(result, args.out, scene_path=args.scene, seed=args.seed)
+    _write(result, scene, args.out, args.png, args)
     s = result.statistics
     name = result.target_name or "pose"
     if result.solved:
@@ -103,9 +134,6 @@ def run(args: argparse.Namespace) -> int:
               f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
               f"{s.goals_offered} goals offered -> {args.out}")
     if args.png:
-        from planner.render import render_plan
-
-        render_plan(result, scene, args.png)
         print(f"picture -> {args.png}")
     if not result.solved:
         print(f"{name}: not solved ({result.status}): {result.reason} -> {args.out}")
@@ -113,22 +141,26 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _no_target(scene, name):
+    raise CommandInputError(f"--target: scene {scene.name!r} has no target {name!r}; it has "
+                            f"{[t.name for t in scene.targets]}")
+
+
 def _run_all(args, scene, one) -> int:
-    """Every target of the scene: one plan file each and a table."""
+    """Every target of the scene: one plan file (and picture with --png) each, and a table."""
     from pathlib import Path
 
-    import planner
-
     if not scene.targets:
-        raise ValueError(f"scene {scene.name!r} has no targets")
+        raise CommandInputError(f"--all: scene {scene.name!r} has no targets")
     out = Path(args.out)
+    png = Path(args.png) if args.png else None
     print(f"{'target':18s} {'level':>5s} {'strategy':11s} {'status':13s} {'plan ms':>8s} "
           f"{'length rad':>10s}")
     solved = 0
     for t in scene.targets:
         r = one(t.name)
-        planner.write_plan(r, out.with_name(f"{out.stem}-{t.name}.json"),
-                           scene_path=args.scene, seed=args.seed)
+        _write(r, scene, out.with_name(f"{out.stem}-{t.name}.json"),
+               png.with_name(f"{png.stem}-{t.name}.png") if png else None, args)
         solved += r.solved
         length = f"{r.statistics.path_length_rad:10.3f}" if r.solved else f"{'-':>10s}"
         print(f"{t.name:18s} {r.level:>5d} {r.strategy:11s} {r.status!s:13s} "

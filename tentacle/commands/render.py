@@ -2,13 +2,7 @@
 
 from __future__ import annotations
 
-
-def _size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise ValueError(f"--size wants WIDTHxHEIGHT in pixels, got {text!r}") from None
-    return w, h
+from tentacle.commands.args import image_size, output_file
 
 
 def register(sub) -> None:
@@ -20,11 +14,11 @@ def register(sub) -> None:
                        "obstacles, targets, the IK ghost arms by branch with L, the planes "
                        "and the ranges, and a plan's motion and tip trace.")
     add_content_arguments(p)
-    p.add_argument("-o", "--out", required=True, help="output PNG file")
+    p.add_argument("-o", "--out", type=output_file(".png"), required=True, help="output PNG file")
     p.add_argument("--view", choices=sorted(VIEWS), default="iso",
                    help="camera: iso (default), top or side")
-    p.add_argument("--size", default="%dx%d" % DEFAULT_SIZE_PX, metavar="WxH",
-                   help="image size in pixels (default %(default)s)")
+    p.add_argument("--size", type=image_size, default=DEFAULT_SIZE_PX, metavar="WxH",
+                   help="image size in pixels, each in [100, 8192] (default %dx%d)" % DEFAULT_SIZE_PX)
     p.add_argument("--no-ik", action="store_true",
                    help="leave out the IK ghosts, L, the planes and the ranges")
     p.add_argument("--title", help="replace the title")
@@ -32,16 +26,13 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from pathlib import Path
-
+    from core.files import atomic_path
     from tentacle.commands.view import load_content
     from tentacle.pictures import render
 
-    size = _size(args.size)
-    if Path(args.out).suffix.lower() != ".png":
-        raise ValueError(f"--out must be a .png file, got {args.out!r}")
     content = load_content(args)
-    w, h = render(content, args.out, view=args.view, size_px=size,
-                  show_ik=not args.no_ik, title=args.title)
+    with atomic_path(args.out) as tmp:
+        w, h = render(content, tmp, view=args.view, size_px=args.size,
+                      show_ik=not args.no_ik, title=args.title)
     print(f"picture of {content.name} ({args.view}, {w}x{h}) -> {args.out}")
     return 0

@@ -2,7 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
+import math
+
+from tentacle.commands.args import number, output_file, seed
+
+MAX_TARGETS = 1000
 
 
 def _params(pairs) -> dict:
@@ -29,16 +35,17 @@ def register(sub) -> None:
     ss.required = True
     g = ss.add_parser("generate", help="generate a scene of a family")
     g.add_argument("family", help="shelf, pipes, cavity, occluded or clutter")
-    g.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    g.add_argument("-o", "--out", required=True, help="output scene YAML file")
-    g.add_argument("--targets", type=int, default=None, help="number of targets to keep")
+    g.add_argument("--seed", type=seed, default=0, help="random seed, >= 0 (default 0)")
+    g.add_argument("-o", "--out", type=output_file(".yaml", ".yml"), required=True, help="output scene YAML file")
+    g.add_argument("--targets", type=number(1, MAX_TARGETS, integer=True), default=None,
+                   help=f"number of targets to keep, 1..{MAX_TARGETS} (default: the family's)")
     g.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="family parameter, e.g. n_objects=50 or rows=3 (repeatable)")
-    g.add_argument("--png", help="also write a picture here")
+    g.add_argument("--png", type=output_file(".png"), metavar="FILE.png", help="also write a picture here")
     add_arm_arguments(g)
     s = ss.add_parser("show", help="write a PNG picture of a scene")
     s.add_argument("scene", help="scene YAML file")
-    s.add_argument("-o", "--out", required=True, help="output PNG file")
+    s.add_argument("-o", "--out", type=output_file(".png"), required=True, help="output PNG file")
     s.add_argument("--no-solutions", action="store_true",
                    help="do not draw a collision-free IK solution per target")
     add_arm_arguments(s)
@@ -49,43 +56,79 @@ def register(sub) -> None:
         q.set_defaults(func=run)
 
 
-def run(args) -> int:
+def _generate(args, arm) -> int:
     import env
-    from tentacle.commands.ik import arm_from_args
+    from core.files import atomic_path
 
-    arm = arm_from_args(args)
-    if args.scene_command == "generate":
-        scene = env.generate(args.family, args.seed, arm=arm, n_targets=args.targets,
-                             **_params(args.param))
-        scene.save(args.out)
-        print(f"{scene.name}: {len(scene.objects)} objects, {len(scene.targets)} targets "
-              f"-> {args.out}")
+    scene = env.generate(args.family, args.seed, arm=arm, n_targets=args.targets,
+                         **_params(args.param))
+    with contextlib.ExitStack() as stack:  # the scene and its picture: both or neither
         if args.png:
             witnesses = env.verify_scene(scene, arm)
-            env.render_scene(scene, args.png, arm, [q for q in witnesses.values()
-                                                    if q is not None])
-            print(f"picture -> {args.png}")
-        return 0
-    scene = env.Scene.load(args.scene)
-    if args.scene_command == "show":
-        qs = []
-        if not getattr(args, "no_solutions", False):
-            try:
-                qs = [q for q in env.verify_scene(scene, arm).values() if q is not None]
-            except env.SceneError:
-                qs = []
-        env.render_scene(scene, args.out, arm, qs)
-        print(f"picture of {scene.name} -> {args.out}")
-        return 0
-    # check
-    try:
-        witnesses = env.verify_scene(scene, arm)
-    except env.SceneError as exc:
-        print(f"{scene.name}: {exc}")
+            env.render_scene(scene, stack.enter_context(atomic_path(args.png)), arm,
+                             [q for q in witnesses.values() if q is not None])
+        with atomic_path(args.out) as tmp:
+            scene.save(tmp)
+    print(f"{scene.name}: {len(scene.objects)} objects, {len(scene.targets)} targets -> {args.out}")
+    if args.png:
+        print(f"picture -> {args.png}")
+    return 0
+
+
+def _show(args, scene, arm) -> int:
+    import env
+    from core.files import atomic_path
+
+    qs = []
+    if not args.no_solutions and _start_problem(scene, arm) is None:
+        qs = [q for q in env.verify_scene(scene, arm).values() if q is not None]
+    with atomic_path(args.out) as tmp:
+        env.render_scene(scene, tmp, arm, qs)
+    print(f"picture of {scene.name} -> {args.out}")
+    return 0
+
+
+def _start_problem(scene, arm) -> str | None:
+    """Why the scene's start configuration is not valid (limits or collision), or None."""
+    import numpy as np
+
+    import env
+
+    q, lim = scene.start_array, arm.limits_array
+    out = np.flatnonzero(np.abs(q) > lim)
+    if out.size:
+        j = int(out[0])
+        return (f"start joint {j + 1} = {math.degrees(q[j]):.1f} deg is outside its limit "
+                f"+-{math.degrees(lim[j]):.1f} deg")
+    if not env.CollisionChecker(scene, arm).is_valid(q):
+        return "the start configuration collides (with an object or the arm itself)"
+    return None
+
+
+def _check(scene, arm) -> int:
+    import env
+
+    problem = _start_problem(scene, arm)
+    if problem is not None:
+        print(f"{scene.name}: start NOT valid: {problem}")
         return 2
+    witnesses = env.verify_scene(scene, arm)
     bad = [name for name, q in witnesses.items() if q is None]
     for name, q in witnesses.items():
         state = "ok" if q is not None else "NO collision-free IK solution"
         print(f"  {name}: {state}")
     print(f"{scene.name}: start valid, {len(witnesses) - len(bad)}/{len(witnesses)} targets ok")
     return 2 if bad else 0
+
+
+def run(args) -> int:
+    import env
+    from tentacle.commands.ik import arm_from_args
+
+    arm = arm_from_args(args)
+    if args.scene_command == "generate":
+        return _generate(args, arm)
+    scene = env.Scene.load(args.scene)
+    if args.scene_command == "show":
+        return _show(args, scene, arm)
+    return _check(scene, arm)

@@ -5,7 +5,23 @@ from __future__ import annotations
 
 import math
 
-GUIDANCE_PRINT_PERIOD_S = 0.5  # how often a degraded spell's guidance is printed
+from tentacle.commands.args import (
+    CommandInputError,
+    baud,
+    duration_s,
+    output_file,
+    rate_hz,
+    seed,
+    servo_ids,
+    tcp_port,
+)
+
+# Guidance is printed again only when it changes by more than this (or the level changes).
+GUIDANCE_CHANGE_M = 0.005
+GUIDANCE_CHANGE_DEG = 5.0
+SYNTHETIC_DURATION_S = 10.0
+# Every cycle keeps a record (about 300 bytes): one hour at the default 200 Hz, ~220 MB.
+MAX_CYCLES = 720_000
 
 
 def register(subparsers) -> None:
@@ -15,21 +31,23 @@ def register(subparsers) -> None:
     p.add_argument("--motion", default="synthetic",
                    help="base motion: a CSV (time_s,x_m,y_m,z_m[,roll_rad,pitch_rad,yaw_rad]) or "
                         "'synthetic' (default)")
-    p.add_argument("--seed", type=int, default=1, help="seed of the synthetic hand (default 1)")
-    p.add_argument("--duration", type=float, default=None,
-                   help="seconds to track (default 10 for synthetic, the file's span for a CSV)")
-    p.add_argument("--rate", type=float, default=200.0, help="control rate in Hz (default 200)")
+    p.add_argument("--seed", type=seed, default=1, help="seed of the synthetic hand, >= 0 (default 1)")
+    p.add_argument("--duration", type=duration_s, default=None,
+                   help="seconds to track, (0, 3600] (default 10 for synthetic, the file's span for a CSV)")
+    p.add_argument("--rate", type=rate_hz, default=200.0, help="control rate in Hz, (0, 1000] (default 200)")
     p.add_argument("--port", default=None,
                    help="servo bus: a serial device or 'sim'; without it the loop runs in simulated time")
     p.add_argument("--protocol", type=int, choices=(1, 2), default=2, help="Dynamixel protocol (default 2)")
-    p.add_argument("--baud", type=int, default=1_000_000, help="baud rate (default 1000000)")
-    p.add_argument("--ids", default="1,2,3,4,5,6", help="servo ids of joints 1-6 (default 1,2,3,4,5,6)")
+    p.add_argument("--baud", type=baud, default=1_000_000, help="baud rate (default 1000000)")
+    p.add_argument("--ids", type=servo_ids, default=(1, 2, 3, 4, 5, 6),
+                   help="servo ids of joints 1-6 (default 1,2,3,4,5,6)")
     p.add_argument("--calibration", default=None, help="calibration file (default: the one `tentacle "
                    "calibrate` writes; with --port sim the simulated arm is calibrated at power-up)")
     p.add_argument("--no-collisions", action="store_true", help="do not check the targets for collisions")
-    p.add_argument("--out", default=None, help="write every cycle's record to this CSV")
-    p.add_argument("--png", default=None, help="plot the error, the level and the guidance over time")
-    p.add_argument("--view", type=int, default=None, metavar="PORT",
+    p.add_argument("--out", type=output_file(".csv"), default=None, help="write every cycle's record to this CSV")
+    p.add_argument("--png", type=output_file(".png"), default=None,
+                   help="plot the error, the level and the guidance over time")
+    p.add_argument("--view", type=tcp_port, default=None, metavar="PORT",
                    help="show the loop live in the web viewer on this port (paced to real time); "
                         "the guidance is an orange arrow from the base")
     p.add_argument("--host", default="127.0.0.1", help="viewer address to bind (default 127.0.0.1)")
@@ -67,100 +85,110 @@ def _plot(result, path) -> None:
     plt.close(fig)
 
 
-def run(args) -> int:
-    import numpy as np
+class _Guidance:
+    """Prints the guidance when the level changes or the advice moves by more than a few mm/deg."""
 
-    import env
-    from driver import (
-        Calibration,
-        DriverError,
-        TrackSettings,
-        calibrate,
-        default_calibration_path,
-        load_base_motion,
-        synthetic_hand_motion,
-        track,
-    )
+    def __init__(self):
+        self.level = 5
+        self.shown = None  # the guidance vector last printed (m, world)
 
-    scene = env.Scene.load(args.scene)
-    target = scene.target(args.target)
-    if args.motion == "synthetic":
-        duration = 10.0 if args.duration is None else args.duration
-        motion = synthetic_hand_motion(scene.T_world_base, duration, np.random.default_rng(args.seed))
-    else:
-        motion = load_base_motion(args.motion, scene.T_world_base)
-        duration = motion.duration_s if args.duration is None else args.duration
-    if not (math.isfinite(duration) and duration > 0):
-        raise ValueError(f"--duration must be positive, got {duration}")
-    settings = TrackSettings(check_collisions=not args.no_collisions)
-    last_print = [-math.inf]
+    def _changed(self, g) -> bool:
+        import numpy as np
 
-    def show(rec) -> None:
-        t = float(rec["time_s"])
-        if rec["level"] == 5:
-            if last_print[0] > -math.inf:
+        from core.frames import angle_between
+
+        if self.shown is None:
+            return True
+        a, b = float(np.linalg.norm(g)), float(np.linalg.norm(self.shown))
+        if abs(a - b) > GUIDANCE_CHANGE_M or (a > 0) != (b > 0):
+            return True
+        return a > 0 and math.degrees(angle_between(g, self.shown)) > GUIDANCE_CHANGE_DEG
+
+    def __call__(self, rec) -> None:
+        import numpy as np
+
+        t, level, g = float(rec["time_s"]), int(rec["level"]), np.array(rec["guidance_m"], dtype=float)
+        if level == 5:
+            if self.level != 5:
                 print(f"t = {t:6.2f} s  back at level 5")
-                last_print[0] = -math.inf
+            self.level, self.shown = 5, None
             return
-        if t - last_print[0] < GUIDANCE_PRINT_PERIOD_S:
+        if level == self.level and not self._changed(g):
             return
-        last_print[0] = t
-        g = rec["guidance_m"]
+        self.level, self.shown = level, g
         dist = float(np.linalg.norm(g))
         if dist > 0:
             u = g / dist
-            print(f"t = {t:6.2f} s  level {rec['level']}: move the base {100 * dist:.1f} cm "
+            print(f"t = {t:6.2f} s  level {level}: move the base {100 * dist:.1f} cm "
                   f"toward {_direction_words(u)} ({u[0]:+.2f}, {u[1]:+.2f}, {u[2]:+.2f}) world")
         else:
-            print(f"t = {t:6.2f} s  level {rec['level']}: searching where to move")
+            print(f"t = {t:6.2f} s  level {level}: searching where to move")
 
-    on_cycle = show
-    live = None
-    if args.view is not None:
-        import time
 
-        from tentacle import content as content_mod
-        from tentacle.viewer import TrackView
+def _target(scene, name: str):
+    if name not in {t.name for t in scene.targets}:
+        raise CommandInputError(f"--target: scene {scene.name!r} has no target {name!r}; it has "
+                                f"{[t.name for t in scene.targets]}")
+    return scene.target(name)
 
-        if not 0 < args.view < 65536:
-            raise ValueError(f"--view must be a port in 1..65535, got {args.view}")
-        live = TrackView(content_mod.load(args.scene, target=args.target), motion,
-                         host=args.host, port=args.view)
-        print(f"live view at {live.url}", flush=True)
-        wall0 = [None]
 
-        def on_cycle(rec) -> None:
-            show(rec)
-            live.update(rec)
-            if args.port is None:  # simulated time: pace it so the view is watchable
-                t = float(rec["time_s"]) - motion.start_s
-                if wall0[0] is None:
-                    wall0[0] = time.perf_counter()
-                lag = wall0[0] + t - time.perf_counter()
-                if lag > 0:
-                    time.sleep(lag)
+def _motion(args, scene):
+    """The base motion and the duration to track it for."""
+    import numpy as np
 
-    kwargs = dict(duration_s=duration, rate_hz=args.rate, settings=settings, on_cycle=on_cycle)
-    try:
-        if args.port is None:
-            result = track(scene, target, motion, **kwargs)
+    from driver import load_base_motion, synthetic_hand_motion
+
+    if args.motion == "synthetic":
+        duration = SYNTHETIC_DURATION_S if args.duration is None else args.duration
+        return synthetic_hand_motion(scene.T_world_base, duration, np.random.default_rng(args.seed)), duration
+    motion = load_base_motion(args.motion, scene.T_world_base)
+    return motion, motion.duration_s if args.duration is None else args.duration
+
+
+def _live_view(args, motion, show):
+    """The web viewer and a cycle callback that feeds it (paced to real time without a bus)."""
+    import time
+
+    from tentacle import content as content_mod
+    from tentacle.viewer import TrackView
+
+    live = TrackView(content_mod.load(args.scene, target=args.target), motion, host=args.host, port=args.view)
+    print(f"live view at {live.url}", flush=True)
+    wall0 = [None]
+
+    def on_cycle(rec) -> None:
+        show(rec)
+        live.update(rec)
+        if args.port is None:  # simulated time: pace it so the view is watchable
+            t = float(rec["time_s"]) - motion.start_s
+            if wall0[0] is None:
+                wall0[0] = time.perf_counter()
+            lag = wall0[0] + t - time.perf_counter()
+            if lag > 0:
+                time.sleep(lag)
+
+    return live, on_cycle
+
+
+def _track(args, scene, target, motion, kwargs):
+    """Run the loop in simulated time, or on the servos (a real or simulated bus)."""
+    from driver import Calibration, default_calibration_path, power_up_calibration, track
+
+    if args.port is None:
+        return track(scene, target, motion, **kwargs)
+    from tentacle.commands.servo import open_bus
+
+    with open_bus(args) as (bus, sim):
+        bus.connect()
+        if args.calibration or sim is None:
+            calibration = Calibration.load(args.calibration or default_calibration_path(), port=args.port)
         else:
-            from tentacle.commands.servo import open_bus
+            calibration = power_up_calibration(sim.config)
+            print("simulated arm at its zero pose, calibrated")
+        return track(scene, target, motion, bus=bus, calibration=calibration, **kwargs)
 
-            with open_bus(args) as (bus, sim):
-                bus.connect()
-                if args.calibration or sim is None:
-                    calibration = Calibration.load(args.calibration or default_calibration_path())
-                else:
-                    calibration = calibrate(bus)
-                    print("simulated arm calibrated at power-up (it starts at its zero pose)")
-                result = track(scene, target, motion, bus=bus, calibration=calibration, **kwargs)
-    except DriverError as exc:
-        print(f"tentacle track: stopped: {exc}")
-        return 2
-    finally:
-        if live is not None:
-            live.close()
+
+def _summary(result) -> None:
     s = result.summary
     mode = "real time on the servos" if result.realtime else "simulated time"
     print(f"tracked {s.duration_s:.2f} s at {result.rate_hz:g} Hz ({s.n_cycles} cycles, {mode}"
@@ -180,10 +208,46 @@ def run(args) -> int:
     c, u = s.cycle_compute_s, s.cycle_cpu_s
     print(f"cycle compute (ms): p50 {1e3 * c['p50']:.2f}  p90 {1e3 * c['p90']:.2f}  p99 {1e3 * c['p99']:.2f}  "
           f"max {1e3 * c['max']:.2f}  (CPU p99 {1e3 * u['p99']:.2f})")
-    if args.out:
-        result.save_csv(args.out)
-        print(f"wrote {args.out}")
-    if args.png:
-        _plot(result, args.png)
-        print(f"wrote {args.png}")
+
+
+def _write_outputs(result, args) -> None:
+    """The CSV and the plot, both or neither (atomic writes, committed together)."""
+    import contextlib
+
+    from core.files import atomic_path
+
+    with contextlib.ExitStack() as stack:
+        if args.png:
+            _plot(result, stack.enter_context(atomic_path(args.png)))
+        if args.out:
+            result.save_csv(stack.enter_context(atomic_path(args.out)))
+    for f in (args.out, args.png):
+        if f:
+            print(f"wrote {f}")
+
+
+def run(args) -> int:
+    import env
+    from driver import DriverError, TrackSettings
+
+    scene = env.Scene.load(args.scene)
+    target = _target(scene, args.target)
+    motion, duration = _motion(args, scene)
+    if duration * args.rate > MAX_CYCLES:
+        raise CommandInputError(f"--duration {duration:g} s at --rate {args.rate:g} Hz is "
+                                f"{duration * args.rate:.0f} cycles; at most {MAX_CYCLES} are kept")
+    show = _Guidance()
+    live, on_cycle = _live_view(args, motion, show) if args.view is not None else (None, show)
+    kwargs = dict(duration_s=duration, rate_hz=args.rate, on_cycle=on_cycle,
+                  settings=TrackSettings(check_collisions=not args.no_collisions))
+    try:
+        result = _track(args, scene, target, motion, kwargs)
+    except DriverError as exc:
+        print(f"tentacle track: stopped: {exc}")
+        return 2
+    finally:
+        if live is not None:
+            live.close()
+    _summary(result)
+    _write_outputs(result, args)
     return 0 if result.status == "completed" else 130

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from core.errors import TentacleError
+from tentacle.commands.args import CommandInputError, tcp_port
+
 
 def add_content_arguments(p) -> None:
     """The file, --target and the carved-link flags, shared with ``tentacle render``."""
@@ -19,10 +22,16 @@ def add_content_arguments(p) -> None:
 
 
 def load_content(args):
+    """What to show; a file that cannot be shown is one line of bad input (CommandInputError)."""
     from tentacle.content import load
 
     carved = True if args.carved else (False if args.capsules else None)
-    return load(args.file, target=args.target, links=args.links, carved=carved)
+    try:
+        return load(args.file, target=args.target, links=args.links, carved=carved)
+    except TentacleError:
+        raise
+    except ValueError as exc:  # tentacle.content names the file and the key in plain ValueErrors
+        raise CommandInputError(str(exc)) from exc
 
 
 def register(sub) -> None:
@@ -32,7 +41,7 @@ def register(sub) -> None:
                        "base and tip planes and a slider per range, and a plan's animated "
                        "motion. Works offline; stop with Ctrl-C.")
     add_content_arguments(p)
-    p.add_argument("--port", type=int, default=8080, help="TCP port (default 8080)")
+    p.add_argument("--port", type=tcp_port, default=8080, help="TCP port, 1..65535 (default 8080)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1: this machine only)")
     p.set_defaults(func=run)
@@ -41,8 +50,6 @@ def register(sub) -> None:
 def run(args) -> int:
     import time
 
-    if not 0 < args.port < 65536:
-        raise ValueError(f"--port must be in 1..65535, got {args.port}")
     content = load_content(args)
     from tentacle.viewer import Viewer
 
