@@ -32,7 +32,7 @@ def test_ik_degraded_and_bad_input(capsys):
     assert main(["ik", "0", "0", "0.5", "1", "0", "0"]) == 0
     assert "level      2" in capsys.readouterr().out
     assert main(["ik", "0", "0", "nan", "1", "0", "0"]) == 1
-    assert "position must be finite" in capsys.readouterr().err
+    assert "argument z: must be a finite number, got nan" in capsys.readouterr().err
     assert main(["ik", "0.1", "0", "0", "0", "0", "0"]) == 1
     assert "non-zero" in capsys.readouterr().err
 

@@ -129,8 +129,8 @@ def _variant(plan_file, **changes):
 
 @pytest.mark.parametrize("args, message", [
     (["--target", "nope"], "has no target 'nope'"),
-    (["--size", "big"], "--size wants WIDTHxHEIGHT"),
-    (["--size", "20x20"], "at least 100x100"),
+    (["--size", "big"], "argument --size: must be WIDTHxHEIGHT"),
+    (["--size", "20x20"], "argument --size: width and height must be in [100, 8192] pixels"),
 ])
 def test_bad_options(args, message, tmp_path, capsys):
     assert main(["render", str(SCENE), "-o", str(tmp_path / "x.png"), *args]) == 1
