@@ -47,7 +47,7 @@ def register(subparsers) -> None:
 
 
 def _load_scene(plan, no_scene_check: bool):
-    """The plan's scene, or None (with a warning) when there is none and --no-scene-check."""
+    """``(scene, None)``, or ``(None, why)`` when there is no loadable scene and --no-scene-check."""
     import env
 
     problem = None
@@ -57,15 +57,13 @@ def _load_scene(plan, no_scene_check: bool):
         problem = f"the plan's scene {plan.scene_path} does not exist"
     else:
         try:
-            return env.Scene.load(str(plan.scene_path))
+            return env.Scene.load(str(plan.scene_path)), None
         except env.SceneError as exc:
             problem = f"the plan's scene cannot be loaded ({exc})"
     if not no_scene_check:
         raise CommandInputError(f"{problem}: the motion cannot be re-checked for collisions; "
                                 "refusing (pass --no-scene-check to execute it unchecked)")
-    print(f"warning: {problem}; --no-scene-check: the motion is NOT checked for collisions",
-          file=sys.stderr)
-    return None
+    return None, problem
 
 
 def _check_plan_matches(plan, scene) -> None:
@@ -84,12 +82,18 @@ def _check_plan_matches(plan, scene) -> None:
             "planning; plan again")
 
 
-def _scene_checker(plan, no_scene_check: bool):
-    """The plan scene's collision checker for the plan's arm and model, or None (--no-scene-check)."""
+def _scene_checker(plan, args):
+    """The plan scene's collision checker for the plan's arm and model, or None (--no-scene-check,
+    after every other argument was found good: the warning is the last word before the work)."""
     import env
 
-    scene = _load_scene(plan, no_scene_check)
+    scene, problem = _load_scene(plan, args.no_scene_check)
     if scene is None:
+        if args.mode == "blended":
+            raise CommandInputError("--mode blended needs the plan's scene to re-check the corners; "
+                                    "use --mode exact with --no-scene-check")
+        print(f"warning: {problem}; --no-scene-check: the motion is NOT checked for collisions",
+              file=sys.stderr)
         return None
     _check_plan_matches(plan, scene)
     return env.CollisionChecker(scene, plan.arm, model=plan.model)
@@ -102,9 +106,6 @@ def _timed(plan, limits, args, checker):
     if args.mode == "exact":
         print(f"duration: exact {exact.duration_s:.2f} s ({exact.n_segments} segments)")
         return exact
-    if checker is None:
-        raise CommandInputError("--mode blended needs the plan's scene to re-check the corners; "
-                                "use --mode exact with --no-scene-check")
     traj = time_parameterize(plan.path, limits, "blended", args.rate, is_valid_many=checker.is_valid_many)
     note = f", segments {list(traj.fallback_segments)} fell back to exact" if traj.fallback_segments else ""
     print(f"durations: exact {exact.duration_s:.2f} s, blended {traj.duration_s:.2f} s{note}")
@@ -210,7 +211,6 @@ def run(args) -> int:
     if args.sim_start is not None and args.port != "sim":
         raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")
     plan = PlanFile.read(args.plan).require_solved()
-    checker = _scene_checker(plan, args.no_scene_check)
     settings = ExecuteSettings(
         read_rate_hz=min(args.read_rate, args.rate),
         at_end=args.at_end,
@@ -220,6 +220,7 @@ def run(args) -> int:
         allow_uncalibrated=args.uncalibrated,
     )
     calibration = _calibration(args)
+    checker = _scene_checker(plan, args)
     traj = _timed(plan, JointLimits.from_servos(plan.arm, Transmission()), args, checker)
     if args.dry_run:
         return _dry_run(traj, calibration, checker, args, settings)

@@ -6,7 +6,7 @@ import contextlib
 import json
 import math
 
-from tentacle.commands.args import number, output_file, seed
+from tentacle.commands.args import CommandInputError, number, output_file, seed
 
 MAX_TARGETS = 1000
 
@@ -60,6 +60,8 @@ def _generate(args, arm) -> int:
     import env
     from core.files import atomic_path
 
+    if args.family not in env.FAMILIES:
+        raise CommandInputError(f"family: unknown scene family {args.family!r}; choose one of {list(env.FAMILIES)}")
     scene = env.generate(args.family, args.seed, arm=arm, n_targets=args.targets,
                          **_params(args.param))
     with contextlib.ExitStack() as stack:  # the scene and its picture: both or neither

@@ -139,10 +139,18 @@ def _motion(args, scene):
     from driver import load_base_motion, synthetic_hand_motion
 
     if args.motion == "synthetic":
-        duration = SYNTHETIC_DURATION_S if args.duration is None else args.duration
+        duration = _bounded(SYNTHETIC_DURATION_S if args.duration is None else args.duration, args.rate)
         return synthetic_hand_motion(scene.T_world_base, duration, np.random.default_rng(args.seed)), duration
     motion = load_base_motion(args.motion, scene.T_world_base)
-    return motion, motion.duration_s if args.duration is None else args.duration
+    return motion, _bounded(motion.duration_s if args.duration is None else args.duration, args.rate)
+
+
+def _bounded(duration: float, rate: float) -> float:
+    """The duration, if its cycles fit in memory (checked before the hand motion is made)."""
+    if duration * rate > MAX_CYCLES:
+        raise CommandInputError(f"--duration {duration:g} s at --rate {rate:g} Hz is "
+                                f"{duration * rate:.0f} cycles; at most {MAX_CYCLES} are kept")
+    return duration
 
 
 def _live_view(args, motion, show):
@@ -233,9 +241,6 @@ def run(args) -> int:
     scene = env.Scene.load(args.scene)
     target = _target(scene, args.target)
     motion, duration = _motion(args, scene)
-    if duration * args.rate > MAX_CYCLES:
-        raise CommandInputError(f"--duration {duration:g} s at --rate {args.rate:g} Hz is "
-                                f"{duration * args.rate:.0f} cycles; at most {MAX_CYCLES} are kept")
     show = _Guidance()
     live, on_cycle = _live_view(args, motion, show) if args.view is not None else (None, show)
     kwargs = dict(duration_s=duration, rate_hz=args.rate, on_cycle=on_cycle,

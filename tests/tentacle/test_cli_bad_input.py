@@ -1,0 +1,141 @@
+"""Bad input over every sub-command (issue 16): exit code 1, one line on stderr that names the
+field, no traceback, and no file left behind.
+
+Each row is run in-process through ``tentacle.cli.main`` in an empty working folder; every
+output path points into it, and the inputs (scenes, plans, configs) live elsewhere.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from tentacle.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENE = str(ROOT / "examples" / "scenes" / "shelf-01.yaml")
+TARGET = "cell00-back"
+PLAN = str(ROOT / "tests" / "driver" / "data" / "example_plan.json")
+POSE = ["0.12", "0.10", "0.08", "0", "0", "1"]
+SIM = ["--port", "sim"]
+
+
+def _inputs(folder: Path) -> dict:
+    """Bad input files, written outside the working folder."""
+    folder.mkdir(parents=True, exist_ok=True)
+    bench = (ROOT / "benchmarks" / "configs" / "smoke.yaml").read_text()
+    (folder / "huge.yaml").write_text(bench.replace("repeats: 1", "repeats: 100000000"))
+    (folder / "notjson.json").write_text("{not json")
+    data = json.loads(Path(PLAN).read_text())
+    data["path"][1][1] = float("nan")
+    (folder / "nanplan.json").write_text(json.dumps(data))
+    (folder / "nancal.json").write_text(
+        '{"schema": "tentacle.calibration/1", "offsets_rad": [0, NaN, 0, 0, 0, 0], "servo_ids": [1, 2, 3, 4, 5, 6]}')
+    return {k: str(folder / k) for k in ("huge.yaml", "notjson.json", "nanplan.json", "nancal.json")}
+
+
+# (argv, words that the one line must contain); "{name}" is replaced by an input file.
+CASES = [
+    ([], "required"),
+    (["fly"], "invalid choice"),
+    # ik / urdf
+    (["ik", "1e300", "0", "0", "0", "0", "1"], "position must lie within"),
+    (["ik", "0.1", "0", "0", "0", "0", "0"], "direction must be non-zero"),
+    (["ik", "x", *POSE[1:]], "argument x"),
+    (["ik", *POSE, "--lengths", *["0.05"] * 6, "-1"], "argument --lengths"),
+    (["ik", *POSE, "--limits-deg", *["90"] * 5, "200"], "argument --limits-deg"),
+    (["urdf", "--name", "a b<"], "argument --name"),
+    # plan
+    (["plan", SCENE, "--target", "nope"], "--target: scene 'shelf-01' has no target 'nope'"),
+    (["plan", SCENE, "--target", TARGET, "--time", "-1"], "argument --time"),
+    (["plan", SCENE, "--target", TARGET, "--time", "1e9"], "argument --time"),
+    (["plan", SCENE, "--target", TARGET, "--planner", "Nope"], "--planner: unknown planner"),
+    (["plan", SCENE, "--target", TARGET, "--strategy", "best"], "--strategy: unknown strategy"),
+    (["plan", SCENE, "--target", TARGET, "--png", "nodir/p.png"], "argument --png"),
+    (["plan", SCENE, "--target", TARGET, "--out", "p.txt"], "argument --out"),
+    (["plan", SCENE, "--target", TARGET, "--param", "range"], "--param wants NAME=VALUE"),
+    (["plan", SCENE, "--target", TARGET, "--seed", "-3"], "argument --seed"),
+    (["plan", SCENE, "--target", TARGET, "--model", "voxels"], "argument --model"),
+    (["plan", "missing.yaml", "--target", TARGET], "missing.yaml"),
+    (["plan", SCENE, "--pose", "0.1", "0", "1.1", "0", "0", "inf"], "argument --pose"),
+    # execute
+    (["execute", PLAN, *SIM, "--rate", "1e8"], "argument --rate"),
+    (["execute", PLAN, *SIM, "--rate", "0"], "argument --rate"),
+    (["execute", PLAN, *SIM, "--read-rate", "-1"], "argument --read-rate"),
+    (["execute", PLAN, *SIM, "--ids", "1,2,3"], "argument --ids"),
+    (["execute", PLAN, *SIM, "--baud", "12"], "argument --baud"),
+    (["execute", PLAN, *SIM, "--sim-start", "1,2"], "argument --sim-start"),
+    (["execute", PLAN, "--port", "/dev/ttyUSB9", "--sim-start", "0,0,0,0,0,0"], "--sim-start needs --port sim"),
+    (["execute", "no-such.json", *SIM], "no-such.json"),
+    (["execute", "{notjson.json}", *SIM], "notjson.json"),
+    (["execute", "{nanplan.json}", *SIM, "--no-scene-check"], "NaN is not a number"),
+    (["execute", PLAN, *SIM], "names no scene"),
+    (["execute", PLAN, "--port", "/dev/ttyUSB9", "--no-scene-check"], "tentacle calibrate --port /dev/ttyUSB9"),
+    (["execute", PLAN, *SIM, "--no-scene-check", "--calibration", "{nancal.json}"],
+     "offsets_rad must be 6 finite values (radians), got [0, nan, 0, 0, 0, 0]"),
+    (["execute", PLAN, *SIM, "--no-scene-check", "--mode", "blended"], "--mode blended"),
+    # calibrate / servo
+    (["calibrate", *SIM, "--output", "nodir/c.json"], "argument --output"),
+    (["calibrate", *SIM, "--output", "c.txt"], "argument --output"),
+    (["servo", "ping", *SIM, "--protocol", "3"], "argument --protocol"),
+    (["servo", "spin", *SIM], "argument action"),
+    # scene
+    (["scene", "generate", "forest", "-o", "s.yaml"], "unknown scene family 'forest'"),
+    (["scene", "generate", "shelf", "-o", "s.txt"], "argument -o/--out"),
+    (["scene", "generate", "shelf", "-o", "s.yaml", "--png", "nodir/x.png"], "argument --png"),
+    (["scene", "generate", "shelf", "-o", "s.yaml", "--targets", "0"], "argument --targets"),
+    (["scene", "generate", "shelf", "-o", "s.yaml", "--seed", "x"], "argument --seed"),
+    (["scene", "show", SCENE, "-o", "x.jpg"], "argument -o/--out"),
+    (["scene", "check", "missing.yaml"], "missing.yaml"),
+    # carve
+    (["carve", "--out", "links", "--step-deg", "0.001"], "argument --step-deg"),
+    (["carve", "--out", "links", "--half-width-mm", "0"], "argument --half-width-mm"),
+    (["carve", "--out", "nodir/sub/links"], "argument --out"),
+    # view / render
+    (["view", SCENE, "--port", "70000"], "argument --port"),
+    (["view", "missing.yaml"], "missing.yaml"),
+    (["render", SCENE, "-o", "x.txt"], "argument -o/--out"),
+    (["render", SCENE, "-o", "x.png", "--size", "1x1"], "argument --size"),
+    (["render", SCENE, "-o", "x.png", "--view", "front"], "argument --view"),
+    (["render", SCENE, "-o", "x.png", "--target", "nope"], "nope"),
+    # track
+    (["track", SCENE, "--target", "nope"], "--target: scene 'shelf-01' has no target 'nope'"),
+    (["track", SCENE, "--target", TARGET, "--duration", "1e7"], "argument --duration"),
+    (["track", SCENE, "--target", TARGET, "--rate", "1e7"], "argument --rate"),
+    (["track", SCENE, "--target", TARGET, "--duration", "3600", "--rate", "1000"], "--duration 3600 s"),
+    (["track", SCENE, "--target", TARGET, "--motion", "missing.csv"], "missing.csv"),
+    (["track", SCENE, "--target", TARGET, "--view", "0"], "argument --view"),
+    (["track", SCENE, "--target", TARGET, "--out", "t.txt"], "argument --out"),
+    (["track", SCENE, "--target", TARGET, "--png", "nodir/t.png"], "argument --png"),
+    # bench
+    (["bench", "{huge.yaml}", "-o", "b"], "repeats: must be at most 10000"),
+    (["bench", "{huge.yaml}", "-o", "b", "--repeats", "100000000"], "argument --repeats"),
+    (["bench", "{huge.yaml}", "-o", "b", "--time-limit", "0"], "argument --time-limit"),
+    (["bench", "{huge.yaml}", "-o", "b", "-j", "0"], "argument -j/--workers"),
+    (["bench", "missing.yaml", "-o", "b"], "missing.yaml"),
+]
+
+
+def _id(case) -> str:
+    argv, _ = case
+    return " ".join(a if "/" not in a else Path(a).name for a in argv)[:60] or "no-args"
+
+
+@pytest.mark.parametrize("argv, words", CASES, ids=[_id(c) for c in CASES])
+def test_bad_input_gets_one_line_and_exit_1(argv, words, tmp_path, monkeypatch, capsys):
+    files = _inputs(tmp_path / "inputs")
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    monkeypatch.setenv("TENTACLE_CALIBRATION", str(tmp_path / "inputs" / "no-calibration.json"))
+    argv = [files[a[1:-1]] if a.startswith("{") else a for a in argv]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert rc == 1, err
+    assert "Traceback" not in err and "bug" not in err
+    assert len(lines) == 1, err
+    assert words in lines[0]
+    assert list(work.rglob("*")) == [], "a failed command left a file"
