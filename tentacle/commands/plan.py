@@ -88,7 +88,7 @@ def _write(result, scene, out, png, args) -> None:
 
     import planner
     from core.files import atomic_path
-    from planner.render import render_plan
+    from tentacle.pictures import render_plan
 
     with contextlib.ExitStack() as stack:
         if png:

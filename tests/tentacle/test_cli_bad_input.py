@@ -111,9 +111,10 @@ CASES = [
     (["track", SCENE, "--target", TARGET, "--png", "nodir/t.png"], "argument --png"),
     # bench
     (["bench", "{huge.yaml}", "-o", "b"], "repeats: must be at most 10000"),
-    (["bench", "{huge.yaml}", "-o", "b", "--repeats", "100000000"], "argument --repeats"),
-    (["bench", "{huge.yaml}", "-o", "b", "--time-limit", "0"], "argument --time-limit"),
-    (["bench", "{huge.yaml}", "-o", "b", "-j", "0"], "argument -j/--workers"),
+    (["bench", "{huge.yaml}", "-o", "b", "--repeats", "100000000"], "--repeats must be in 1..10000"),
+    (["bench", "{huge.yaml}", "-o", "b", "--time-limit", "0"], "--time-limit must be in (0, 3600] s"),
+    (["bench", "{huge.yaml}", "-o", "b", "-j", "0"], "--workers must be in 1..256"),
+    (["bench", "{huge.yaml}", "-o", "nodir/b"], "parent folder does not exist"),
     (["bench", "missing.yaml", "-o", "b"], "missing.yaml"),
 ]
 
