@@ -34,7 +34,7 @@ from driver.control_table import (
     to_signed,
     to_unsigned,
 )
-from driver.errors import DriverError
+from driver.errors import DriverError, DriverInputError
 
 log = logging.getLogger(__name__)
 
@@ -110,13 +110,13 @@ class ServoBusConfig:
 
     def __post_init__(self):
         if self.protocol not in (1, 2):
-            raise ValueError(f"protocol must be 1 or 2, got {self.protocol!r}")
+            raise DriverInputError(f"protocol must be 1 or 2, got {self.protocol!r}")
         ids = tuple(int(i) for i in self.ids)
         if len(ids) != 6 or len(set(ids)) != 6 or not all(0 <= i <= 252 for i in ids):
-            raise ValueError(f"ids must be 6 distinct servo ids in 0..252, got {self.ids}")
+            raise DriverInputError(f"ids must be 6 distinct servo ids in 0..252, got {self.ids}")
         object.__setattr__(self, "ids", ids)
         if self.retries < 1:
-            raise ValueError("retries must be at least 1")
+            raise DriverInputError("retries must be at least 1")
 
 
 def describe_error(protocol: int, error: int, hardware_status: int = 0) -> list[str]:
@@ -371,7 +371,7 @@ class ServoBus:
         self._need_port()
         T = np.asarray(ticks)
         if T.shape != (6,):
-            raise ValueError(f"ticks must have shape (6,), got {T.shape}")
+            raise DriverInputError(f"ticks must have shape (6,), got {T.shape}")
         lo, hi = self.tick_range
         for i, t in zip(self.config.ids, T):
             if not lo <= int(t) <= hi:

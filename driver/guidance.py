@@ -24,6 +24,7 @@ from typing import Iterator
 import numpy as np
 
 import ik
+from driver.errors import DriverInputError
 
 log = logging.getLogger(__name__)
 
@@ -55,11 +56,11 @@ class GuidanceSettings:
 
     def __post_init__(self):
         if not (self.max_distance_m > self.first_step_m > 0.0):
-            raise ValueError("need max_distance_m > first_step_m > 0")
+            raise DriverInputError("need max_distance_m > first_step_m > 0")
         if not self.growth > 1.0:
-            raise ValueError(f"growth must exceed 1, got {self.growth}")
+            raise DriverInputError(f"growth must exceed 1, got {self.growth}")
         if self.bisections < 0 or self.tests_per_cycle < 1:
-            raise ValueError("bisections must be >= 0 and tests_per_cycle >= 1")
+            raise DriverInputError("bisections must be >= 0 and tests_per_cycle >= 1")
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from driver.errors import DriverError
+from driver.errors import DriverError, DriverInputError
 
 log = logging.getLogger(__name__)
 
@@ -56,15 +56,15 @@ class BaseMotion:
         p = np.asarray(self.positions_m, dtype=float)
         q = np.asarray(self.quaternions, dtype=float)
         if t.ndim != 1 or t.shape[0] < 2:
-            raise ValueError(f"times_s must have shape (N,) with N >= 2, got {t.shape}")
+            raise DriverInputError(f"times_s must have shape (N,) with N >= 2, got {t.shape}")
         if p.shape != (t.shape[0], 3):
-            raise ValueError(f"positions_m must have shape {(t.shape[0], 3)}, got {p.shape}")
+            raise DriverInputError(f"positions_m must have shape {(t.shape[0], 3)}, got {p.shape}")
         if q.shape != (t.shape[0], 4):
-            raise ValueError(f"quaternions must have shape {(t.shape[0], 4)}, got {q.shape}")
+            raise DriverInputError(f"quaternions must have shape {(t.shape[0], 4)}, got {q.shape}")
         if not (np.all(np.isfinite(t)) and np.all(np.isfinite(p)) and np.all(np.isfinite(q))):
-            raise ValueError("base motion samples must be finite")
+            raise DriverInputError("base motion samples must be finite")
         if np.any(np.diff(t) <= 0.0):
-            raise ValueError("times_s must be strictly increasing")
+            raise DriverInputError("times_s must be strictly increasing")
         q = q / np.linalg.norm(q, axis=1, keepdims=True)
         # Same hemisphere as the previous sample, so interpolation takes the short way.
         for k in range(1, q.shape[0]):
@@ -209,13 +209,13 @@ class HandMotionSettings:
         for name in ("drift_m", "drift_rad", "tremor_m", "tremor_rad", "moves_per_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0.0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v!r}")
+                raise DriverInputError(f"{name} must be finite and >= 0, got {v!r}")
         for name in ("tremor_band_hz", "move_m", "move_duration_s"):
             lo, hi = getattr(self, name)
             if not (0.0 <= lo <= hi and math.isfinite(hi)):
-                raise ValueError(f"{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
+                raise DriverInputError(f"{name} must be (low, high) with 0 <= low <= high, got {(lo, hi)}")
         if self.move_duration_s[0] <= 0.0:
-            raise ValueError("move_duration_s must be positive")
+            raise DriverInputError("move_duration_s must be positive")
 
 
 def _band_noise(rng: np.random.Generator, t: np.ndarray, band_hz, rms: float, n: int) -> np.ndarray:
@@ -253,11 +253,11 @@ def synthetic_hand_motion(T_world_base_nominal, duration_s: float, rng: np.rando
     settings = settings or HandMotionSettings()
     T0 = np.asarray(T_world_base_nominal, dtype=float)
     if T0.shape != (4, 4):
-        raise ValueError(f"T_world_base_nominal must have shape (4, 4), got {T0.shape}")
+        raise DriverInputError(f"T_world_base_nominal must have shape (4, 4), got {T0.shape}")
     if not (math.isfinite(duration_s) and duration_s > 0.0):
-        raise ValueError(f"duration_s must be positive, got {duration_s!r}")
+        raise DriverInputError(f"duration_s must be positive, got {duration_s!r}")
     if not isinstance(rng, np.random.Generator):
-        raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+        raise DriverInputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
     s = settings
     n = int(math.ceil(duration_s * SYNTHETIC_RATE_HZ)) + 1
     t = np.arange(n) / SYNTHETIC_RATE_HZ

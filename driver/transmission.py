@@ -11,6 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from driver.errors import DriverInputError
+
 TICKS_PER_REV = 4096
 TICK_ZERO = 2048
 RAD_PER_TICK = 2.0 * np.pi / TICKS_PER_REV
@@ -22,7 +24,7 @@ def _as_batch(x, name: str) -> tuple[np.ndarray, bool]:
         return arr[None, :], True
     if arr.ndim == 2 and arr.shape[1] == 6:
         return arr, False
-    raise ValueError(f"{name} must have shape (6,) or (N, 6), got {arr.shape}")
+    raise DriverInputError(f"{name} must have shape (6,) or (N, 6), got {arr.shape}")
 
 
 def ticks_from_angle(phi) -> np.ndarray:
@@ -68,11 +70,11 @@ def coupling_from_pulleys(ratios=None, signs=None) -> np.ndarray:
     if s.shape == (6,):
         s = np.broadcast_to(s, (6, 6))
     if r.shape != (6, 6) or s.shape != (6, 6):
-        raise ValueError(f"ratios and signs must have shape (6,) or (6, 6), got {r.shape} and {s.shape}")
+        raise DriverInputError(f"ratios and signs must have shape (6,) or (6, 6), got {r.shape} and {s.shape}")
     if not np.all(np.isfinite(r)) or np.any(r[np.tril_indices(6)] <= 0.0):
-        raise ValueError("pulley ratios must be finite and positive")
+        raise DriverInputError("pulley ratios must be finite and positive")
     if not np.all(np.isin(s, (-1.0, 1.0))):
-        raise ValueError("pulley signs must be +1 or -1")
+        raise DriverInputError("pulley signs must be +1 or -1")
     return np.tril(r * s)
 
 
@@ -98,13 +100,13 @@ class Transmission:
         C = np.asarray(self.coupling, dtype=float)
         off = np.asarray(self.offset_rad, dtype=float)
         if C.shape != (6, 6):
-            raise ValueError(f"coupling must have shape (6, 6), got {C.shape}")
+            raise DriverInputError(f"coupling must have shape (6, 6), got {C.shape}")
         if not np.allclose(C, np.tril(C), atol=0.0):
-            raise ValueError("coupling must be lower triangular (a tendon crosses only the joints before it)")
+            raise DriverInputError("coupling must be lower triangular (a tendon crosses only the joints before it)")
         if not np.all(np.isfinite(C)) or np.any(np.diag(C) == 0.0):
-            raise ValueError("coupling must be finite with a nonzero diagonal")
+            raise DriverInputError("coupling must be finite with a nonzero diagonal")
         if off.shape != (6,) or not np.all(np.isfinite(off)):
-            raise ValueError(f"offset_rad must be 6 finite values, got shape {off.shape}")
+            raise DriverInputError(f"offset_rad must be 6 finite values, got shape {off.shape}")
         object.__setattr__(self, "coupling", tuple(tuple(float(v) for v in row) for row in C))
         object.__setattr__(self, "offset_rad", tuple(float(v) for v in off))
 
@@ -176,7 +178,7 @@ class Transmission:
         """
         B = np.asarray(motor_bound, dtype=float)
         if B.shape != (6,) or np.any(B <= 0.0):
-            raise ValueError(f"motor_bound must be 6 positive values, got {B!r}")
+            raise DriverInputError(f"motor_bound must be 6 positive values, got {B!r}")
         A = np.abs(self.C)
         share = B / A.sum(axis=1)  # (6,) per motor
         out = np.empty(6)

@@ -55,6 +55,9 @@ def test_every_family_executes_on_the_simulated_bus(tmp_path, capsys, family):
     assert "simulated arm at the plan's start" in out and "approach move" not in out
     final = np.array(out.split("final error (deg):")[1].split(), dtype=float)
     assert np.all(final < 0.5)
+    # Not a TTY: a plain progress line a second of motion, and one at the end.
+    ts = [float(line.split()[2].split("/")[0]) for line in out.splitlines() if line.startswith("trajectory t")]
+    assert len(ts) >= 3 and all(b - a >= 1.0 - 1e-6 for a, b in zip(ts[:-2], ts[1:-1]))
 
 
 def _colliding_copy(plan_file, tmp_path):
