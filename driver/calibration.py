@@ -101,8 +101,7 @@ class Calibration:
         if not path.exists():
             raise DriverError(
                 f"no calibration file at {path}: hold the arm at its zero pose and run "
-                f"`tentacle calibrate --port {port or 'PORT'}` (or pass --calibration FILE, "
-                "or --uncalibrated)",
+                f"`tentacle calibrate --port {port or 'PORT'}` (or pass --calibration FILE)",
                 fault="not_calibrated",
             )
         try:

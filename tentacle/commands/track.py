@@ -179,21 +179,36 @@ def _live_view(args, motion, show):
 
 
 def _track(args, scene, target, motion, kwargs):
-    """Run the loop in simulated time, or on the servos (a real or simulated bus)."""
+    """Run the loop in simulated time, or on the servos (a real or simulated bus).
+
+    Returns None when a fault stopped it (said in one line); a port or calibration file that
+    cannot be used is bad input and raised before the loop starts.
+    """
     from driver import Calibration, default_calibration_path, power_up_calibration, track
 
     if args.port is None:
-        return track(scene, target, motion, **kwargs)
+        return _unless_stopped(track, scene, target, motion, **kwargs)
     from tentacle.commands.servo import open_bus
 
+    calibration = None
+    if args.calibration or args.port != "sim":
+        calibration = Calibration.load(args.calibration or default_calibration_path(), port=args.port)
     with open_bus(args) as (bus, sim):
         bus.connect()
-        if args.calibration or sim is None:
-            calibration = Calibration.load(args.calibration or default_calibration_path(), port=args.port)
-        else:
+        if calibration is None:
             calibration = power_up_calibration(sim.config)
             print("simulated arm at its zero pose, calibrated")
-        return track(scene, target, motion, bus=bus, calibration=calibration, **kwargs)
+        return _unless_stopped(track, scene, target, motion, bus=bus, calibration=calibration, **kwargs)
+
+
+def _unless_stopped(track, *args, **kwargs):
+    from driver import DriverError
+
+    try:
+        return track(*args, **kwargs)
+    except DriverError as exc:
+        print(f"tentacle track: stopped: {exc}")
+        return None
 
 
 def _summary(result) -> None:
@@ -236,7 +251,7 @@ def _write_outputs(result, args) -> None:
 
 def run(args) -> int:
     import env
-    from driver import DriverError, TrackSettings
+    from driver import TrackSettings
 
     scene = env.Scene.load(args.scene)
     target = _target(scene, args.target)
@@ -247,12 +262,11 @@ def run(args) -> int:
                   settings=TrackSettings(check_collisions=not args.no_collisions))
     try:
         result = _track(args, scene, target, motion, kwargs)
-    except DriverError as exc:
-        print(f"tentacle track: stopped: {exc}")
-        return 2
     finally:
         if live is not None:
             live.close()
+    if result is None:
+        return 2
     _summary(result)
     _write_outputs(result, args)
     return 0 if result.status == "completed" else 130

@@ -109,6 +109,10 @@ CASES = [
     (["track", SCENE, "--target", TARGET, "--view", "0"], "argument --view"),
     (["track", SCENE, "--target", TARGET, "--out", "t.txt"], "argument --out"),
     (["track", SCENE, "--target", TARGET, "--png", "nodir/t.png"], "argument --png"),
+    (["track", SCENE, "--target", TARGET, "--port", "/dev/ttyUSB9"], "tentacle calibrate --port /dev/ttyUSB9"),
+    (["track", SCENE, "--target", TARGET, "--port", "/dev/ttyNOPE", "--calibration", "{nancal.json}"],
+     "offsets_rad must be 6 finite values"),
+    (["servo", "ping", "--port", "/dev/ttyNOPE"], "cannot open port /dev/ttyNOPE"),
     # bench
     (["bench", "{huge.yaml}", "-o", "b"], "repeats: must be at most 10000"),
     (["bench", "{huge.yaml}", "-o", "b", "--repeats", "100000000"], "--repeats must be in 1..10000"),
