@@ -45,4 +45,4 @@ def test_track_command_with_view_runs_and_rejects_a_bad_port(capsys):
     out = capsys.readouterr().out
     assert f"live view at http://127.0.0.1:{port}" in out and "tracked 0.30 s" in out
     assert main(["track", str(SCENE), "--target", "t1", "--view", "0"]) == 1
-    assert "--view must be a port" in capsys.readouterr().err
+    assert "argument --view: must be an integer in [1, 65535], got 0" in capsys.readouterr().err
