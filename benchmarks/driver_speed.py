@@ -144,8 +144,9 @@ def _stream_once(sim, protocol, rate, rep, P, limits, space) -> dict:
         cal = calibrate(bus)
         traj = time_parameterize(P, limits, "exact", rate_hz=rate, space=space)
         t0 = time.perf_counter()
-        res = execute(traj, bus, cal, settings=ExecuteSettings(read_rate_hz=min(25.0, rate)),
-                      is_valid_many=always_valid)
+        # An empty bench, no scene: the stream is measured, the scene re-check is off.
+        res = execute(traj, bus, cal, settings=ExecuteSettings(read_rate_hz=min(25.0, rate),
+                                                               require_scene_check=False))
         wall = time.perf_counter() - t0
     peak = np.max(np.abs(traj.samples()[2]), axis=0)  # each joint's top speed, rad/s
     moving = peak > 1e-3
