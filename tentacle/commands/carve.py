@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from tentacle.commands.args import CommandInputError, number, output_folder
 
-# The carving step's lower bound: the sweep of each joint is cut into range/step hulls, and
-# below half a degree the hull union takes minutes for no visible change (the carved surface
-# lies at most the arc bulge, r (1 - cos(step/2)), 2 um at 0.5 deg, outside the exact sweep).
+# The carving step's lower bound: the sweep of each joint is cut into range/step hulls, so the
+# work grows as 1/step (14 s at 0.5 deg under a load of 4.5; 0.001 deg would take hours) for no
+# visible change (the carved surface lies at most the arc bulge, r (1 - cos(step/2)), 2 um at
+# 0.5 deg, outside the exact sweep).
 STEP_DEG_RANGE = (0.5, 45.0)
 HALF_WIDTH_MM_RANGE = (1.0, 20.0)
 
