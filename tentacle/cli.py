@@ -3,24 +3,26 @@
 Each command module defines ``register(subparsers)``, which adds its parser and sets
 ``func`` to a callable taking the parsed arguments and returning an exit code. Heavy
 imports live inside those callables so ``tentacle ik`` does not pay for OMPL.
-Exit codes: 0 success, 1 bad input, 2 the request was valid but not achieved.
+
+Exit codes (``core.cli``): 0 success; 1 bad input (a bad argument, file or value: one line
+on stderr, argparse's usage errors included); 2 the request was valid but not achieved (not
+solved, stopped by a fault); 3 an internal error (a bug: the traceback is shown); 130
+interrupted.
 """
 
 from __future__ import annotations
 
-import argparse
 import importlib
-import logging
 import sys
 
-from ik.errors import TentacleError
+from core.cli import ArgumentParser, run_command
 
 # Sub-command modules, in the order `tentacle --help` lists them.
 COMMANDS = ["ik", "urdf", "plan", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench"]
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+def build_parser() -> ArgumentParser:
+    parser = ArgumentParser(
         prog="tentacle",
         description="Motion planning toolkit for the handheld 6-DoF tendon-driven arm.",
     )
@@ -34,19 +36,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
     try:
-        return int(args.func(args) or 0)
-    except (ValueError, TentacleError, OSError) as exc:
-        print(f"tentacle {args.command}: error: {exc}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"tentacle {args.command}: interrupted", file=sys.stderr)
-        return 130
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (1, see core.cli.ArgumentParser)
+        return int(exc.code or 0)
+    return run_command(f"tentacle {args.command}", args.func, args, verbose=args.verbose)
 
 
 if __name__ == "__main__":

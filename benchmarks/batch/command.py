@@ -5,6 +5,10 @@ from __future__ import annotations
 
 import sys
 
+# Sane upper bounds of the options (the config's own are in benchmarks.batch.config).
+MAX_TIME_LIMIT_S = 3600.0
+MAX_WORKERS = 256
+
 DESCRIPTION = (
     "Run every (scene, target, planner, strategy, repeat) of a benchmark "
     "config on a local process pool or a Dask cluster. Finished runs are appended to "
@@ -33,23 +37,36 @@ def add_arguments(p) -> None:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
+def _check_arguments(args) -> None:
+    """Every option in range before the config is read or anything runs."""
+    import math
+    from pathlib import Path
+
+    from benchmarks.batch.config import MAX_REPEATS, ConfigError
+
+    if args.time_limit is not None and not (math.isfinite(args.time_limit) and 0 < args.time_limit <= MAX_TIME_LIMIT_S):
+        raise ConfigError(f"--time-limit must be in (0, {MAX_TIME_LIMIT_S:g}] s, got {args.time_limit}")
+    for name, hi in (("repeats", MAX_REPEATS), ("seeds", MAX_REPEATS), ("workers", MAX_WORKERS)):
+        v = getattr(args, name)
+        if v is not None and not 1 <= v <= hi:
+            raise ConfigError(f"--{name} must be in 1..{hi}, got {v}")
+    if args.out is not None:
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise ConfigError(f"--out {args.out!r} exists and is not a folder")
+        if not out.exists() and not out.resolve().parent.is_dir():
+            raise ConfigError(f"--out {args.out!r}: its parent folder does not exist")
+
+
 def _overridden(config, args):
     import dataclasses
 
-    from benchmarks.batch.config import ConfigError
-
     changes = {}
     if args.time_limit is not None:
-        if not args.time_limit > 0:
-            raise ConfigError(f"--time-limit must be positive, got {args.time_limit}")
         changes["time_limit_s"] = float(args.time_limit)
     if args.repeats is not None:
-        if args.repeats < 1:
-            raise ConfigError(f"--repeats must be at least 1, got {args.repeats}")
         changes["repeats"] = args.repeats
     if args.seeds is not None:
-        if args.seeds < 1:
-            raise ConfigError(f"--seeds must be at least 1, got {args.seeds}")
         keep = {}
         for s in config.scenes:
             keep.setdefault(s.family, [])
@@ -64,6 +81,7 @@ def run(args) -> int:
 
     from benchmarks.batch import load_config, run_batch
 
+    _check_arguments(args)
     config = _overridden(load_config(args.config), args)
     out = Path(args.out or config.output or f"bench-{config.name}")
     if args.report_only:
@@ -115,12 +133,13 @@ def run(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.batch``: the same command line and exit codes as ``tentacle bench``."""
-    import argparse
+    from core.cli import ArgumentParser, run_command
 
-    from core.cli import run_command
-
-    p = argparse.ArgumentParser(prog="python -m benchmarks.batch", description=DESCRIPTION)
+    p = ArgumentParser(prog="python -m benchmarks.batch", description=DESCRIPTION)
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     add_arguments(p)
-    args = p.parse_args(argv)
+    try:
+        args = p.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (1)
+        return int(exc.code or 0)
     return run_command(p.prog, run, args, verbose=args.verbose)

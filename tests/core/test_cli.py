@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-from core.cli import run_command
+from core.cli import ArgumentParser, run_command
 from core.errors import TentacleError
 
 
-@pytest.mark.parametrize("exc, code", [(ValueError("bad value"), 1), (TentacleError("bad file"), 1),
-                                       (OSError("no disk"), 1), (KeyboardInterrupt(), 130)])
+@pytest.mark.parametrize("exc, code", [(TentacleError("bad\nfile"), 1), (OSError("no disk"), 1),
+                                       (KeyboardInterrupt(), 130)])
 def test_errors_become_one_line_and_a_code(exc, code, capsys):
     def func(args):
         raise exc
@@ -24,9 +24,20 @@ def test_return_codes_pass_through():
     assert run_command("prog", lambda a: 2, None) == 2
 
 
-def test_other_errors_are_not_swallowed():
+@pytest.mark.parametrize("exc", [ZeroDivisionError(), ValueError("not a TentacleError")])
+def test_other_errors_are_bugs_shown_with_their_traceback(exc, capsys):
     def func(args):
-        raise ZeroDivisionError
+        raise exc
 
-    with pytest.raises(ZeroDivisionError):
-        run_command("prog", func, None)
+    assert run_command("prog", func, None) == 3
+    err = capsys.readouterr().err
+    assert "Traceback" in err and type(exc).__name__ in err and "this is a bug" in err
+
+
+def test_usage_errors_are_one_line_and_exit_1(capsys):
+    p = ArgumentParser(prog="prog")
+    p.add_argument("--n", type=int)
+    with pytest.raises(SystemExit) as exc:
+        p.parse_args(["--n", "x"])
+    assert exc.value.code == 1
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
