@@ -11,11 +11,17 @@ the yaw is taken as the azimuth of the target, matching the tip plane used by th
 * level 2: the position is not reachable: q = (q1, 0, 0, q4, 0, 0) with q1, q4 within
   limits minimising the distance from the tip to the target (closed form).
 
-Searches are scans at ``SCAN_STEP_RAD`` followed by bisection of the boundary to
-``BOUNDARY_TOL_RAD``, so a reachable interval narrower than the scan step can be missed;
-level 3 refines coarse candidates by a pattern search along the reachable boundary.
-All the searches call the exact level-5 test (``kernel.solve_pose`` with
-``first_only``): every degraded answer is a pose the analytic IK reaches.
+Two methods, chosen by ``method=``:
+
+* ``"events"`` (default): ``ik.degrade_search`` over the exact fibres of ``ik.sweep``.
+  Every edge of a reachable yaw or pitch interval is a closed-form boundary event, so no
+  interval is missed however narrow; only J4's place along l3 is sampled and refined.
+* ``"scan"`` (the previous search, kept to measure against): scans at ``SCAN_STEP_RAD``
+  followed by bisection of the boundary to ``BOUNDARY_TOL_RAD``, so a reachable interval
+  narrower than the scan step can be missed; level 3 refines coarse candidates by a
+  pattern search along the reachable boundary.
+
+Every degraded answer passes the exact level-5 test (``kernel.solve_pose``).
 """
 
 from __future__ import annotations
@@ -25,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik import kernel
+from ik import degrade_search, kernel
 
 SCAN_STEP_RAD = math.radians(0.5)
 BOUNDARY_TOL_RAD = 1e-10
@@ -275,11 +281,43 @@ def direction_from(yaw: float, pitch: float) -> np.ndarray:
     return np.array(_dir(yaw, pitch))
 
 
-def level4(L, M, p, d) -> np.ndarray | None:
-    """The level-4 direction, or None when neither yaw nor pitch can be kept."""
+METHODS = ("events", "scan")
+
+
+def _check_method(method: str) -> None:
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def _direction_of(alpha: float, phi: float) -> np.ndarray:
+    """Unit direction (3,) of l3 azimuth alpha and tip-plane angle phi (ik.sweep)."""
+    c = math.cos(phi)
+    return np.array([c * math.cos(alpha), c * math.sin(alpha), math.sin(phi)])
+
+
+def level4(L, M, p, d, method: str = "events") -> np.ndarray | None:
+    """The level-4 direction, or None when neither yaw nor pitch can be kept.
+
+    L, M : (7,), (6,) normalised lengths and limits; p : (3,) normalised position;
+    d : (3,) unit requested direction.
+    """
+    _check_method(method)
     if not position_possible(L, p[0], p[1], p[2]):
         return None
     yaw, pitch = yaw_pitch(p, d)
+    if method == "scan":
+        return _level4_scan(L, M, p, yaw, pitch)
+    n, k = degrade_search.SAMPLES, degrade_search.REFINE
+    ok_y, change_y, ay, fy = degrade_search.keep_yaw(L, M, p[0], p[1], p[2], yaw, pitch, n, k)
+    ok_p, change_p, ap, fp = degrade_search.keep_pitch(L, M, p[0], p[1], p[2], yaw, pitch, n, k)
+    if not (ok_y or ok_p):
+        return None
+    if change_y <= change_p:
+        return _direction_of(ay, fy)
+    return _direction_of(ap, fp)
+
+
+def _level4_scan(L, M, p, yaw, pitch) -> np.ndarray | None:
     ok_y, pitch_y = scan_keep_yaw(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD, math.pi)
     change_y = abs(pitch_y - pitch) if ok_y else math.inf
     ok_p, yaw_p = scan_keep_pitch(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD,
@@ -292,10 +330,25 @@ def level4(L, M, p, d) -> np.ndarray | None:
     return direction_from(yaw_p, pitch)
 
 
-def level3(L, M, p, d, warm: np.ndarray | None = None) -> np.ndarray | None:
-    """The reachable direction nearest d, or None when no direction reaches p."""
+def level3(L, M, p, d, warm: np.ndarray | None = None, method: str = "events",
+           s_warm: float | None = None) -> np.ndarray | None:
+    """The reachable direction nearest d, or None when no direction reaches p.
+
+    warm : (3,) the previous answer's direction (the scan's seed); s_warm : J4's place
+    in the previous answer (normalised; the events method refines around it).
+    """
+    _check_method(method)
     if not position_possible(L, p[0], p[1], p[2]):
         return None
+    if method == "events":
+        ok, _, alpha, phi = degrade_search.nearest_direction(
+            L, M, p[0], p[1], p[2], d[0], d[1], d[2], 0.0 if s_warm is None else s_warm,
+            s_warm is not None, 2 * degrade_search.SAMPLES, degrade_search.REFINE)
+        return _direction_of(alpha, phi) if ok else None
+    return _level3_scan(L, M, p, d, warm)
+
+
+def _level3_scan(L, M, p, d, warm) -> np.ndarray | None:
     candidates = []
     if warm is not None and reachable(L, M, p[0], p[1], p[2], warm[0], warm[1], warm[2]):
         candidates.append(np.asarray(warm, dtype=float))

@@ -14,7 +14,7 @@ from pathlib import Path
 
 log = logging.getLogger(__name__)
 
-JIT_MODULES = ("poly", "planar", "kernel", "degrade")
+JIT_MODULES = ("poly", "planar", "kernel", "sweep", "degrade_search", "degrade")
 
 
 def refresh() -> None:

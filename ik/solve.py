@@ -34,6 +34,12 @@ def _params(lengths: tuple, limits: tuple) -> tuple[np.ndarray, np.ndarray, floa
     return L, M, scale
 
 
+def kernel_params(arm: Arm) -> tuple[np.ndarray, np.ndarray, float]:
+    """What the compiled kernels take for ``arm``: (L (7,) lengths / scale, M (6,) limits
+    in radians, scale in metres), read-only and cached."""
+    return _params(arm.lengths, arm.limits)
+
+
 def _check_pose(position, direction) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(position, dtype=float)
     d = np.asarray(direction, dtype=float)
@@ -102,7 +108,7 @@ def _ranges_of(L, M, p_n, d):
 
 
 def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
-          warm_start: IKResult | None = None) -> IKResult:
+          warm_start: IKResult | None = None, degrade_method: str = "events") -> IKResult:
     """All IK solutions of a 5-DoF pose, degrading gracefully when it is out of reach.
 
     Parameters
@@ -117,8 +123,11 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
         any allowed level the result has level 0 and no solution (``degrade_to=5`` is a
         plain reachability test).
     warm_start : IKResult, optional
-        The previous cycle's result (a control loop): its achieved direction seeds the
-        level-3 search.
+        The previous cycle's result (a control loop): its achieved direction (``"scan"``)
+        or its joint-4 place (``"events"``) seeds the level-3 search.
+    degrade_method : str
+        ``"events"`` (default, exact edges) or ``"scan"`` (the previous search, kept for
+        comparison); see ``ik.degrade``.
 
     Returns
     -------
@@ -128,6 +137,8 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
         raise ValueError(f"arm must be an ik.Arm, got {type(arm).__name__}")
     if degrade_to not in (2, 3, 4, 5):
         raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {degrade_to!r}")
+    if degrade_method not in degrade.METHODS:
+        raise ValueError(f"degrade_method must be one of {degrade.METHODS}, got {degrade_method!r}")
     p, d = _check_pose(position, direction)
     L, M, scale = _params(arm.lengths, arm.limits)
     p_n = p / scale
@@ -135,17 +146,20 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
     if rows.shape[0] > 0:
         return _result(arm, 5, rows, Q, p_n, d, p, d)
     if degrade_to <= 4:
-        d4 = degrade.level4(L, M, p_n, d)
+        d4 = degrade.level4(L, M, p_n, d, method=degrade_method)
         if d4 is not None:
             rows, Q = _ranges_of(L, M, p_n, d4)
             if rows.shape[0]:
                 return _result(arm, 4, rows, Q, p_n, d4, p, d)
             log.warning("level-4 direction lost its ranges on re-solve; degrading further")
     if degrade_to <= 3:
-        warm = None
+        warm, s_warm = None, None
         if warm_start is not None and warm_start.level in (3, 4, 5):
             warm = np.asarray(warm_start.direction, dtype=float)
-        d3 = degrade.level3(L, M, p_n, d, warm)
+            if warm_start.ranges:
+                r0 = warm_start.ranges[0]
+                s_warm = 0.5 * (r0.s_min + r0.s_max) / scale
+        d3 = degrade.level3(L, M, p_n, d, warm, method=degrade_method, s_warm=s_warm)
         if d3 is not None:
             rows, Q = _ranges_of(L, M, p_n, d3)
             if rows.shape[0]:
