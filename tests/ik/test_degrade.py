@@ -1,4 +1,5 @@
-"""Graceful degradation (paper III-D): each level against its definition."""
+"""Graceful degradation (paper III-D): each level against its definition and against dense
+brute-force references, for the exact-events search (default) and the old scan."""
 
 from __future__ import annotations
 
@@ -6,12 +7,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import ik
 from ik.degrade import direction_from, yaw_pitch
 from tests.helpers import assert_pose_close
 
 ARM = ik.Arm()
+N_PER_LEVEL = 8
 
 
 def reachable(p, d):
@@ -21,12 +25,12 @@ def reachable(p, d):
 def _poses_by_level():
     rng = np.random.default_rng(11)
     found = {4: [], 3: [], 2: []}
-    while min(len(v) for v in found.values()) < 3:
+    while min(len(v) for v in found.values()) < N_PER_LEVEL:
         p = rng.uniform(-0.25, 0.25, 3)
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
         res = ik.solve(ARM, p, d)
-        if res.level in found and len(found[res.level]) < 3:
+        if res.level in found and len(found[res.level]) < N_PER_LEVEL:
             found[res.level].append((p, d, res))
     return found
 
@@ -52,10 +56,10 @@ def _smallest_change(p, yaw, pitch, keep, step):
     return math.inf
 
 
-@pytest.mark.parametrize("i", range(3))
+@pytest.mark.parametrize("i", range(N_PER_LEVEL))
 def test_level4_keeps_yaw_or_pitch_and_changes_the_other_least(i):
     p, d, res = POSES[4][i]
-    assert res.position_error == 0.0
+    assert res.position_error <= 1e-12  # (p / scale * scale rounds)
     assert reachable(p, res.direction)
     assert_pose_close(ARM, res.solutions, p, res.direction)
     yaw, pitch = yaw_pitch(p, d)
@@ -72,14 +76,14 @@ def test_level4_keeps_yaw_or_pitch_and_changes_the_other_least(i):
     assert change >= best - step - 1e-9
 
 
-@pytest.mark.parametrize("i", range(3))
+@pytest.mark.parametrize("i", range(N_PER_LEVEL))
 def test_level3_reaches_the_position_with_the_nearest_direction(i):
     p, d, res = POSES[3][i]
-    assert res.position_error == 0.0
+    assert res.position_error <= 1e-12  # (p / scale * scale rounds)
     assert_pose_close(ARM, res.solutions, p, res.direction)
     yaw, pitch = yaw_pitch(p, d)
     # neither yaw nor pitch alone can be kept (else it would be level 4)
-    step = math.radians(0.5)
+    step = math.radians(0.1)
     assert _smallest_change(p, yaw, pitch, "yaw", step) == math.inf
     assert _smallest_change(p, yaw, pitch, "pitch", step) == math.inf
     # reference optimum: a dense Fibonacci sphere, each reachable point slid toward d
@@ -110,7 +114,7 @@ def test_level3_reaches_the_position_with_the_nearest_direction(i):
     assert res.direction_error <= best + math.radians(0.5)
 
 
-@pytest.mark.parametrize("i", range(3))
+@pytest.mark.parametrize("i", range(N_PER_LEVEL))
 def test_level2_points_at_the_target(i):
     p, d, res = POSES[2][i]
     q = res.solutions[0]
@@ -144,3 +148,137 @@ def test_degrade_to_limits_the_levels():
     res = ik.solve(ARM, p, d, degrade_to=4)
     assert res.level == 0 and res.solutions.shape == (0, 6)
     assert ik.solve(ARM, p, d, degrade_to=3).level == 3
+
+
+# -- poses whose reachable interval is narrower than 0.5 degree ------------------------------
+# The arm straight at azimuth AZ, pulled back by 0.1 um: only directions within about 0.1
+# degree of straight reach that position, so every reachable interval of yaw or pitch is
+# far narrower than the old 0.5-degree scan step.
+
+NARROW_PULLBACK_M = 1e-7
+
+
+def _narrow_position(az):
+    return (ARM.reach_m - NARROW_PULLBACK_M) * np.array([math.cos(az), math.sin(az), 0.0])
+
+
+def _reachable_interval(p, angles, direction_of):
+    ok = np.array([reachable(p, direction_of(a)) for a in angles])
+    assert ok.any() and not ok[0] and not ok[-1]
+    return angles[ok].min(), angles[ok].max()
+
+
+@pytest.mark.parametrize("az", [0.0, 0.4])
+def test_level4_finds_a_pitch_interval_narrower_than_the_scan_step(az):
+    p = _narrow_position(az)
+    fine = np.radians(np.arange(-1.0, 1.0, 0.001))
+    lo, hi = _reachable_interval(p, fine, lambda x: direction_from(az, x))
+    assert hi - lo < math.radians(0.5)
+    pitch0 = math.radians(30.25)  # 0.5-degree steps from here straddle the interval
+    d = direction_from(az, pitch0)
+    res = ik.solve(ARM, p, d)
+    assert res.level == 4
+    assert_pose_close(ARM, res.solutions, p, res.direction)
+    ya, pa = yaw_pitch(p, res.direction)
+    assert abs(math.remainder(ya - az, 2 * math.pi)) < 1e-9
+    # dense reference over the whole pitch range (0.01 degree), then the fine edge
+    step = math.radians(0.01)
+    assert _smallest_change(p, az, pitch0, "yaw", step) == pytest.approx(pitch0 - pa, abs=step)
+    assert pa == pytest.approx(hi, abs=math.radians(0.001))
+    assert ik.solve(ARM, p, d, degrade_method="scan").level < 4  # the old scan misses it
+
+
+@pytest.mark.parametrize("az", [0.0, 0.4])
+def test_level4_finds_a_yaw_interval_narrower_than_the_scan_step(az):
+    p = _narrow_position(az)
+    fine = np.radians(np.arange(-1.0, 1.0, 0.001))
+    lo, hi = _reachable_interval(p, fine, lambda y: direction_from(az + y, 0.0))
+    assert hi - lo < math.radians(0.5)
+    yaw0 = az + math.radians(40.25)
+    res = ik.solve(ARM, p, direction_from(yaw0, 0.0))
+    assert res.level == 4
+    assert_pose_close(ARM, res.solutions, p, res.direction)
+    ya, pa = yaw_pitch(p, res.direction)
+    assert abs(pa) < 1e-9
+    assert math.remainder(ya - az, 2 * math.pi) == pytest.approx(hi, abs=math.radians(0.001))
+
+
+def test_level3_finds_a_reachable_cap_narrower_than_the_scan_step():
+    az = 0.4
+    p = _narrow_position(az)
+    d = direction_from(az + math.radians(40.25), math.radians(30.25))
+    res = ik.solve(ARM, p, d)
+    assert res.level == 3
+    assert_pose_close(ARM, res.solutions, p, res.direction)
+    # brute force over the small cap of reachable directions (0.005-degree grid)
+    grid = np.radians(np.arange(-0.2, 0.2, 0.005))
+    best = math.inf
+    for dy in grid:
+        for dp in grid:
+            c = direction_from(az + dy, dp)
+            if reachable(p, c):
+                best = min(best, math.acos(min(1.0, float(c @ d))))
+    assert best < math.inf
+    assert res.direction_error <= best + math.radians(0.5)
+    assert ik.solve(ARM, p, d, degrade_method="scan").level == 2  # the old grid misses it
+
+
+# -- both methods, warm starts, properties ------------------------------------------------------
+
+@pytest.mark.parametrize("level", [4, 3])
+def test_events_are_never_worse_than_the_scan(level):
+    for p, d, res in POSES[level]:
+        old = ik.solve(ARM, p, d, degrade_method="scan")
+        assert old.level == level
+        assert res.direction_error <= old.direction_error + 1e-7
+
+
+def test_warm_start_gives_the_same_level3_answer():
+    for p, d, res in POSES[3]:
+        near = p + np.array([1e-4, -1e-4, 5e-5])
+        cold = ik.solve(ARM, near, d)
+        warm = ik.solve(ARM, near, d, warm_start=res)
+        assert warm.level == cold.level == 3
+        assert warm.direction_error <= cold.direction_error + math.radians(0.5)
+        assert_pose_close(ARM, warm.solutions, near, warm.direction)
+
+
+def test_unknown_method_is_refused():
+    with pytest.raises(ValueError, match="degrade_method"):
+        ik.solve(ARM, [0.5, 0.5, 0.5], [1.0, 0.0, 0.0], degrade_method="grid")
+
+
+unit = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array).filter(
+    lambda v: np.linalg.norm(v) > 0.1).map(lambda v: v / np.linalg.norm(v))
+
+
+@settings(max_examples=30, deadline=None)
+@given(p=st.lists(st.floats(-0.28, 0.28), min_size=3, max_size=3).map(np.array), d=unit,
+       seed=st.integers(0, 2**31))
+def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
+    """Whatever the level, the answer is reached exactly, and no reachable direction
+    sampled at random is nearer the request than the optimum (0.5 degree slack at level 3,
+    the pitch or yaw change at level 4)."""
+    res = ik.solve(ARM, p, d)
+    if res.level in (5, 2):
+        return
+    assert res.position_error <= 1e-12  # (p / scale * scale rounds)
+    assert_pose_close(ARM, res.solutions, p, res.direction)
+    rng = np.random.default_rng(seed)
+    yaw, pitch = yaw_pitch(p, d)
+    if res.level == 3:
+        samples = rng.normal(size=(300, 3))
+        for c in samples / np.linalg.norm(samples, axis=1)[:, None]:
+            if reachable(p, c):
+                assert res.direction_error <= math.acos(min(1.0, float(c @ d))) + math.radians(0.5)
+        return
+    # level 4: no sampled direction keeping the yaw or the pitch changes the other less
+    ya, pa = yaw_pitch(p, res.direction)
+    kept_yaw = abs(math.remainder(ya - yaw, 2 * math.pi)) < 1e-9
+    change = abs(pa - pitch) if kept_yaw else abs(math.remainder(ya - yaw, 2 * math.pi))
+    for x in rng.uniform(-math.pi / 2, math.pi / 2, 150):
+        if reachable(p, direction_from(yaw, x)):
+            assert abs(x - pitch) >= change - 1e-9
+    for x in rng.uniform(-math.pi, math.pi, 150):
+        if reachable(p, direction_from(yaw + x, pitch)):
+            assert abs(x) >= change - 1e-9
