@@ -47,7 +47,6 @@ RECORD_DTYPE = np.dtype([
     ("branch_kept", "?"),  # the previous cycle's branch was still available
     ("collision_rejected", "i2"),  # candidates rejected by the checker this cycle
     ("held", "?"),  # no valid candidate: the previous target was kept
-    ("reused_direction", "?"),  # level 3 from the previous cycle's direction (see TrackSettings)
     ("cycle_compute_s", "f8"),  # wall-clock compute time of the cycle, seconds
     ("cycle_cpu_s", "f8"),  # CPU time of the cycle (this thread), seconds: immune to contention
     ("guidance_m", "f8", (3,)),  # base move to get back to level 5, world frame, metres
@@ -61,12 +60,10 @@ class TrackSettings:
 
     Attributes
     ----------
-    degrade_to : int, lowest IK level used (2-5)
-    level3_refresh_cycles : int
-        At level 3 the full nearest-direction search costs ~5 ms; for up to this many cycles
-        after one, the loop first tries the previous cycle's achieved direction (world frame)
-        as a level-5 pose (~50 us) and, when reachable, uses it (``reused_direction``). 1
-        means always run the full search.
+    degrade_to : int, lowest IK level used (2-5); every cycle solves its own target exactly,
+        warm-started from the previous cycle's result
+    degrade_method : str, the IK's degradation search (``ik.solve``'s ``degrade_method``:
+        "events", or the old "scan" to compare)
     candidates_per_range : int, extra s samples per same-branch range tried when the nearest
         candidate collides
     check_collisions : bool, reject colliding targets (needs the checker)
@@ -81,7 +78,7 @@ class TrackSettings:
     """
 
     degrade_to: int = 2
-    level3_refresh_cycles: int = 10
+    degrade_method: str = "events"
     candidates_per_range: int = 4
     check_collisions: bool = True
     velocity_feedforward: bool = False
@@ -92,8 +89,10 @@ class TrackSettings:
     def __post_init__(self):
         if self.degrade_to not in (2, 3, 4, 5):
             raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {self.degrade_to!r}")
-        if self.level3_refresh_cycles < 1 or self.candidates_per_range < 0:
-            raise ValueError("level3_refresh_cycles must be >= 1 and candidates_per_range >= 0")
+        if self.degrade_method not in ("events", "scan"):
+            raise ValueError(f"degrade_method must be 'events' or 'scan', got {self.degrade_method!r}")
+        if self.candidates_per_range < 0:
+            raise ValueError("candidates_per_range must be >= 0")
         if not self.feedforward_time_constant_s > 0.0:
             raise ValueError("feedforward_time_constant_s must be positive")
 
@@ -346,8 +345,6 @@ class _Loop:
         self.q_prev = None if q0 is None else np.asarray(q0, dtype=float)
         self.branch_prev = None
         self.prev_result = None
-        self.level3_dir_world = None
-        self.level3_age = 0
         self.ff = np.zeros(6)
         self.vmax = np.array(limits.velocity_rad_s)
         self.otg = ruckig.Ruckig(6, self.dt)
@@ -359,22 +356,10 @@ class _Loop:
         self.qmax = np.array(limits.position_rad)
         self.started = False
 
-    def _solve(self, p, d, R):
-        s = self.s
-        if s.degrade_to <= 3 and self.level3_dir_world is not None \
-                and self.level3_age < s.level3_refresh_cycles:
-            r = ik.solve(self.arm, p, d, degrade_to=max(s.degrade_to, 4))
-            if r.level:
-                return r, r.level, r.direction_error, False
-            d3 = R.T @ self.level3_dir_world
-            r3 = ik.solve(self.arm, p, d3, degrade_to=5)
-            if r3.level == 5:
-                self.level3_age += 1
-                return r3, 3, _angle(d3, d), True
-        r = ik.solve(self.arm, p, d, degrade_to=s.degrade_to, warm_start=self.prev_result)
-        self.level3_dir_world = R @ r.direction if r.level == 3 else None
-        self.level3_age = 1
-        return r, r.level, r.direction_error, False
+    def _solve(self, p, d):
+        r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
+                     degrade_method=self.s.degrade_method)
+        return r, r.level, r.direction_error
 
     def cycle(self, t: float, rec) -> None:
         t_start = time.perf_counter()
@@ -383,9 +368,8 @@ class _Loop:
         R, b = T[:3, :3], T[:3, 3]
         p = R.T @ (self.p_world - b)
         d = R.T @ self.d_world
-        result, level, ik_dir_err, reused = self._solve(p, d, R)
-        if not reused:
-            self.prev_result = result
+        result, level, ik_dir_err = self._solve(p, d)
+        self.prev_result = result
         q_ref = self.q_prev if self.q_prev is not None else np.zeros(6)
         rejected = 0
         chosen = None
@@ -460,7 +444,6 @@ class _Loop:
         rec["branch_kept"] = kept and branch == self.branch_prev
         rec["collision_rejected"] = rejected
         rec["held"] = held
-        rec["reused_direction"] = reused
         rec["guidance_m"] = guidance
         rec["base_position_m"] = b
         self.q_prev = q_t

@@ -203,6 +203,20 @@ def test_level_drops_when_the_base_moves_away_and_recovers(away_and_back):
     assert np.all(r.records["ik_position_error_m"][far] > 0.05)
 
 
+def test_every_cycle_uses_the_exact_answer_for_its_own_target(away_and_back):
+    """No stale direction: each cycle's level and IK error are those of a fresh solve of
+    that cycle's target (a warm start may only move a level-3 answer within 0.5 degree)."""
+    r, _ = away_and_back
+    rec = r.records
+    assert {4, 3} <= set(np.unique(rec["level"]).tolist())  # the walk crosses both levels
+    for k in range(len(rec)):
+        cold = ik.solve(ARM, P_TARGET - rec["base_position_m"][k], D_TARGET)
+        assert rec["level"][k] == cold.level
+        assert rec["ik_position_error_m"][k] == pytest.approx(cold.position_error, abs=1e-12)
+        tol = math.radians(0.5) if cold.level == 3 else 1e-9
+        assert rec["ik_direction_error_rad"][k] == pytest.approx(cold.direction_error, abs=tol)
+
+
 def test_guidance_points_back_toward_the_target(away_and_back):
     r, away = away_and_back
     far = (r.records["time_s"] > 1.3) & (r.records["time_s"] < 1.65)
@@ -254,6 +268,8 @@ def test_bad_arguments():
         track(scene, "nope", m)
     with pytest.raises(ValueError, match="degrade_to"):
         TrackSettings(degrade_to=1)
+    with pytest.raises(ValueError, match="degrade_method"):
+        TrackSettings(degrade_method="grid")
 
 
 # -- on the simulated bus and from the command line -----------------------------------------
