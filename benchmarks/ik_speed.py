@@ -2,13 +2,16 @@
 
 Run: ``python -m benchmarks.ik_speed [--quick] [--out benchmarks/results/ik_speed.csv]``.
 One core (the kernel is single-threaded). Writes one flat row per measurement (units in
-the column names) and prints a table.
+the column names) and prints a table. Degraded poses are solved by both degradation
+methods (``"events"``, ``"scan"``), interleaved on the same poses; the first-call times of
+a fresh process are measured for this tree and for the tree of ``--baseline-commit``.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import json
 import os
 import subprocess
 import sys
@@ -20,11 +23,15 @@ import numpy as np
 
 import ik
 from ik import kernel
+from ik.degrade import METHODS
 from ik.numeric import solve_numeric
 from ik.selfcollision import planar_self_collision_free
-from ik.solve import _params
+from ik.solve import kernel_params
 
 ARM = ik.Arm()
+ROOT = Path(__file__).resolve().parent.parent
+#: The last commit before the exact degradation search (issue 14): "today's code".
+BASELINE_COMMIT = "6577968"
 
 
 def reachable_poses(n: int, rng: np.random.Generator):
@@ -88,21 +95,93 @@ def startup_times() -> dict:
     return out
 
 
+_FIRST_CALLS = """
+import json, sys, time
+t0 = time.perf_counter()
+import ik
+t1 = time.perf_counter()
+arm = ik.Arm()
+ik.solve(arm, [0.12, 0.1, 0.08], [0, 0, 1])
+t2 = time.perf_counter()
+poses = json.loads(sys.argv[1])
+out = {"import_s": t1 - t0, "first_level5_s": t2 - t1}
+for name, (p, d) in poses.items():
+    t = time.perf_counter()
+    ik.solve(arm, p, d)
+    out["first_" + name + "_s"] = time.perf_counter() - t
+print(json.dumps(out))
+"""
+
+
+def first_call_times(tree: Path, poses: dict, repeats: int = 3) -> dict:
+    """Median over fresh processes (numba cache warm, in a private directory) of the import
+    and the first solve at each level, running the ``ik`` package of ``tree``."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(tree))
+        runs = []
+        for k in range(repeats + 1):  # the first run fills the cache (compiles)
+            r = subprocess.run([sys.executable, "-c", _FIRST_CALLS, json.dumps(poses)],
+                               env=env, cwd=tree, capture_output=True, text=True, check=True)
+            if k:
+                runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
+    return {key: float(np.median([r[key] for r in runs])) for key in runs[0]}
+
+
+def baseline_tree(commit: str, dest: Path) -> Path:
+    """The ik and core packages of ``commit``, unpacked into dest (git archive)."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "ik", "core"],
+                          capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=data, check=True)
+    return dest
+
+
+def degraded_rows(deg: dict) -> list[dict]:
+    """Both degradation methods on the same poses, interleaved (the same load for both)."""
+    rows = []
+    pooled = {m: [] for m in METHODS}
+    for lvl, poses in deg.items():
+        lat = {m: [] for m in METHODS}
+        for p, d in poses:
+            for m in METHODS:
+                t = time.perf_counter()
+                r = ik.solve(ARM, p, d, degrade_method=m)
+                lat[m].append(time.perf_counter() - t)
+                if m == "events":
+                    assert r.level == lvl
+        for m in METHODS:
+            pooled[m] += lat[m]
+            rows.append(_latency_row(f"analytic degraded level {lvl} ({m})", lat[m]))
+    for m in METHODS:
+        rows.append(_latency_row(f"analytic degraded all levels ({m})", pooled[m]))
+    return rows
+
+
+def _latency_row(method: str, lat_s) -> dict:
+    lat = np.array(lat_s) * 1e6
+    return dict(method=method, n_poses=len(lat), time_total_s=lat.sum() / 1e6,
+                poses_per_s=len(lat) / (lat.sum() / 1e6), median_us=np.median(lat),
+                p90_us=np.percentile(lat, 90), p99_us=np.percentile(lat, 99),
+                success_rate=1.0, coverage=np.nan)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="benchmarks/results/ik_speed.csv")
+    ap.add_argument("--n-degraded", type=int, default=200, help="poses per degraded level")
+    ap.add_argument("--baseline-commit", default=BASELINE_COMMIT,
+                    help="commit whose ik package the first-call times are compared with")
     args = ap.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     n_batch = 2000 if args.quick else 50000
     n_single = 300 if args.quick else 3000
-    n_deg = 5 if args.quick else 60
+    n_deg = 5 if args.quick else args.n_degraded
     n_num = 10 if args.quick else 100
     n_count = 5000 if args.quick else 100000
     rows = []
 
-    L, M, scale = _params(ARM.lengths, ARM.limits)
+    L, M, scale = kernel_params(ARM)
     P, D = reachable_poses(n_batch, rng)
     ik.solve_many(ARM, P[:10], D[:10])  # compile / load the cache outside the timing
 
@@ -114,11 +193,11 @@ def main(argv=None) -> int:
     counts = np.empty(len(P), dtype=np.int64)
     dt, _ = timeit(kernel.solve_batch, L, M, Pn, Dc, out, qout, counts)
     rows.append(dict(method="analytic kernel (batch)", n_poses=len(P), time_total_s=dt,
-                     poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan,
+                     poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan, p99_us=np.nan,
                      success_rate=float(np.mean(counts > 0)), coverage=1.0))
     dt, res_many = timeit(ik.solve_many, ARM, P, D)
     rows.append(dict(method="analytic solve_many", n_poses=len(P), time_total_s=dt,
-                     poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan,
+                     poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan, p99_us=np.nan,
                      success_rate=float(np.mean([r.level == 5 for r in res_many])),
                      coverage=1.0))
 
@@ -132,33 +211,14 @@ def main(argv=None) -> int:
     rows.append(dict(method="analytic solve (single)", n_poses=n_single,
                      time_total_s=lat.sum() / 1e6, poses_per_s=n_single / (lat.sum() / 1e6),
                      median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                     success_rate=1.0, coverage=1.0))
+                     p99_us=np.percentile(lat, 99), success_rate=1.0, coverage=1.0))
 
-    # degraded solves, per level
+    # degraded solves, per level, both methods on the same poses
     deg = degraded_poses(n_deg, rng)
-    for lvl, poses in deg.items():
-        lat = []
-        for p, d in poses:
-            t = time.perf_counter()
-            r = ik.solve(ARM, p, d)
-            lat.append(time.perf_counter() - t)
-            assert r.level == lvl
-        lat = np.array(lat) * 1e6
-        rows.append(dict(method=f"analytic degraded level {lvl}", n_poses=len(poses),
-                         time_total_s=lat.sum() / 1e6, poses_per_s=len(poses) / (lat.sum() / 1e6),
-                         median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                         success_rate=1.0, coverage=np.nan))
-    all_deg = [pd for v in deg.values() for pd in v]
-    lat = []
-    for p, d in all_deg:
-        t = time.perf_counter()
-        ik.solve(ARM, p, d)
-        lat.append(time.perf_counter() - t)
-    lat = np.array(lat) * 1e6
-    rows.append(dict(method="analytic degraded (all levels)", n_poses=len(all_deg),
-                     time_total_s=lat.sum() / 1e6, poses_per_s=len(all_deg) / (lat.sum() / 1e6),
-                     median_us=np.median(lat), p90_us=np.percentile(lat, 90), success_rate=1.0,
-                     coverage=np.nan))
+    for p, d in deg[3][:3]:  # load both methods' cached kernels outside the timing
+        for m in METHODS:
+            ik.solve(ARM, p, d, degrade_method=m)
+    rows += degraded_rows(deg)
 
     # numeric baseline on the same reachable poses
     for starts in (1, 8, 32):
@@ -174,7 +234,8 @@ def main(argv=None) -> int:
         rows.append(dict(method=f"numeric least_squares K={starts}", n_poses=len(lat),
                          time_total_s=lat.sum() / 1e6, poses_per_s=len(lat) / (lat.sum() / 1e6),
                          median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                         success_rate=float(np.mean(ok)), coverage=float(np.nanmean(cov))))
+                         p99_us=np.percentile(lat, 99), success_rate=float(np.mean(ok)),
+                         coverage=float(np.nanmean(cov))))
 
     # the largest number of ranges of one pose
     Pc, Dc2 = reachable_poses(n_count, rng)
@@ -186,6 +247,12 @@ def main(argv=None) -> int:
     hist = np.bincount(counts)
 
     st = startup_times()
+    first_poses = {f"level{lvl}": (deg[lvl][0][0].tolist(), deg[lvl][0][1].tolist())
+                   for lvl in (4, 3, 2)}
+    with tempfile.TemporaryDirectory() as tmp:
+        first = {"this tree": first_call_times(ROOT, first_poses),
+                 f"baseline {args.baseline_commit}":
+                 first_call_times(baseline_tree(args.baseline_commit, Path(tmp)), first_poses)}
 
     path = Path(args.out)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -196,12 +263,20 @@ def main(argv=None) -> int:
         w.writerows(rows)
     tmp.replace(path)
 
-    print(f"{'method':34s} {'poses':>7s} {'poses/s':>10s} {'median us':>10s} {'p90 us':>10s}"
-          f" {'success':>8s} {'coverage':>8s}")
+    print(f"{'method':42s} {'poses':>7s} {'poses/s':>10s} {'median us':>10s} {'p90 us':>10s}"
+          f" {'p99 us':>10s} {'success':>8s} {'coverage':>8s}")
     for r in rows:
-        print(f"{r['method']:34s} {r['n_poses']:7d} {r['poses_per_s']:10.0f} "
-              f"{r['median_us']:10.1f} {r['p90_us']:10.1f} {r['success_rate']:8.3f} "
-              f"{r['coverage']:8.3f}")
+        print(f"{r['method']:42s} {r['n_poses']:7d} {r['poses_per_s']:10.0f} "
+              f"{r['median_us']:10.1f} {r['p90_us']:10.1f} {r['p99_us']:10.1f} "
+              f"{r['success_rate']:8.3f} {r['coverage']:8.3f}")
+    by = {r["method"]: r for r in rows}
+    for lvl in (4, 3, 2):
+        ev, sc = (by[f"analytic degraded level {lvl} ({m})"] for m in ("events", "scan"))
+        print(f"level {lvl}: scan / events median {sc['median_us'] / ev['median_us']:.1f}x, "
+              f"p99 {sc['p99_us'] / ev['p99_us']:.1f}x")
+    for tree, t in first.items():
+        print(f"first calls, fresh process, warm cache ({tree}): "
+              + ", ".join(f"{k} {v:.3f} s" for k, v in t.items()))
     print(f"largest number of ranges over {len(Pc)} reachable poses: {int(counts.max())}; "
           f"histogram {hist.tolist()}")
     print(f"start-up incl. first level-5 and level-2 solve: cold (compile) {st['cold']:.1f} s, "

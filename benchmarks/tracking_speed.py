@@ -1,10 +1,13 @@
 """Tracking speed and quality: cycle compute time at 200 Hz (degraded solves included) and the
 tool position error at level 5 under a synthetic hand (issue 8 part 4).
 
-Run as ``python -m benchmarks.tracking_speed [--out DIR] [--seeds N] [--duration S]``. Writes
-``tracking_speed.csv``: one flat row per trial (scene x motion x seed), units in the column
-names, and ``tracking_cycles.csv``: pooled per-cycle compute times per motion (for the
-pooled percentiles printed at the end).
+Run as ``python -m benchmarks.tracking_speed [--out DIR] [--seeds N] [--duration S]
+[--methods events,scan] [--baseline-commit C]``. Every trial runs once per degradation method
+(``TrackSettings.degrade_method``), interleaved. Writes ``tracking_speed.csv``: one flat row
+per trial (method x scene x motion x seed), units in the column names;
+``tracking_cycles.csv``: every cycle's level and compute times; and ``tracking_levels.csv``:
+pooled per-level percentiles per method and, with ``--baseline-commit``, for that commit's
+own code (unpacked with git archive and run in a subprocess, its tracking loop unchanged).
 """
 
 from __future__ import annotations
@@ -13,6 +16,10 @@ import argparse
 import csv
 import logging
 import math
+import os
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -22,7 +29,8 @@ import env
 import ik
 from driver import HandMotionSettings, JointLimits, TrackSettings, synthetic_hand_motion, track
 
-SCENE = Path(__file__).resolve().parent.parent / "examples" / "scenes" / "cavity-01.yaml"
+ROOT = Path(__file__).resolve().parent.parent
+SCENE = ROOT / "examples" / "scenes" / "cavity-01.yaml"
 TARGET = "back-0"
 MOTIONS = {
     # tremor and drift only: what the servos face while the user holds still
@@ -55,13 +63,61 @@ def trackable_amplitudes(limits: JointLimits, f_hz: float) -> dict:
     }
 
 
+def level_rows(code: str, cycles) -> list[dict]:
+    """Pooled per-level percentiles of (level, wall ms, CPU ms) rows, and over all cycles."""
+    a = np.asarray(cycles, dtype=float).reshape(-1, 3)
+    rows = []
+    for name, sel in [(f"level {v}", a[:, 0] == v) for v in (5, 4, 3, 2, 0)] + [("all", None)]:
+        b = a if sel is None else a[sel]
+        if not len(b):
+            continue
+        rows.append({"code": code, "cycles": name, "n": len(b),
+                     "cpu_p50_ms": _pct(b[:, 2], 50), "cpu_p90_ms": _pct(b[:, 2], 90),
+                     "cpu_p99_ms": _pct(b[:, 2], 99), "wall_p50_ms": _pct(b[:, 1], 50),
+                     "wall_p99_ms": _pct(b[:, 1], 99),
+                     "wall_over_5ms_pct": 100.0 * float(np.mean(b[:, 1] > 5.0))})
+    return rows
+
+
+def baseline_cycles(commit: str, args) -> list:
+    """Run ``commit``'s own tracking benchmark (same trials) and return its cycle rows."""
+    with tempfile.TemporaryDirectory() as tmp:
+        tree = Path(tmp) / "tree"
+        tree.mkdir()
+        data = subprocess.run(["git", "-C", str(ROOT), "archive", commit], capture_output=True,
+                              check=True).stdout
+        subprocess.run(["tar", "-x", "-C", str(tree)], input=data, check=True)
+        env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(Path(tmp) / "cache"))
+        subprocess.run([sys.executable, "-m", "benchmarks.tracking_speed", "--out",
+                        str(Path(tmp) / "out"), "--seeds", str(args.seeds), "--duration",
+                        str(args.duration), "--rate", str(args.rate)],
+                       cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)
+        with (Path(tmp) / "out" / "tracking_cycles.csv").open() as f:
+            return [(int(r["level"]), float(r["cycle_compute_ms"]), float(r["cycle_cpu_ms"]))
+                    for r in csv.DictReader(f)]
+
+
+def print_levels(rows: list[dict]) -> None:
+    print(f"{'code':22s} {'cycles':8s} {'n':>7s} {'cpu p50':>8s} {'cpu p90':>8s} {'cpu p99':>8s}"
+          f" {'wall p50':>9s} {'wall p99':>9s} {'wall>5ms':>9s}")
+    for r in rows:
+        print(f"{r['code']:22s} {r['cycles']:8s} {r['n']:7d} {r['cpu_p50_ms']:8.2f} "
+              f"{r['cpu_p90_ms']:8.2f} {r['cpu_p99_ms']:8.2f} {r['wall_p50_ms']:9.2f} "
+              f"{r['wall_p99_ms']:9.2f} {r['wall_over_5ms_pct']:8.2f}%")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--rate", type=float, default=200.0)
+    ap.add_argument("--methods", default="events,scan",
+                    help="degradation methods to run, comma-separated (events, scan)")
+    ap.add_argument("--baseline-commit", default=None,
+                    help="also run this commit's own code on the same trials (e.g. 6577968)")
     args = ap.parse_args(argv)
+    methods = args.methods.split(",")
     logging.basicConfig(level=logging.WARNING)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -72,51 +128,57 @@ def main(argv=None) -> int:
     # warm the compiled kernels (first calls load numba's cache)
     track(base_scene, TARGET, synthetic_hand_motion(base_scene.T_world_base, 0.5,
                                                     np.random.default_rng(99), MOTIONS["restless"]))
+    for m in methods[1:]:  # the first call of each method loads its cached kernels
+        track(base_scene, TARGET, synthetic_hand_motion(
+            base_scene.T_world_base, 0.5, np.random.default_rng(99), MOTIONS["restless"]),
+            settings=TrackSettings(degrade_method=m))
     rows = []
     pooled: dict[str, list] = {}
-    for scene_name, scene in scenes.items():
-        for motion_name, hs in MOTIONS.items():
-            for seed in range(args.seeds):
-                motion = synthetic_hand_motion(scene.T_world_base, args.duration,
-                                               np.random.default_rng(seed), hs)
-                t0 = time.perf_counter()
-                r = track(scene, TARGET, motion, rate_hz=args.rate, settings=TrackSettings())
-                wall = time.perf_counter() - t0
-                rec = r.records[1:]  # the first cycle includes one-off set-up (ranges, checker)
-                lev = rec["level"]
-                c = rec["cycle_compute_s"] * 1e3
-                u = rec["cycle_cpu_s"] * 1e3
-                e5 = rec["position_error_m"][lev == 5] * 1e3
-                d5 = np.degrees(rec["direction_error_rad"][lev == 5])
-                pooled.setdefault(motion_name, []).append(np.stack([lev, c, u], axis=1))
-                s = r.summary
-                rows.append({
-                    "scene": scene_name, "motion": motion_name, "seed": seed,
-                    "rate_hz": args.rate, "duration_s": s.duration_s, "n_cycles": s.n_cycles,
-                    "wall_s": round(wall, 3),
-                    **{f"time_level{L}_s": s.time_at_level_s[L] for L in (5, 4, 3, 2, 0)},
-                    "cycle_p50_ms": _pct(c, 50), "cycle_p99_ms": _pct(c, 99), "cycle_max_ms": float(c.max()),
-                    "cycle_cpu_p50_ms": _pct(u, 50), "cycle_cpu_p99_ms": _pct(u, 99),
-                    "cycle_degraded_p50_ms": _pct(c[lev != 5], 50),
-                    "cycle_degraded_p99_ms": _pct(c[lev != 5], 99),
-                    "cycle_degraded_cpu_p99_ms": _pct(u[lev != 5], 99),
-                    "n_degraded_cycles": int(np.sum(lev != 5)),
-                    "pos_err_l5_p50_mm": _pct(e5, 50), "pos_err_l5_p90_mm": _pct(e5, 90),
-                    "pos_err_l5_p99_mm": _pct(e5, 99),
-                    "dir_err_l5_p50_deg": _pct(d5, 50), "dir_err_l5_p99_deg": _pct(d5, 99),
-                    "branch_switches": s.branch_switches,
-                    "unforced_branch_switches": s.unforced_branch_switches,
-                    "n_collision_rejected": s.n_collision_rejected, "n_held": s.n_held,
-                    "qd_max_rad_s": float(np.abs(rec["qd"]).max()),
-                    "qd_at_limit_fraction": float(np.mean(np.any(
-                        np.abs(rec["qd"]) > 0.99 * np.array(limits.velocity_rad_s), axis=1))),
-                })
-                row = rows[-1]
-                print(f"{scene_name:15s} {motion_name:8s} seed {seed}: L5 {row['time_level5_s']:5.2f} s, "
-                      f"cycle p50 {row['cycle_p50_ms']:.2f} p99 {row['cycle_p99_ms']:.2f} ms "
-                      f"(cpu p99 {row['cycle_cpu_p99_ms']:.2f}), degraded p99 {row['cycle_degraded_p99_ms']:.2f} ms "
-                      f"(n {row['n_degraded_cycles']}), err L5 p50 {row['pos_err_l5_p50_mm']:.2f} "
-                      f"p99 {row['pos_err_l5_p99_mm']:.2f} mm", flush=True)
+    trials = [(sn, sc, mn, hs, seed, m) for sn, sc in scenes.items() for mn, hs in MOTIONS.items()
+              for seed in range(args.seeds) for m in methods]
+    for scene_name, scene, motion_name, hs, seed, method in trials:
+        motion = synthetic_hand_motion(scene.T_world_base, args.duration,
+                                       np.random.default_rng(seed), hs)
+        t0 = time.perf_counter()
+        r = track(scene, TARGET, motion, rate_hz=args.rate,
+                  settings=TrackSettings(degrade_method=method))
+        wall = time.perf_counter() - t0
+        rec = r.records[1:]  # the first cycle includes one-off set-up (ranges, checker)
+        lev = rec["level"]
+        c = rec["cycle_compute_s"] * 1e3
+        u = rec["cycle_cpu_s"] * 1e3
+        e5 = rec["position_error_m"][lev == 5] * 1e3
+        d5 = np.degrees(rec["direction_error_rad"][lev == 5])
+        pooled.setdefault((method, motion_name), []).append(np.stack([lev, c, u], axis=1))
+        s = r.summary
+        rows.append({
+            "method": method, "scene": scene_name, "motion": motion_name, "seed": seed,
+            "rate_hz": args.rate, "duration_s": s.duration_s, "n_cycles": s.n_cycles,
+            "wall_s": round(wall, 3),
+            **{f"time_level{L}_s": s.time_at_level_s[L] for L in (5, 4, 3, 2, 0)},
+            "cycle_p50_ms": _pct(c, 50), "cycle_p99_ms": _pct(c, 99), "cycle_max_ms": float(c.max()),
+            "cycle_cpu_p50_ms": _pct(u, 50), "cycle_cpu_p99_ms": _pct(u, 99),
+            "cycle_degraded_p50_ms": _pct(c[lev != 5], 50),
+            "cycle_degraded_p99_ms": _pct(c[lev != 5], 99),
+            "cycle_degraded_cpu_p99_ms": _pct(u[lev != 5], 99),
+            "n_degraded_cycles": int(np.sum(lev != 5)),
+            "pos_err_l5_p50_mm": _pct(e5, 50), "pos_err_l5_p90_mm": _pct(e5, 90),
+            "pos_err_l5_p99_mm": _pct(e5, 99),
+            "dir_err_l5_p50_deg": _pct(d5, 50), "dir_err_l5_p99_deg": _pct(d5, 99),
+            "branch_switches": s.branch_switches,
+            "unforced_branch_switches": s.unforced_branch_switches,
+            "n_collision_rejected": s.n_collision_rejected, "n_held": s.n_held,
+            "qd_max_rad_s": float(np.abs(rec["qd"]).max()),
+            "qd_at_limit_fraction": float(np.mean(np.any(
+                np.abs(rec["qd"]) > 0.99 * np.array(limits.velocity_rad_s), axis=1))),
+        })
+        row = rows[-1]
+        print(f"{method:6s} {scene_name:15s} {motion_name:8s} seed {seed}: "
+              f"L5 {row['time_level5_s']:5.2f} s, "
+              f"cycle p50 {row['cycle_p50_ms']:.2f} p99 {row['cycle_p99_ms']:.2f} ms "
+              f"(cpu p99 {row['cycle_cpu_p99_ms']:.2f}), degraded p99 {row['cycle_degraded_p99_ms']:.2f} ms "
+              f"(n {row['n_degraded_cycles']}), err L5 p50 {row['pos_err_l5_p50_mm']:.2f} "
+              f"p99 {row['pos_err_l5_p99_mm']:.2f} mm", flush=True)
     path = out / "tracking_speed.csv"
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
@@ -125,18 +187,31 @@ def main(argv=None) -> int:
     cyc = out / "tracking_cycles.csv"
     with cyc.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["motion", "level", "cycle_compute_ms", "cycle_cpu_ms"])
-        for name, arrs in pooled.items():
+        w.writerow(["method", "motion", "level", "cycle_compute_ms", "cycle_cpu_ms"])
+        for (method, name), arrs in pooled.items():
             for a in arrs:
                 for lev, c, u in a.tolist():
-                    w.writerow([name, int(lev), f"{c:.4f}", f"{u:.4f}"])
-    print(f"wrote {path} and {cyc}")
-    for name, arrs in pooled.items():
+                    w.writerow([method, name, int(lev), f"{c:.4f}", f"{u:.4f}"])
+    for (method, name), arrs in pooled.items():
         a = np.vstack(arrs)
         deg = a[a[:, 0] != 5]
-        print(f"pooled {name:8s}: cycle p50 {_pct(a[:, 1], 50):.2f} p99 {_pct(a[:, 1], 99):.2f} ms, "
-              f"cpu p99 {_pct(a[:, 2], 99):.2f} ms; degraded cycles {len(deg)}: p99 {_pct(deg[:, 1], 99):.2f} ms "
-              f"(cpu {_pct(deg[:, 2], 99):.2f})")
+        print(f"pooled {method:6s} {name:8s}: cycle p50 {_pct(a[:, 1], 50):.2f} p99 "
+              f"{_pct(a[:, 1], 99):.2f} ms, cpu p99 {_pct(a[:, 2], 99):.2f} ms; degraded cycles "
+              f"{len(deg)}: p99 {_pct(deg[:, 1], 99):.2f} ms (cpu {_pct(deg[:, 2], 99):.2f})")
+    levels = []
+    for method in methods:
+        arrs = [a for (m, _), v in pooled.items() if m == method for a in v]
+        levels += level_rows(method, np.vstack(arrs))
+    if args.baseline_commit:
+        levels += level_rows(f"baseline {args.baseline_commit}",
+                             baseline_cycles(args.baseline_commit, args))
+    lv = out / "tracking_levels.csv"
+    with lv.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(levels[0]))
+        w.writeheader()
+        w.writerows(levels)
+    print(f"wrote {path}, {cyc} and {lv}")
+    print_levels(levels)
     for f_hz in (1.0, 10.0):
         amp = trackable_amplitudes(limits, f_hz)
         print(f"largest joint sinusoid at {f_hz:g} Hz: velocity {amp['velocity']:.2e} rad, "
