@@ -343,7 +343,7 @@ def level3(L, M, p, d, warm: np.ndarray | None = None, method: str = "events",
     if method == "events":
         ok, _, alpha, phi = degrade_search.nearest_direction(
             L, M, p[0], p[1], p[2], d[0], d[1], d[2], 0.0 if s_warm is None else s_warm,
-            s_warm is not None, 2 * degrade_search.SAMPLES, degrade_search.REFINE)
+            s_warm is not None, degrade_search.NEAREST_SAMPLES, degrade_search.REFINE)
         return _direction_of(alpha, phi) if ok else None
     return _level3_scan(L, M, p, d, warm)
 

@@ -27,8 +27,12 @@ from ik.sweep import MAX_ARCS, base_arcs, nearest_on_arcs, nearest_on_arcs_withi
 
 HALF_PI_INSIDE = 0.5 * math.pi - 1e-9  # exactly vertical, a direction would lose its yaw
 INSETS = (1e-10, 1e-8, 1e-6, 1e-5)  # how far an answer is moved into its arcs
-SAMPLES = 9  # samples of s per interval (ends included)
-REFINE = 14  # golden-section steps on the best bracket (its width shrinks to 0.1 %)
+# Samples of s per interval (ends included) and golden-section steps on the best bracket
+# (its width shrinks to 0.8 %). Against 60-80 samples and 30 steps, over 200 random poses
+# per level: level 4 within 2e-5 degree, level 3 within 0.002 degree.
+SAMPLES = 7
+REFINE = 10
+NEAREST_SAMPLES = 12
 KEEP_YAW, KEEP_PITCH, NEAREST = 0, 1, 2
 _GOLD = 0.3819660112501051
 

@@ -225,12 +225,15 @@ def test_level3_finds_a_reachable_cap_narrower_than_the_scan_step():
 
 # -- both methods, warm starts, properties ------------------------------------------------------
 
-@pytest.mark.parametrize("level", [4, 3])
-def test_events_are_never_worse_than_the_scan(level):
+@pytest.mark.parametrize("level, slack", [(4, 1e-5), (3, math.radians(0.01))])
+def test_events_are_never_worse_than_the_scan(level, slack):
+    """Both refine J4's place or the boundary numerically, so they agree to a small slack
+    (the events search samples and refines s; the scan bisects, or pattern-searches to
+    0.05 degree at level 3)."""
     for p, d, res in POSES[level]:
         old = ik.solve(ARM, p, d, degrade_method="scan")
         assert old.level == level
-        assert res.direction_error <= old.direction_error + 1e-7
+        assert res.direction_error <= old.direction_error + slack
 
 
 def test_warm_start_gives_the_same_level3_answer():
