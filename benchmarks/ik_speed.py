@@ -138,29 +138,34 @@ def baseline_tree(commit: str, dest: Path) -> Path:
 def degraded_rows(deg: dict) -> list[dict]:
     """Both degradation methods on the same poses, interleaved (the same load for both)."""
     rows = []
-    pooled = {m: [] for m in METHODS}
+    pooled = {m: ([], []) for m in METHODS}
     for lvl, poses in deg.items():
-        lat = {m: [] for m in METHODS}
+        lat = {m: ([], []) for m in METHODS}  # wall, CPU of this thread (immune to contention)
         for p, d in poses:
             for m in METHODS:
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.thread_time()
                 r = ik.solve(ARM, p, d, degrade_method=m)
-                lat[m].append(time.perf_counter() - t)
+                lat[m][1].append(time.thread_time() - c)
+                lat[m][0].append(time.perf_counter() - t)
                 if m == "events":
                     assert r.level == lvl
         for m in METHODS:
-            pooled[m] += lat[m]
-            rows.append(_latency_row(f"analytic degraded level {lvl} ({m})", lat[m]))
+            pooled[m][0].extend(lat[m][0])
+            pooled[m][1].extend(lat[m][1])
+            rows.append(_latency_row(f"analytic degraded level {lvl} ({m})", *lat[m]))
     for m in METHODS:
-        rows.append(_latency_row(f"analytic degraded all levels ({m})", pooled[m]))
+        rows.append(_latency_row(f"analytic degraded all levels ({m})", *pooled[m]))
     return rows
 
 
-def _latency_row(method: str, lat_s) -> dict:
+def _latency_row(method: str, lat_s, cpu_s=None) -> dict:
     lat = np.array(lat_s) * 1e6
+    cpu = np.array(lat_s if cpu_s is None else cpu_s) * 1e6
     return dict(method=method, n_poses=len(lat), time_total_s=lat.sum() / 1e6,
                 poses_per_s=len(lat) / (lat.sum() / 1e6), median_us=np.median(lat),
                 p90_us=np.percentile(lat, 90), p99_us=np.percentile(lat, 99),
+                cpu_median_us=np.median(cpu) if cpu_s is not None else np.nan,
+                cpu_p99_us=np.percentile(cpu, 99) if cpu_s is not None else np.nan,
                 success_rate=1.0, coverage=np.nan)
 
 
@@ -194,10 +199,12 @@ def main(argv=None) -> int:
     dt, _ = timeit(kernel.solve_batch, L, M, Pn, Dc, out, qout, counts)
     rows.append(dict(method="analytic kernel (batch)", n_poses=len(P), time_total_s=dt,
                      poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan, p99_us=np.nan,
+                     cpu_median_us=np.nan, cpu_p99_us=np.nan,
                      success_rate=float(np.mean(counts > 0)), coverage=1.0))
     dt, res_many = timeit(ik.solve_many, ARM, P, D)
     rows.append(dict(method="analytic solve_many", n_poses=len(P), time_total_s=dt,
                      poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan, p99_us=np.nan,
+                     cpu_median_us=np.nan, cpu_p99_us=np.nan,
                      success_rate=float(np.mean([r.level == 5 for r in res_many])),
                      coverage=1.0))
 
@@ -211,7 +218,8 @@ def main(argv=None) -> int:
     rows.append(dict(method="analytic solve (single)", n_poses=n_single,
                      time_total_s=lat.sum() / 1e6, poses_per_s=n_single / (lat.sum() / 1e6),
                      median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                     p99_us=np.percentile(lat, 99), success_rate=1.0, coverage=1.0))
+                     p99_us=np.percentile(lat, 99), cpu_median_us=np.nan, cpu_p99_us=np.nan,
+                     success_rate=1.0, coverage=1.0))
 
     # degraded solves, per level, both methods on the same poses
     deg = degraded_poses(n_deg, rng)
@@ -234,7 +242,8 @@ def main(argv=None) -> int:
         rows.append(dict(method=f"numeric least_squares K={starts}", n_poses=len(lat),
                          time_total_s=lat.sum() / 1e6, poses_per_s=len(lat) / (lat.sum() / 1e6),
                          median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                         p99_us=np.percentile(lat, 99), success_rate=float(np.mean(ok)),
+                         p99_us=np.percentile(lat, 99), cpu_median_us=np.nan,
+                         cpu_p99_us=np.nan, success_rate=float(np.mean(ok)),
                          coverage=float(np.nanmean(cov))))
 
     # the largest number of ranges of one pose
@@ -264,16 +273,23 @@ def main(argv=None) -> int:
     tmp.replace(path)
 
     print(f"{'method':42s} {'poses':>7s} {'poses/s':>10s} {'median us':>10s} {'p90 us':>10s}"
-          f" {'p99 us':>10s} {'success':>8s} {'coverage':>8s}")
+          f" {'p99 us':>10s} {'cpu p50':>8s} {'cpu p99':>8s} {'success':>8s} {'coverage':>8s}")
     for r in rows:
         print(f"{r['method']:42s} {r['n_poses']:7d} {r['poses_per_s']:10.0f} "
               f"{r['median_us']:10.1f} {r['p90_us']:10.1f} {r['p99_us']:10.1f} "
+              f"{r['cpu_median_us']:8.1f} {r['cpu_p99_us']:8.1f} "
               f"{r['success_rate']:8.3f} {r['coverage']:8.3f}")
     by = {r["method"]: r for r in rows}
     for lvl in (4, 3, 2):
         ev, sc = (by[f"analytic degraded level {lvl} ({m})"] for m in ("events", "scan"))
         print(f"level {lvl}: scan / events median {sc['median_us'] / ev['median_us']:.1f}x, "
-              f"p99 {sc['p99_us'] / ev['p99_us']:.1f}x")
+              f"p99 {sc['p99_us'] / ev['p99_us']:.1f}x, CPU median "
+              f"{sc['cpu_median_us'] / ev['cpu_median_us']:.1f}x, CPU p99 "
+              f"{sc['cpu_p99_us'] / ev['cpu_p99_us']:.1f}x")
+    old3 = by["analytic degraded level 3 (scan)"]["median_us"]
+    for lvl in (4, 3):
+        new = by[f"analytic degraded level {lvl} (events)"]["median_us"]
+        print(f"scan level 3 / events level {lvl} median: {old3 / new:.1f}x")
     for tree, t in first.items():
         print(f"first calls, fresh process, warm cache ({tree}): "
               + ", ".join(f"{k} {v:.3f} s" for k, v in t.items()))

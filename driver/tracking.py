@@ -90,7 +90,8 @@ class TrackSettings:
         if self.degrade_to not in (2, 3, 4, 5):
             raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {self.degrade_to!r}")
         if self.degrade_method not in ("events", "scan"):
-            raise ValueError(f"degrade_method must be 'events' or 'scan', got {self.degrade_method!r}")
+            raise ValueError(
+                f"degrade_method must be 'events' or 'scan', got {self.degrade_method!r}")
         if self.candidates_per_range < 0:
             raise ValueError("candidates_per_range must be >= 0")
         if not self.feedforward_time_constant_s > 0.0:

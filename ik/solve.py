@@ -138,7 +138,8 @@ def solve(arm: Arm, position, direction, *, degrade_to: int = 2,
     if degrade_to not in (2, 3, 4, 5):
         raise ValueError(f"degrade_to must be 2, 3, 4 or 5, got {degrade_to!r}")
     if degrade_method not in degrade.METHODS:
-        raise ValueError(f"degrade_method must be one of {degrade.METHODS}, got {degrade_method!r}")
+        raise ValueError(
+            f"degrade_method must be one of {degrade.METHODS}, got {degrade_method!r}")
     p, d = _check_pose(position, direction)
     L, M, scale = _params(arm.lengths, arm.limits)
     p_n = p / scale

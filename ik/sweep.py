@@ -196,7 +196,8 @@ def rotation_events(af, la, lb, lc, ma, mb, mc, cx, cy, p0x, p0y, w0x, w0y, ev):
         eyr = cy + ex * s + ey * c
         if exr * exr + eyr * eyr <= (la + 1e-9) ** 2:
             n = _push(ev, n, roots[i], 1.0)
-    # the free end A0 = (-af, 0) touches link b: 2 lb (P.A0 - |P|^2) = -(|P|^2 + lb^2 - la^2) |A0 - P|
+    # the free end A0 = (-af, 0) touches link b:
+    # 2 lb (P.A0 - |P|^2) = -(|P|^2 + lb^2 - la^2) |A0 - P|
     # (only where P's circle about C comes within lb of A0)
     if af < la + lb and abs(math.hypot(cx + af, cy) - math.sqrt(pp)) <= lb + 1e-9:
         a0p, a0x, a0c = -af * rx, af * ry, -af * cx  # A0.p, cross(p, A0), A0.C
