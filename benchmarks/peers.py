@@ -214,24 +214,26 @@ def _label(row) -> str:
 
 
 def summarise(rows, reference: str = TENTACLE) -> list[dict]:
-    """Per family and planner: solved count, median time of its solved trials, and the
-    median of (its time / the reference's time) over problems both solve."""
+    """Per family (and ``"all"``) and planner: solved count, paths the planner reported
+    but tentacle's check rejected, median time of its solved trials, and the median of
+    (its time / the reference's time) over the problems both solve."""
     by_problem: dict = {}
     for r in rows:
         by_problem.setdefault((r["family"], r["seed"], r["target"]), {})[_label(r)] = r
     labels = sorted({_label(r) for r in rows}, key=lambda s: (s != reference, s))
     out = []
-    for family in sorted({r["family"] for r in rows}):
-        trials = [v for (f, _, _), v in sorted(by_problem.items()) if f == family]
+    for family in sorted({r["family"] for r in rows}) + ["all"]:
+        trials = [v for (f, _, _), v in sorted(by_problem.items()) if family in (f, "all")]
         for label in labels:
             mine = [t[label] for t in trials if label in t]
             solved = [r for r in mine if r["solved"]]
+            rejected = sum(1 for r in mine if r.get("found") and not r["solved"])
             both = [(t[label]["total_time_s"], t[reference]["total_time_s"]) for t in trials
                     if label in t and reference in t and t[label]["solved"]
                     and t[reference]["solved"]]
             ratio = float(np.median([a / b for a, b in both])) if both else float("nan")
             out.append({"family": family, "planner": label, "problems": len(mine),
-                        "solved": len(solved),
+                        "solved": len(solved), "rejected": rejected,
                         "median_solved_time_ms": float(np.median(
                             [r["total_time_s"] for r in solved]) * 1e3) if solved else float("nan"),
                         "both_solved": len(both), "median_time_ratio": ratio})
@@ -239,12 +241,13 @@ def summarise(rows, reference: str = TENTACLE) -> list[dict]:
 
 
 def print_table(summary) -> None:
-    """The per-family table: ratio = the planner's time / tentacle's, median on both-solved."""
-    print(f"{'family':9s} {'planner':20s} {'solved':>8s} {'median ms':>10s} "
+    """The per-family table: rejected = reported paths that fail tentacle's dense re-check
+    or miss the target; ratio = the planner's time / tentacle's, median on both-solved."""
+    print(f"{'family':9s} {'planner':20s} {'solved':>8s} {'rejected':>8s} {'median ms':>10s} "
           f"{'both':>5s} {'time / tentacle':>16s}")
     for s in summary:
         print(f"{s['family']:9s} {s['planner']:20s} {s['solved']:>3d}/{s['problems']:<4d} "
-              f"{s['median_solved_time_ms']:>10.1f} {s['both_solved']:>5d} "
+              f"{s['rejected']:>8d} {s['median_solved_time_ms']:>10.1f} {s['both_solved']:>5d} "
               f"{s['median_time_ratio']:>16.2f}")
 
 

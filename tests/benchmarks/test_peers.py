@@ -156,17 +156,18 @@ def test_verify_path_rejects_collisions_wrong_starts_and_misses():
     assert peers.verify_path(np.zeros((0, 6)), problem, arm, checker)[:2] == (False, False)
 
 
-def _r(family, target, variant, solved, t):
+def _r(family, target, variant, solved, t, found=None):
     planner_name = "tentacle" if variant == "all-ranges" else "mplib"
     return {"family": family, "seed": 0, "target": target, "planner": planner_name,
-            "variant": variant, "solved": solved, "total_time_s": t}
+            "variant": variant, "solved": solved, "total_time_s": t,
+            "found": solved if found is None else found}
 
 
 def test_summarise_counts_and_ratios_on_both_solved_only():
     rows = [_r("shelf", "a", "all-ranges", 1, 0.1), _r("shelf", "a", "tuned", 1, 0.5),
             _r("shelf", "b", "all-ranges", 1, 0.2), _r("shelf", "b", "tuned", 1, 0.4),
             _r("shelf", "c", "all-ranges", 0, 1.0), _r("shelf", "c", "tuned", 1, 0.9),
-            _r("shelf", "d", "all-ranges", 1, 0.3), _r("shelf", "d", "tuned", 0, 1.0),
+            _r("shelf", "d", "all-ranges", 1, 0.3), _r("shelf", "d", "tuned", 0, 1.0, found=1),
             _r("pipes", "a", "all-ranges", 1, 0.01), _r("pipes", "a", "tuned", 0, 1.0)]
     s = {(x["family"], x["planner"]): x for x in peers.summarise(rows)}
     ours, theirs = s[("shelf", peers.TENTACLE)], s[("shelf", "mplib/tuned")]
@@ -175,9 +176,13 @@ def test_summarise_counts_and_ratios_on_both_solved_only():
     assert theirs["median_time_ratio"] == pytest.approx(np.median([5.0, 2.0]))
     assert ours["median_time_ratio"] == pytest.approx(1.0)
     assert theirs["median_solved_time_ms"] == pytest.approx(500.0)
+    assert (theirs["rejected"], ours["rejected"]) == (1, 0)
     assert s[("pipes", "mplib/tuned")]["both_solved"] == 0
     assert math.isnan(s[("pipes", "mplib/tuned")]["median_time_ratio"])
     assert list(s)[0] == ("pipes", peers.TENTACLE)  # tentacle first in every family
+    every = s[("all", "mplib/tuned")]
+    assert (every["problems"], every["solved"], every["both_solved"]) == (5, 3, 2)
+    assert list(s)[-1][0] == "all"
 
 
 # -- with mplib (the optional ``peers`` extra) ----------------------------------------------
