@@ -33,12 +33,15 @@ import numpy as np
 
 from benchmarks.peers_model import tool_pose
 
-COLUMNS = ["family", "seed", "target", "planner", "variant", "time_limit_s", "range_rad",
+COLUMNS = ["family", "seed", "target", "planner", "variant", "backend", "time_limit_s",
+           "range_rad",
            "status", "found", "path_valid", "reaches_target", "solved", "goals",
            "ik_time_s", "planning_time_s", "total_time_s", "path_states",
            "goal_position_error_m", "goal_direction_error", "load_1min"]
 
 TENTACLE = "tentacle/all-ranges"
+#: The checker backend of ``TENTACLE``; others run as ``tentacle/all-ranges-<backend>``.
+DEFAULT_BACKEND = "compiled"
 #: Largest goal error (m, and unit-vector norm) that counts as reaching the target for a peer
 #: path: mplib's own IK success threshold (position error plus quaternion error < 1e-3).
 PEER_GOAL_TOLERANCE = 1e-3
@@ -150,8 +153,10 @@ def _row(problem: Problem, planner: str, variant: str, time_limit_s: float,
     return row
 
 
-def run_tentacle(problem: Problem, arm, checker, time_limit_s: float, range_rad: float) -> dict:
-    """One tentacle trial (RRTConnect + all-ranges, simplification off)."""
+def run_tentacle(problem: Problem, arm, checker, time_limit_s: float, range_rad: float,
+                 verifier=None) -> dict:
+    """One tentacle trial (RRTConnect + all-ranges, simplification off) with ``checker``;
+    its path is re-checked by ``verifier`` (default ``checker``)."""
     import planner
 
     r = planner.plan(problem.scene, problem.target, planner="RRTConnect",
@@ -159,8 +164,10 @@ def run_tentacle(problem: Problem, arm, checker, time_limit_s: float, range_rad:
                      rng=np.random.default_rng(problem.seed), arm=arm, checker=checker,
                      settings=planner.PlanSettings(simplify=False))
     s = r.statistics
-    valid, reaches, ep, ed = verify_path(r.path, problem, arm, checker)
-    return _row(problem, "tentacle", "all-ranges", time_limit_s, range_rad,
+    valid, reaches, ep, ed = verify_path(r.path, problem, arm, verifier or checker)
+    backend = checker.backend
+    variant = "all-ranges" if backend == DEFAULT_BACKEND else f"all-ranges-{backend}"
+    return _row(problem, "tentacle", variant, time_limit_s, range_rad, backend=backend,
                 status=str(r.status), found=r.solved, path_valid=valid, reaches_target=reaches,
                 goals=s.goals_offered, ik_time_s=s.ik_time_s,
                 planning_time_s=s.planning_time_s, total_time_s=s.total_time_s,
@@ -171,7 +178,7 @@ def run_mplib(problem: Problem, mscene, variant, arm, checker, time_limit_s: flo
     """One mplib trial, its path verified by tentacle's checker."""
     r = mscene.plan(problem.start, problem.T_base_goal, variant, time_limit_s, problem.seed)
     valid, reaches, ep, ed = verify_path(r.path, problem, arm, checker)
-    return _row(problem, "mplib", variant.name, time_limit_s, variant.rrt_range,
+    return _row(problem, "mplib", variant.name, time_limit_s, variant.rrt_range, backend="",
                 status=r.status, found=r.found, path_valid=valid, reaches_target=reaches,
                 goals=r.goals, ik_time_s=r.ik_time_s, planning_time_s=r.planning_time_s,
                 total_time_s=r.total_time_s, path_states=len(r.path),
@@ -186,20 +193,28 @@ def variants(range_rad: float) -> list:
             MplibVariant("tuned", rrt_range=range_rad, simplify=False)]
 
 
-def run(families, seeds, time_limit_s: float, progress: bool = True) -> Iterator[dict]:
-    """Yield one row per (problem, planner) trial; the planners take turns per problem."""
+def run(families, seeds, time_limit_s: float, backends=(DEFAULT_BACKEND,),
+        progress: bool = True) -> Iterator[dict]:
+    """Yield one row per (problem, planner) trial; the planners take turns per problem.
+
+    ``backends``: tentacle's checker backends to plan with (``env.CollisionChecker``'s
+    ``backend``); every path is verified by the default backend's checker.
+    """
+    import env
     import ik
     from benchmarks.peers_mplib import MplibScene
 
     arm = ik.Arm()
     range_rad = tentacle_range_rad(arm)
     peer = variants(range_rad)
-    scene_key, mscene = None, None
+    scene_key, mscene, ours = None, None, []
     for problem, checker in problems(families, seeds, arm):
         if scene_key != (problem.family, problem.seed):
             scene_key = (problem.family, problem.seed)
             mscene = MplibScene(problem.scene, arm, checker.links)
-        rows = [run_tentacle(problem, arm, checker, time_limit_s, range_rad)]
+            ours = [checker if b == checker.backend else
+                    env.CollisionChecker(problem.scene, arm, backend=b) for b in backends]
+        rows = [run_tentacle(problem, arm, c, time_limit_s, range_rad, checker) for c in ours]
         rows += [run_mplib(problem, mscene, v, arm, checker, time_limit_s) for v in peer]
         if progress:
             cells = "  ".join(f"{r['variant']}:{'ok' if r['solved'] else '--'} "
@@ -220,7 +235,8 @@ def summarise(rows, reference: str = TENTACLE) -> list[dict]:
     by_problem: dict = {}
     for r in rows:
         by_problem.setdefault((r["family"], r["seed"], r["target"]), {})[_label(r)] = r
-    labels = sorted({_label(r) for r in rows}, key=lambda s: (s != reference, s))
+    labels = sorted({_label(r) for r in rows},
+                    key=lambda s: (s != reference, not s.startswith("tentacle"), s))
     out = []
     for family in sorted({r["family"] for r in rows}) + ["all"]:
         trials = [v for (f, _, _), v in sorted(by_problem.items()) if family in (f, "all")]
@@ -243,10 +259,10 @@ def summarise(rows, reference: str = TENTACLE) -> list[dict]:
 def print_table(summary) -> None:
     """The per-family table: rejected = reported paths that fail tentacle's dense re-check
     or miss the target; ratio = the planner's time / tentacle's, median on both-solved."""
-    print(f"{'family':9s} {'planner':20s} {'solved':>8s} {'rejected':>8s} {'median ms':>10s} "
+    print(f"{'family':9s} {'planner':24s} {'solved':>8s} {'rejected':>8s} {'median ms':>10s} "
           f"{'both':>5s} {'time / tentacle':>16s}")
     for s in summary:
-        print(f"{s['family']:9s} {s['planner']:20s} {s['solved']:>3d}/{s['problems']:<4d} "
+        print(f"{s['family']:9s} {s['planner']:24s} {s['solved']:>3d}/{s['problems']:<4d} "
               f"{s['rejected']:>8d} {s['median_solved_time_ms']:>10.1f} {s['both_solved']:>5d} "
               f"{s['median_time_ratio']:>16.2f}")
 
@@ -259,6 +275,9 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--time", type=float, default=1.0,
                     help="OMPL time limit per query, seconds, the same for every planner")
+    ap.add_argument("--backends", nargs="+", default=[DEFAULT_BACKEND, "fcl"],
+                    choices=list(env.collision.BACKENDS),
+                    help="tentacle's checker backends, each planned as its own trial")
     ap.add_argument("--out", default="benchmarks/results/peers.csv")
     args = ap.parse_args(argv)
     try:
@@ -267,7 +286,7 @@ def main(argv=None) -> int:
         print("benchmarks.peers needs mplib: pip install -e '.[peers]' (mplib needs numpy<2)")
         return 2
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    rows = list(run(args.families, args.seeds, args.time))
+    rows = list(run(args.families, args.seeds, args.time, args.backends))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as fh:

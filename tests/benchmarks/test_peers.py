@@ -157,7 +157,7 @@ def test_verify_path_rejects_collisions_wrong_starts_and_misses():
 
 
 def _r(family, target, variant, solved, t, found=None):
-    planner_name = "tentacle" if variant == "all-ranges" else "mplib"
+    planner_name = "tentacle" if variant.startswith("all-ranges") else "mplib"
     return {"family": family, "seed": 0, "target": target, "planner": planner_name,
             "variant": variant, "solved": solved, "total_time_s": t,
             "found": solved if found is None else found}
@@ -180,6 +180,10 @@ def test_summarise_counts_and_ratios_on_both_solved_only():
     assert s[("pipes", "mplib/tuned")]["both_solved"] == 0
     assert math.isnan(s[("pipes", "mplib/tuned")]["median_time_ratio"])
     assert list(s)[0] == ("pipes", peers.TENTACLE)  # tentacle first in every family
+    rows.append(_r("pipes", "a", "all-ranges-fcl", 1, 0.05))
+    order = [p for f, p in ((x["family"], x["planner"]) for x in peers.summarise(rows))
+             if f == "pipes"]
+    assert order == [peers.TENTACLE, "tentacle/all-ranges-fcl", "mplib/tuned"]
     every = s[("all", "mplib/tuned")]
     assert (every["problems"], every["solved"], every["both_solved"]) == (5, 3, 2)
     assert list(s)[-1][0] == "all"
@@ -210,10 +214,11 @@ def test_mplib_sees_the_same_collisions_away_from_contact():
 
 def test_tiny_mplib_run_rows_are_verified():
     pytest.importorskip("mplib")
-    rows = list(peers.run(["clutter"], [0], 0.5, progress=False))
-    assert len(rows) == 9 and all(set(peers.COLUMNS) <= set(r) for r in rows)
-    assert {(r["planner"], r["variant"]) for r in rows} == {
-        ("tentacle", "all-ranges"), ("mplib", "shipped"), ("mplib", "tuned")}
+    rows = list(peers.run(["clutter"], [0], 0.5, backends=("compiled", "fcl"), progress=False))
+    assert len(rows) == 12 and all(set(peers.COLUMNS) <= set(r) for r in rows)
+    assert {(r["planner"], r["variant"], r["backend"]) for r in rows} == {
+        ("tentacle", "all-ranges", "compiled"), ("tentacle", "all-ranges-fcl", "fcl"),
+        ("mplib", "shipped", ""), ("mplib", "tuned", "")}
     for r in rows:
         assert r["solved"] == (r["found"] and r["path_valid"] and r["reaches_target"])
         if r["solved"]:
