@@ -230,8 +230,9 @@ def _label(row) -> str:
 
 def summarise(rows, reference: str = TENTACLE) -> list[dict]:
     """Per family (and ``"all"``) and planner: solved count, paths the planner reported
-    but tentacle's check rejected, median time of its solved trials, and the median of
-    (its time / the reference's time) over the problems both solve."""
+    but tentacle's check rejected, median time of its solved trials, and the medians of
+    (its time / the reference's time) over the problems both solve, for the whole query
+    (``total_time_s``) and for OMPL's solve alone (``planning_time_s``)."""
     by_problem: dict = {}
     for r in rows:
         by_problem.setdefault((r["family"], r["seed"], r["target"]), {})[_label(r)] = r
@@ -244,27 +245,32 @@ def summarise(rows, reference: str = TENTACLE) -> list[dict]:
             mine = [t[label] for t in trials if label in t]
             solved = [r for r in mine if r["solved"]]
             rejected = sum(1 for r in mine if r.get("found") and not r["solved"])
-            both = [(t[label]["total_time_s"], t[reference]["total_time_s"]) for t in trials
-                    if label in t and reference in t and t[label]["solved"]
-                    and t[reference]["solved"]]
-            ratio = float(np.median([a / b for a, b in both])) if both else float("nan")
+            both = [(t[label], t[reference]) for t in trials if label in t and reference in t
+                    and t[label]["solved"] and t[reference]["solved"]]
+
+            def ratio(key):
+                return (float(np.median([a[key] / b[key] for a, b in both])) if both
+                        else float("nan"))
+
             out.append({"family": family, "planner": label, "problems": len(mine),
                         "solved": len(solved), "rejected": rejected,
                         "median_solved_time_ms": float(np.median(
                             [r["total_time_s"] for r in solved]) * 1e3) if solved else float("nan"),
-                        "both_solved": len(both), "median_time_ratio": ratio})
+                        "both_solved": len(both), "median_time_ratio": ratio("total_time_s"),
+                        "median_planning_ratio": ratio("planning_time_s")})
     return out
 
 
 def print_table(summary) -> None:
     """The per-family table: rejected = reported paths that fail tentacle's dense re-check
-    or miss the target; ratio = the planner's time / tentacle's, median on both-solved."""
+    or miss the target; ratios = the planner's time / tentacle's (whole query, and OMPL's
+    solve alone), medians on the problems both solve."""
     print(f"{'family':9s} {'planner':24s} {'solved':>8s} {'rejected':>8s} {'median ms':>10s} "
-          f"{'both':>5s} {'time / tentacle':>16s}")
+          f"{'both':>5s} {'time / tentacle':>16s} {'solve / tentacle':>17s}")
     for s in summary:
         print(f"{s['family']:9s} {s['planner']:24s} {s['solved']:>3d}/{s['problems']:<4d} "
               f"{s['rejected']:>8d} {s['median_solved_time_ms']:>10.1f} {s['both_solved']:>5d} "
-              f"{s['median_time_ratio']:>16.2f}")
+              f"{s['median_time_ratio']:>16.2f} {s['median_planning_ratio']:>17.2f}")
 
 
 def main(argv=None) -> int:

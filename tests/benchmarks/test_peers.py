@@ -160,6 +160,7 @@ def _r(family, target, variant, solved, t, found=None):
     planner_name = "tentacle" if variant.startswith("all-ranges") else "mplib"
     return {"family": family, "seed": 0, "target": target, "planner": planner_name,
             "variant": variant, "solved": solved, "total_time_s": t,
+            "planning_time_s": t / (2.0 if planner_name == "tentacle" else 1.0),
             "found": solved if found is None else found}
 
 
@@ -174,6 +175,7 @@ def test_summarise_counts_and_ratios_on_both_solved_only():
     assert (ours["solved"], theirs["solved"], ours["problems"]) == (3, 3, 4)
     assert theirs["both_solved"] == 2
     assert theirs["median_time_ratio"] == pytest.approx(np.median([5.0, 2.0]))
+    assert theirs["median_planning_ratio"] == pytest.approx(np.median([10.0, 4.0]))
     assert ours["median_time_ratio"] == pytest.approx(1.0)
     assert theirs["median_solved_time_ms"] == pytest.approx(500.0)
     assert (theirs["rejected"], ours["rejected"]) == (1, 0)
