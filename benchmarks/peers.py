@@ -1,12 +1,14 @@
 """tentacle against the peer planner mplib on the same problems, side by side (issue 11).
 
 Run: ``python -m benchmarks.peers [--families ...] [--seeds 0 1 2 3 4] [--time 1.0]
-[--out benchmarks/results/peers.csv]`` in an environment with the ``peers`` extra
-(mplib needs numpy < 2). Every target of every family scene (seeds and targets as
-``benchmarks.planning_speed``) is planned, in turn and on the same OMPL time budget, by:
+[--backends compiled fcl] [--out benchmarks/results/peers.csv]`` in an environment with
+the ``peers`` extra (mplib needs numpy < 2). Every target of every family scene (seeds and
+targets as ``benchmarks.planning_speed``) is planned, in turn and on the same OMPL time
+budget, by:
 
 - ``tentacle/all-ranges``: ``planner.plan`` with RRTConnect and every IK range as goal,
-  simplification off (as in ``planning_speed``);
+  simplification off (as in ``planning_speed``), the compiled checker; and
+  ``tentacle/all-ranges-fcl``, the same with the ``fcl`` checker backend as the baseline;
 - ``mplib/shipped``: mplib's defaults (RRTConnect range 0.1, its path simplifier on);
 - ``mplib/tuned``: RRTConnect's range set like ours (OMPL's default, 0.2 of the joint
   space's extent), simplifier off.
