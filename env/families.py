@@ -1,8 +1,9 @@
 """Parameterised inspection-scene families, deterministic per seed (issue 3, section 2).
 
-Every generated scene is checked before it is returned: the start is collision-free, and
-every target is 5-DoF reachable (``ik.solve`` level 5) with at least one IK solution that
-is valid in the scene (capsule model). Geometry is laid out in the arm's base frame
+Every generated scene is checked before it is returned (issue 12): the start and, per
+target, an IK configuration reaching it at level 5 keep a clearance (5 mm by default,
+capsule model) and a joint-limit margin (3 degrees), and each target is certified by a
+witness path from the start (``env.witness``). Geometry is laid out in the arm's base frame
 (x forward, z up, joint 1 at the origin) and then placed in the world by the base pose.
 """
 
@@ -10,10 +11,12 @@ from __future__ import annotations
 
 import logging
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from env.errors import SceneError
+from env.family_params import GenerationError, check_params
 from env.geometry import rotation_from_rpy, rpy_from_rotation, transform_from_pose
 from env.scene import Box, Cylinder, Scene, Sphere, Target
 
@@ -23,10 +26,27 @@ FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
 
 #: Distance (m) from an inspected surface to the tool tip of its target.
 STANDOFF_M = 0.025
-#: A compact start: the base section folded (J4 about 6 cm ahead), the tip section raised and folded back.
-TUCKED_START = (0.0, 2.6, -2.3, 1.5, 1.2, 0.5)
+#: The start of every generated scene: the pose a user holds the arm in before an
+#: inspection, ready to reach in. The tool points straight ahead (psi = 0 and
+#: q4 + q5 + q6 = 0), so the user aims the arm like a torch; both sections are folded so
+#: the whole arm stays within 8 cm ahead of joint 1, clear of the workpiece (the families
+#: place every object at least 9.7 cm ahead) and with its weight near the hand; every joint
+#: sits at least 18 degrees inside its limit (calibration error cannot push it against a
+#: stop) and the links are 26 mm apart. Chosen as the most compact such pose by a search
+#: (issue 12, item 2); the old tucked start had q2 one degree from its limit.
+READY_START = (2.05, 0.0, -2.05, 0.3, 1.85, -2.15)
+#: Default clearance (m) of the start and of every target's witness configuration.
+CLEARANCE_M = 0.005
+#: Default margin (degrees) every joint of those configurations keeps inside its limits.
+LIMIT_MARGIN_DEG = 3.0
+#: Default wall-time budget (s) of the witness search per target.
+CERTIFY_TIME_S = 10.0
 #: Range samples tried per IK solution range when looking for a collision-free solution.
 _RANGE_SAMPLES = 9
+#: Valid IK candidates whose clearance is computed per target (clearance is the slow query).
+_CLEARANCE_EVALS = 12
+#: Goal configurations kept per target (the roots of the witness search's goal tree).
+_GOALS = 4
 
 
 # ---------------------------------------------------------------------------------------
@@ -46,8 +66,49 @@ def ik_candidates(arm, p_base, d_base) -> np.ndarray:
     return np.vstack(parts)
 
 
+def within_margin(arm, Q, limit_margin_rad: float) -> np.ndarray:
+    """(N,) bool: every joint of (N, 6) ``Q`` at least ``limit_margin_rad`` inside its limit."""
+    return np.all(np.abs(np.atleast_2d(Q)) <= arm.limits_array - limit_margin_rad, axis=1)
+
+
+def has_margins(checker, q, clearance_m: float, limit_margin_rad: float) -> bool:
+    """True when ``q`` is valid, keeps the limit margin and has ``clearance_m`` clearance."""
+    return bool(within_margin(checker.arm, q, limit_margin_rad)[0] and checker.is_valid(q)
+                and checker.clearance(q) >= clearance_m)
+
+
+def margin_goals(checker, scene: Scene, name: str, clearance_m: float = CLEARANCE_M,
+                 limit_margin_deg: float = LIMIT_MARGIN_DEG) -> np.ndarray:
+    """(K, 6) IK configurations of target ``name`` that keep both margins (0 <= K <= 4).
+
+    The clearance of at most ``_CLEARANCE_EVALS`` valid candidates, spread over the list,
+    is computed, in order, until ``_GOALS`` of them keep the margins.
+    """
+    p, d = scene.target_in_base(name)
+    Q = ik_candidates(checker.arm, p, d)
+    if len(Q) == 0:
+        return Q
+    Q = Q[within_margin(checker.arm, Q, math.radians(limit_margin_deg))]
+    Q = Q[checker.is_valid_many(Q)] if len(Q) else Q
+    if len(Q) > _CLEARANCE_EVALS:
+        Q = Q[np.unique(np.linspace(0, len(Q) - 1, _CLEARANCE_EVALS).round().astype(int))]
+    keep = []
+    for q in Q:  # clearance is the slow query: stop once a few goals are known
+        if checker.clearance(q) >= clearance_m:
+            keep.append(q)
+            if len(keep) == _GOALS:
+                break
+    return np.array(keep).reshape(-1, 6)
+
+
 def target_witness(checker, scene: Scene, name: str) -> np.ndarray | None:
-    """A collision-free IK solution (6,) of target ``name``, or None if there is none."""
+    """A collision-free IK solution (6,) of target ``name``, or None if there is none.
+
+    The last state of the target's witness path when it has one.
+    """
+    t = scene.target(name)
+    if t.witness is not None:
+        return t.witness_array[-1]
     p, d = scene.target_in_base(name)
     Q = ik_candidates(checker.arm, p, d)
     if len(Q) == 0:
@@ -98,10 +159,26 @@ def _replace_pose(o, pos, rpy):
     return replace(o, position=tuple(pos), rpy=tuple(rpy))
 
 
-def _clear_of(obj, arm, Q) -> bool:
-    """True when ``obj`` alone touches none of the configurations ``Q`` (N, 6)."""
+def _inflated(obj, by_m: float):
+    """``obj`` grown by ``by_m`` on every side: it contains every point within ``by_m`` of it."""
+    from dataclasses import replace
+
+    if isinstance(obj, Box):
+        return replace(obj, size=tuple(np.asarray(obj.size) + 2 * by_m))
+    if isinstance(obj, Sphere):
+        return replace(obj, radius=obj.radius + by_m)
+    return replace(obj, radius=obj.radius + by_m, length=obj.length + 2 * by_m)
+
+
+def _clear_of(obj, arm, Q, clearance_m: float = 0.0) -> bool:
+    """True when ``obj`` alone is at least ``clearance_m`` from every configuration ``Q`` (N, 6).
+
+    Conservative: the object is inflated by ``clearance_m`` and must then touch nothing.
+    """
     from env.collision import CollisionChecker
 
+    if clearance_m > 0.0:
+        obj = _inflated(obj, clearance_m)
     probe = CollisionChecker(Scene("probe", objects=(obj,)), arm)
     Q = np.atleast_2d(Q)
     # Limits are not the object's business: clip into them before asking.
@@ -114,7 +191,10 @@ def _clear_of(obj, arm, Q) -> bool:
 # ---------------------------------------------------------------------------------------
 
 def _shelf(rng, arm, rows=2, cols=2, cell_m=0.10, depth_m=0.11, board_m=0.008,
-           box_density=0.35, **_):
+           box_density=0.35, want=4, **_):
+    if want > 5 * rows * cols:
+        raise GenerationError(f"parameter targets must be at most {5 * rows * cols} for a "
+                              f"{rows} x {cols} shelf (5 faces per cell), got {want}")
     x0 = rng.uniform(0.10, 0.14)
     width, height = cols * cell_m, rows * cell_m
     y0 = -0.5 * width + rng.uniform(-0.02, 0.02)
@@ -153,8 +233,9 @@ def _shelf(rng, arm, rows=2, cols=2, cell_m=0.10, depth_m=0.11, board_m=0.008,
     return objs, targets
 
 
-def _pipes(rng, arm, n_front=2, n_back=2, radius_range_m=(0.010, 0.018), **_):
+def _pipes(rng, arm, n_front=2, n_back=2, radius_range_m=(0.010, 0.018), want=3, **_):
     objs, targets = [], []
+    per_weld = max(3, math.ceil(3 * want / (2 * n_back)))  # spares replace uncertified ones
     half_len = 0.16
     rot = (math.pi / 2, 0.0, 0.0)  # cylinder axis (local z) along world -y
     xf = rng.uniform(0.12, 0.15)
@@ -172,7 +253,7 @@ def _pipes(rng, arm, n_front=2, n_back=2, radius_range_m=(0.010, 0.018), **_):
             yw = rng.uniform(-0.08, 0.08)
             rw = r + 0.003
             objs.append(Cylinder(f"weld{i}{w}", (xb, yw, z), rot, radius=rw, length=0.008))
-            for k in range(3):
+            for k in range(per_weld):
                 alpha = rng.uniform(-1.1, 1.1)
                 nrm = np.array([-math.cos(alpha), 0.0, math.sin(alpha)])
                 p = np.array([xb, yw, z]) + rw * nrm
@@ -185,7 +266,7 @@ def _pipes(rng, arm, n_front=2, n_back=2, radius_range_m=(0.010, 0.018), **_):
     return objs, targets
 
 
-def _cavity(rng, arm, size_m=0.13, wall_m=0.006, opening_m=0.075, **_):
+def _cavity(rng, arm, size_m=0.13, wall_m=0.006, opening_m=0.075, want=3, **_):
     s, w = size_m, wall_m
     x0 = rng.uniform(0.11, 0.14)  # front face
     c = np.array([x0 + 0.5 * s, rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03)])
@@ -207,7 +288,7 @@ def _cavity(rng, arm, size_m=0.13, wall_m=0.006, opening_m=0.075, **_):
     ]
     hi = h - 0.5 * w
     targets = []
-    for k in range(4):
+    for k in range(max(4, math.ceil(3 * want / 5))):
         u = lambda a=0.5: rng.uniform(-a, a) * hi  # noqa: E731
         faces = [
             ("back", c + (hi, u(), u()), (-1, 0, 0)),
@@ -222,7 +303,7 @@ def _cavity(rng, arm, size_m=0.13, wall_m=0.006, opening_m=0.075, **_):
     return objs, targets
 
 
-def _occluded(rng, arm, plate_m=(0.10, 0.09), gap_m=0.11, **_):
+def _occluded(rng, arm, plate_m=(0.08, 0.07), gap_m=0.11, want=1, **_):
     xp = rng.uniform(0.10, 0.13)
     zc = rng.uniform(-0.03, 0.0)
     yc = rng.uniform(-0.02, 0.02)
@@ -230,7 +311,7 @@ def _occluded(rng, arm, plate_m=(0.10, 0.09), gap_m=0.11, **_):
     xb = xp + gap_m
     objs.append(Box("block", (xb + 0.03, yc, zc), size=(0.06, 0.14, 0.14)))
     targets = []
-    for k in range(12):
+    for k in range(max(48, 16 * want)):
         beta = rng.uniform(0.2, 0.9) * rng.choice([-1.0, 1.0])
         gamma = rng.uniform(-0.5, 0.5)
         p = (xb, yc + rng.uniform(-0.3, 0.3) * plate_m[0], zc + rng.uniform(-0.3, 0.3) * plate_m[1])
@@ -241,19 +322,21 @@ def _occluded(rng, arm, plate_m=(0.10, 0.09), gap_m=0.11, **_):
     return objs, targets
 
 
-def _clutter(rng, arm, n_objects=20, n_targets=3, size_range_m=(0.01, 0.04),
-             workspace_m=((-0.05, 0.33), (-0.3, 0.3), (-0.25, 0.3)), **_):
+def _clutter(rng, arm, n_objects=20, size_range_m=(0.01, 0.04),
+             workspace_m=((-0.05, 0.33), (-0.3, 0.3), (-0.25, 0.3)), want=3,
+             clearance_m=CLEARANCE_M, limit_margin_rad=math.radians(LIMIT_MARGIN_DEG), **_):
     from env.collision import CollisionChecker
 
     empty = CollisionChecker(Scene("empty"), arm)
-    start = np.array(TUCKED_START)
+    start = np.array(READY_START)
+    n_targets = want + 1  # one spare replaces an uncertified target
     witnesses, targets, objs = [start], [], []
     lim = arm.limits_array
     tries = 0
     while len(targets) < n_targets and tries < 400:
         tries += 1
         q = rng.uniform(-0.8, 0.8, 6) * lim
-        if not empty.is_valid(q):
+        if not has_margins(empty, q, clearance_m, limit_margin_rad):
             continue
         p, d = arm.fk(q)
         if p[0] < 0.08:  # keep targets in front of the hand
@@ -271,9 +354,7 @@ def _clutter(rng, arm, n_objects=20, n_targets=3, size_range_m=(0.01, 0.04),
         else:
             Rz = rpy_from_rotation(_frame_with_x(-d)[:, [1, 2, 0]])
             obj = Cylinder(name, centre, tuple(Rz), radius=0.5 * size, length=size * 2)
-        if not _clear_of(obj, arm, np.vstack(witnesses + [q])):
-            continue
-        if any(not _clear_of(obj, arm, w) for w in witnesses):
+        if not _clear_of(obj, arm, np.vstack(witnesses + [q]), clearance_m):
             continue
         witnesses.append(q)
         objs.append(obj)
@@ -298,7 +379,7 @@ def _clutter(rng, arm, n_objects=20, n_targets=3, size_range_m=(0.01, 0.04),
         # Keep clear of the tool tips so each target's inspected surface stays visible.
         if any(np.linalg.norm(np.asarray(t.position) - pos) < 0.04 for t in targets):
             continue
-        if _clear_of(obj, arm, W):
+        if _clear_of(obj, arm, W, clearance_m):
             objs.append(obj)
     return objs, targets
 
@@ -318,62 +399,131 @@ _DEFAULT_TARGETS = {"shelf": 4, "pipes": 3, "cavity": 3, "occluded": 1, "clutter
 
 
 def generate(family: str, seed: int, arm=None, n_targets: int | None = None,
-             base_position=(0.0, 0.0, 1.0), base_yaw_range=0.3, max_attempts: int = 20,
              **params) -> Scene:
     """Generate a scene of ``family``, deterministic for a given ``seed`` and parameters.
+
+    Every problem (the start and one target) keeps margins: the start and each target's
+    end configuration have ``clearance_m`` clearance (capsule model, to the scene and
+    between checked link pairs) and every joint ``limit_margin_deg`` inside its limits.
+    With ``certify`` (default) each target also gets a witness path found by
+    :func:`env.witness.find_witness` within ``certify_time_s``; a target without one is
+    replaced by another of the layout's candidates, or, when none is left, kept without a
+    witness (uncertified). Both are logged (warning for kept ones).
 
     Parameters
     ----------
     family : one of :data:`FAMILIES`
     seed : int
     arm : ik.Arm, default ``ik.Arm()``
-    n_targets : int, targets to keep (family default: shelf 4, pipes 3, cavity 3,
-        occluded 1, clutter 3)
-    base_position : (3,) float, metres, base frame origin in the world
-    base_yaw_range : float, radians, the base yaw is drawn in +- this
-    max_attempts : int, layouts tried before giving up (SceneError)
-    **params : family parameters, e.g. ``rows``, ``cols``, ``cell_m``, ``box_density``
-        (shelf); ``n_front``, ``n_back`` (pipes); ``size_m``, ``opening_m`` (cavity);
-        ``plate_m``, ``gap_m`` (occluded); ``n_objects``, ``size_range_m`` (clutter)
+    n_targets : int, alias of ``targets``
+    **params : checked by :func:`env.family_params.check_params` (unknown names, wrong
+        types and out-of-range values raise GenerationError). Common: ``targets`` (family
+        default: shelf 4, pipes 3, cavity 3, occluded 1, clutter 3), ``clearance_m``
+        (0.005), ``limit_margin_deg`` (3), ``certify`` (True), ``certify_time_s`` (10),
+        ``base_position`` ((0, 0, 1) m), ``base_yaw_range`` (0.3 rad), ``max_attempts``
+        (20). Per family: ``rows``, ``cols``, ``cell_m``, ``depth_m``, ``board_m``,
+        ``box_density`` (shelf); ``n_front``, ``n_back``, ``radius_range_m`` (pipes);
+        ``size_m``, ``wall_m``, ``opening_m`` (cavity); ``plate_m``, ``gap_m``
+        (occluded); ``n_objects``, ``size_range_m``, ``workspace_m`` (clutter).
 
     Returns
     -------
-    Scene, with a tucked start and targets that each have a collision-free IK solution
+    Scene, with :data:`READY_START` as its start
     """
-    from env.collision import CollisionChecker
     from ik import Arm
 
     if family not in _BUILDERS:
-        raise ValueError(f"unknown scene family {family!r}; expected one of {FAMILIES}")
+        raise GenerationError(f"unknown scene family {family!r}; expected one of {FAMILIES}")
     arm = arm or Arm()
-    want = _DEFAULT_TARGETS[family] if n_targets is None else int(n_targets)
-    if want < 1:
-        raise ValueError(f"n_targets must be at least 1, got {n_targets!r}")
-    if family == "clutter":
-        params.setdefault("n_targets", want)
+    if n_targets is not None:
+        if "targets" in params:
+            raise GenerationError("give targets or n_targets, not both")
+        params["targets"] = n_targets
+    p = check_params(family, params, np.degrees(arm.limits_array))
+    opts = {k: p.pop(k, v) for k, v in (
+        ("targets", _DEFAULT_TARGETS[family]), ("clearance_m", CLEARANCE_M),
+        ("limit_margin_deg", LIMIT_MARGIN_DEG), ("certify", True),
+        ("certify_time_s", CERTIFY_TIME_S), ("base_position", (0.0, 0.0, 1.0)),
+        ("base_yaw_range", 0.3), ("max_attempts", 20))}
     rng = np.random.default_rng(seed)
-    for attempt in range(max_attempts):
-        yaw = rng.uniform(-base_yaw_range, base_yaw_range)
-        T = transform_from_pose(base_position, (0.0, 0.0, yaw))
-        objs_b, targets_b = _BUILDERS[family](rng, arm, **params)
-        objs, cands = _to_world(objs_b, targets_b, T)
-        scene = Scene(f"{family}-{seed:02d}" if seed >= 0 else family,
-                      base_position=base_position, base_rpy=(0.0, 0.0, yaw),
-                      start=TUCKED_START, objects=tuple(objs), targets=tuple(cands))
-        checker = CollisionChecker(scene, arm)
-        if not checker.is_valid(scene.start_array):
-            log.info("%s seed %d attempt %d: start collides", family, seed, attempt)
+    # The witness search has its own stream: certifying never changes the layouts drawn.
+    witness_rng = np.random.default_rng([abs(int(seed)), 0x5717])
+    for attempt in range(opts["max_attempts"]):
+        scene = _layout(family, seed, rng, arm, p, opts)
+        if scene is None:
+            log.info("%s seed %d attempt %d: the start lacks its margins", family, seed, attempt)
             continue
-        kept = []
-        for t in cands:
-            if target_witness(checker, scene, t.name) is not None:
-                kept.append(t)
-                if len(kept) == want:
-                    break
-        if len(kept) == want:
+        kept = _pick_targets(scene, arm, opts, witness_rng)
+        if kept is not None:
             log.info("%s seed %d: accepted on attempt %d", family, seed, attempt)
-            return scene.replace(targets=tuple(kept))
-        log.info("%s seed %d attempt %d: %d of %d targets reachable", family, seed,
-                 attempt, len(kept), want)
-    raise SceneError(f"could not generate a {family} scene for seed {seed} with {want} "
-                     f"reachable targets in {max_attempts} attempts; relax the parameters")
+            return _drop_spares(family, scene.replace(targets=tuple(kept)))
+        log.info("%s seed %d attempt %d: fewer than %d targets keep their margins", family,
+                 seed, attempt, opts["targets"])
+    raise SceneError(f"could not generate a {family} scene for seed {seed} with "
+                     f"{opts['targets']} reachable targets (clearance {opts['clearance_m']} m, "
+                     f"limit margin {opts['limit_margin_deg']} deg) in {opts['max_attempts']} "
+                     "attempts; relax the parameters")
+
+
+def _layout(family, seed, rng, arm, p, opts) -> Scene | None:
+    """One drawn layout in the world, or None when its start lacks the margins."""
+    from env.collision import CollisionChecker
+
+    yaw = rng.uniform(-opts["base_yaw_range"], opts["base_yaw_range"])
+    T = transform_from_pose(opts["base_position"], (0.0, 0.0, yaw))
+    objs_b, targets_b = _BUILDERS[family](
+        rng, arm, want=opts["targets"], clearance_m=opts["clearance_m"],
+        limit_margin_rad=math.radians(opts["limit_margin_deg"]), **p)
+    objs, cands = _to_world(objs_b, targets_b, T)
+    scene = Scene(f"{family}-{seed:02d}" if seed >= 0 else family,
+                  base_position=opts["base_position"], base_rpy=(0.0, 0.0, yaw),
+                  start=READY_START, objects=tuple(objs), targets=tuple(cands))
+    checker = CollisionChecker(scene, arm)
+    ok = has_margins(checker, scene.start_array, opts["clearance_m"],
+                     math.radians(opts["limit_margin_deg"]))
+    return scene if ok else None
+
+
+def _pick_targets(scene: Scene, arm, opts, witness_rng) -> list | None:
+    """The first ``targets`` candidates that keep their margins (certified first), or None."""
+    from env.collision import CollisionChecker
+    from env.witness import find_witness
+
+    checker = CollisionChecker(scene, arm)
+    want = opts["targets"]
+    certified, uncertified = [], []
+    for i, t in enumerate(scene.targets):
+        goals = margin_goals(checker, scene, t.name, opts["clearance_m"],
+                             opts["limit_margin_deg"])
+        if len(goals) == 0:
+            continue
+        if not opts["certify"]:
+            certified.append((i, t))
+        else:
+            path = find_witness(checker, scene.start_array, goals, witness_rng,
+                                opts["certify_time_s"])
+            if path is None:
+                log.info("%s: no witness for target %s in %g s; replacing it", scene.name,
+                         t.name, opts["certify_time_s"])
+                uncertified.append((i, t))
+            else:
+                certified.append((i, replace(t, witness=tuple(map(tuple, path)))))
+        if len(certified) == want:
+            break
+    if len(certified) + len(uncertified) < want:
+        return None
+    kept = certified + uncertified[: want - len(certified)]
+    if len(certified) < want:
+        log.warning("%s: no replacement left; kept %d uncertified target(s): %s", scene.name,
+                    want - len(certified), ", ".join(t.name for _, t in kept[len(certified):]))
+    return [t for _, t in sorted(kept, key=lambda it: it[0])]
+
+
+def _drop_spares(family: str, scene: Scene) -> Scene:
+    """Clutter: remove the inspected objects of spare targets that were not kept."""
+    if family != "clutter":
+        return scene
+    used = {t.name[1:] for t in scene.targets}  # t3 inspects inspected3
+    objs = [o for o in scene.objects
+            if not (o.name.startswith("inspected") and o.name[len("inspected"):] not in used)]
+    return scene.replace(objects=tuple(objs))

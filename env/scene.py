@@ -137,11 +137,18 @@ SceneObject = Union[Box, Cylinder, Sphere, Capsule, Mesh]
 
 @dataclass(frozen=True)
 class Target:
-    """An inspection pose in the world: tool-tip ``position`` (m) and unit ``direction``."""
+    """An inspection pose in the world: tool-tip ``position`` (m) and unit ``direction``.
+
+    ``witness`` (optional) certifies that the target can be planned to: a joint path
+    (M, 6), radians, from the scene's start to a configuration that reaches the target at
+    level 5, collision-free when re-checked densely (:mod:`env.witness`). None when the
+    target is uncertified.
+    """
 
     name: str
     position: tuple[float, float, float]
     direction: tuple[float, float, float]
+    witness: tuple[tuple[float, ...], ...] | None = None
 
     def __post_init__(self):
         d = np.asarray(self.direction, dtype=float)
@@ -150,6 +157,17 @@ class Target:
             raise ValueError(f"target {self.name!r}: direction must be a finite non-zero 3-vector")
         object.__setattr__(self, "position", _t3(self.position))
         object.__setattr__(self, "direction", _t3(d / n))
+        if self.witness is not None:
+            W = np.asarray(self.witness, dtype=float)
+            if W.ndim != 2 or W.shape[1] != 6 or len(W) == 0 or not np.all(np.isfinite(W)):
+                raise ValueError(f"target {self.name!r}: witness must be a non-empty list of "
+                                 f"6 finite joint angles per state, got shape {W.shape}")
+            object.__setattr__(self, "witness", tuple(tuple(float(v) for v in q) for q in W))
+
+    @property
+    def witness_array(self) -> np.ndarray | None:
+        """(M, 6) float, radians, or None."""
+        return None if self.witness is None else np.array(self.witness)
 
     @property
     def position_array(self) -> np.ndarray:
@@ -231,8 +249,13 @@ class Scene:
 
     # -- files ---------------------------------------------------------------------------
     @classmethod
-    def load(cls, path) -> "Scene":
-        """Read a scene YAML file (meshes relative to its folder). Raises SceneError."""
+    def load(cls, path, arm=None, check_witnesses: bool = True) -> "Scene":
+        """Read a scene YAML file (meshes relative to its folder). Raises SceneError.
+
+        Targets' witness paths are re-checked densely for ``arm`` (default ``ik.Arm()``)
+        unless ``check_witnesses`` is False; an invalid one raises SceneError naming the
+        target and its first bad state.
+        """
         path = Path(path)
         try:
             text = path.read_text()
@@ -242,7 +265,12 @@ class Scene:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise SceneError(f"{path}: malformed YAML: {exc}") from exc
-        return cls.from_dict(data, source=str(path), base_dir=path.parent)
+        scene = cls.from_dict(data, source=str(path), base_dir=path.parent)
+        if check_witnesses:
+            from env.witness import check_witnesses as _check
+
+            _check(scene, arm, source=str(path))
+        return scene
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "<dict>", base_dir=".") -> "Scene":
@@ -256,10 +284,7 @@ class Scene:
             "base": {"position": list(self.base_position), "rpy": list(self.base_rpy)},
             "start": list(self.start),
             "objects": [_object_to_dict(o, base_dir) for o in self.objects],
-            "targets": [
-                {"name": t.name, "position": list(t.position), "direction": list(t.direction)}
-                for t in self.targets
-            ],
+            "targets": [_target_to_dict(t) for t in self.targets],
         }
         return out
 
@@ -375,7 +400,7 @@ def _parse_scene(data, source: str, base_dir: Path) -> Scene:
         if not isinstance(tname, str) or not tname:
             raise w.err("name", f"must be a non-empty string, got {tname!r}")
         w = _Where(source, f"targets[{i}] '{tname}':")
-        unknown = set(raw) - {"name", "position", "direction"}
+        unknown = set(raw) - {"name", "position", "direction", "witness"}
         if unknown:
             raise w.err(sorted(unknown)[0], "unknown field")
         for req in ("position", "direction"):
@@ -388,9 +413,24 @@ def _parse_scene(data, source: str, base_dir: Path) -> Scene:
         if tname in seen:
             raise w.err("name", "duplicate name")
         seen.add(tname)
-        targets.append(Target(tname, pos, d))
+        witness = _witness(raw["witness"], w) if raw.get("witness") is not None else None
+        targets.append(Target(tname, pos, d, witness))
     return Scene(name=name, base_position=base_position, base_rpy=base_rpy, start=start,
                  objects=tuple(objects), targets=tuple(targets))
+
+
+def _witness(value, where: _Where) -> tuple:
+    if not isinstance(value, list) or not value:
+        raise where.err("witness", f"must be a non-empty list of states, got {value!r}")
+    return tuple(_vector(q, 6, where, f"witness[{k}]") for k, q in enumerate(value))
+
+
+def _target_to_dict(t: Target) -> dict:
+    d: dict[str, Any] = {"name": t.name, "position": list(t.position),
+                         "direction": list(t.direction)}
+    if t.witness is not None:
+        d["witness"] = [list(q) for q in t.witness]
+    return d
 
 
 def _parse_object(raw, i: int, source: str, base_dir: Path):

@@ -17,3 +17,14 @@ MIN_MESH_AREA_M2 = 1e-12
 
 #: Direction vectors shorter than this (before normalising) are rejected.
 MIN_DIRECTION_NORM = 1e-9
+
+#: A witness path's last state must put the tool tip within this distance (m) of its target
+#: and its direction within this (unit-vector difference) of the target's direction.
+WITNESS_POSE_TOL = 1e-6
+
+#: A witness path's first state must equal the scene's start to within this (radians).
+WITNESS_START_TOL_RAD = 1e-9
+
+#: Largest joint step (radians) between the states at which a witness path is re-checked,
+#: four times finer than the planners' edge checks (0.02 rad).
+WITNESS_RESOLUTION_RAD = 0.005

@@ -97,10 +97,43 @@ def write_reports(config: BenchConfig, rows: list[dict], out_dir, database: bool
     planners = [p.name for p in config.planners]
     strategies = list(config.strategies)
     families = list(dict.fromkeys(s.family for s in config.scenes))
-    md = summary.markdown_summary(rows, f"Benchmark {config.name}", planners, strategies, families)
+    certified = certified_problems(config, out)
+    md = summary.markdown_summary(rows, f"Benchmark {config.name}", planners, strategies,
+                                  families, certified=certified)
+    solved_any = any(r.get("solved") for r in rows)
+    if rows and not solved_any:
+        md += "\nNothing solved: no run found a path, so there is no time plot.\n"
     (out / "summary.md").write_text(md)
     files.append(out / "summary.md")
-    if rows:
-        files.append(summary.plot_success(rows, out / "success.png", planners, strategies, families))
-        files.append(summary.plot_times(rows, out / "times.png", planners, strategies))
+    counted, _ = summary.split_certified(rows, certified)
+    if counted:
+        files.append(summary.plot_success(counted, out / "success.png", planners, strategies,
+                                          families))
+    if solved_any:
+        files.append(summary.plot_times(counted or rows, out / "times.png", planners, strategies))
+    else:
+        log.warning("nothing solved: no time plot")
+        (out / "times.png").unlink(missing_ok=True)
     return files
+
+
+def certified_problems(config: BenchConfig, out: Path) -> set[tuple[str, str]]:
+    """(scene key, target) problems whose scene stores a witness path for the target.
+
+    Scenes are read from the batch's scene cache (``out/scenes``) or their own files; a
+    scene that cannot be read counts as uncertified (with a warning).
+    """
+    import env
+    from benchmarks.batch.runner import SCENES_DIR
+
+    found = set()
+    for spec in config.scenes:
+        path = Path(spec.file) if spec.file is not None else out / SCENES_DIR / f"{spec.key}.yaml"
+        try:
+            scene = env.Scene.load(path, check_witnesses=False)
+        except env.SceneError as exc:
+            log.warning("scene %s unreadable, its problems count as uncertified: %s",
+                        spec.key, exc)
+            continue
+        found |= {(spec.key, t.name) for t in scene.targets if t.witness is not None}
+    return found

@@ -1,8 +1,10 @@
 """Summaries of benchmark rows: the flat CSV, a Markdown table and matplotlib plots (issue 6, section 2).
 
-The table has one line per planner x strategy x family: runs, success rate, median and
-90th-percentile time to a solution (``total_time_s``: IK, goal selection, planning,
-simplification and the dense re-check, over solved runs) and median simplified path length.
+The table has one line per planner x strategy x family: runs, success rate with its Wilson
+95 % interval, median and 90th-percentile time to a solution (``total_time_s``: IK, goal
+selection, planning, simplification and the dense re-check, over solved runs) and median
+simplified path length. Success counts over certified problems (targets whose scene stores a
+witness path, issue 12) when the certified set is given; uncertified problems are listed apart.
 """
 
 from __future__ import annotations
@@ -39,9 +41,34 @@ def _num(rows, key) -> np.ndarray:
                      and math.isfinite(v)], float)
 
 
+#: Normal quantile of the two-sided 95 % interval.
+Z95 = 1.959963984540054
+
+
+def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """Wilson score interval of a success rate ``k / n`` (NaNs when ``n`` is 0)."""
+    if n <= 0:
+        return float("nan"), float("nan")
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z / den * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    # The bounds are exactly 0 and 1 at k = 0 and k = n; rounding must not move them.
+    lo = 0.0 if k == 0 else max(0.0, centre - half)
+    hi = 1.0 if k == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def problem_key(row: dict) -> tuple[str, str]:
+    """A planning problem: (scene, target)."""
+    return str(row["scene"]), str(row["target"])
+
+
 def group_stats(rows: list[dict]) -> dict:
-    """Statistics of a group of runs: n, success rate, time median/p90 (solved), length median."""
+    """Statistics of a group of runs: n, success rate and its Wilson 95 % interval, time
+    median/p90 (solved), length median."""
     solved = [r for r in rows if r.get("solved")]
+    lo, hi = wilson_interval(len(solved), len(rows))
     t = _num(solved, "total_time_s")
     length = _num(solved, "path_length_rad")
     dur = _num(solved, "trajectory_blended_s")
@@ -49,6 +76,8 @@ def group_stats(rows: list[dict]) -> dict:
         "n": len(rows),
         "solved": len(solved),
         "success": len(solved) / len(rows) if rows else float("nan"),
+        "success_low": lo,
+        "success_high": hi,
         "time_median_s": float(np.median(t)) if len(t) else float("nan"),
         "time_p90_s": float(np.percentile(t, 90)) if len(t) else float("nan"),
         "length_median_rad": float(np.median(length)) if len(length) else float("nan"),
@@ -68,17 +97,46 @@ def _fmt(x, spec):
     return "–" if not (isinstance(x, (int, float)) and math.isfinite(x)) else format(x, spec)
 
 
+def _rate(st) -> str:
+    """``45 % [38-52]``: the success rate and its Wilson 95 % interval, in percent."""
+    if not st["n"]:
+        return "–"
+    return (f"{100 * st['success']:.0f} % [{100 * st['success_low']:.0f}–"
+            f"{100 * st['success_high']:.0f}]")
+
+
+def split_certified(rows: list[dict], certified) -> tuple[list[dict], list[dict]]:
+    """Rows of certified problems and the others (all certified when ``certified`` is None)."""
+    if certified is None:
+        return list(rows), []
+    yes = [r for r in rows if problem_key(r) in certified]
+    return yes, [r for r in rows if problem_key(r) not in certified]
+
+
 def markdown_summary(rows: list[dict], title: str, planners=None, strategies=None,
-                     families=None) -> str:
-    """The Markdown summary: per-family tables, then overall per planner x strategy."""
+                     families=None, certified=None) -> str:
+    """The Markdown summary: per-family tables, then overall per planner x strategy.
+
+    ``certified``: set of (scene, target) problems with a witness path; success is counted
+    over their runs and the other problems are listed apart. None counts every run.
+    """
+    all_rows = list(rows)
+    rows, other = split_certified(all_rows, certified)
     planners = _ordered((r["planner"] for r in rows), planners)
     strategies = _ordered((r["strategy"] for r in rows), strategies)
     families = _ordered((r["family"] for r in rows), families)
-    head = ("| planner | strategy | runs | success | median time (s) | p90 time (s) "
+    head = ("| planner | strategy | runs | success [95 % CI] | median time (s) | p90 time (s) "
             "| median path length (rad) | median blended duration (s) | failed |\n"
             "|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    out = [f"# {title}", "",
-           f"{len(rows)} runs. Times are `total_time_s` (IK, goal selection, planning, "
+    problems = sorted({problem_key(r) for r in all_rows})
+    n_cert = len({problem_key(r) for r in rows})
+    cert_line = (f"{n_cert} of {len(problems)} problems (scene, target) are certified "
+                 "(a witness path is stored); success is counted over their runs only, and "
+                 "the uncertified ones are listed at the end." if certified is not None else
+                 "Certification not known: success is counted over every run.")
+    out = [f"# {title}", "", cert_line,
+           "Success rates are followed by their Wilson 95 % interval in brackets.", "",
+           f"{len(rows)} runs counted. Times are `total_time_s` (IK, goal selection, planning, "
            "simplification, re-check) over solved runs; path length is the simplified "
            "joint-space length; blended duration is the driver's blended trajectory. "
            "*failed* counts runs that raised, crashed or were killed.", ""]
@@ -92,7 +150,7 @@ def markdown_summary(rows: list[dict], title: str, planners=None, strategies=Non
                     continue
                 st = group_stats(g)
                 lines.append(
-                    f"| {p} | {s} | {st['n']} | {100 * st['success']:.0f} % "
+                    f"| {p} | {s} | {st['n']} | {_rate(st)} "
                     f"| {_fmt(st['time_median_s'], '.3f')} | {_fmt(st['time_p90_s'], '.3f')} "
                     f"| {_fmt(st['length_median_rad'], '.2f')} "
                     f"| {_fmt(st['blended_median_s'], '.2f')} | {st['failed']} |")
@@ -108,17 +166,34 @@ def markdown_summary(rows: list[dict], title: str, planners=None, strategies=Non
         cells = []
         for fam in families + [None]:
             g = [r for r in rows if r["strategy"] == s and (fam is None or r["family"] == fam)]
-            cells.append(f"{100 * group_stats(g)['success']:.0f} %" if g else "–")
+            cells.append(_rate(group_stats(g)) if g else "–")
         out.append(f"| {s} | " + " | ".join(cells) + " |")
     out.append("")
+    if certified is not None:
+        out += uncertified_section(other, problems, {problem_key(r) for r in rows})
+    rows = all_rows
     statuses = _ordered(r["status"] for r in rows)
     out += ["## statuses", "", "| status | runs |", "|---|---:|"]
     out += [f"| {s} | {sum(r['status'] == s for r in rows)} |" for s in statuses]
     return "\n".join(out) + "\n"
 
 
+def uncertified_section(other: list[dict], problems, counted) -> list[str]:
+    """Markdown lines listing the uncertified problems with their runs (not counted above)."""
+    missing = [p for p in problems if p not in counted]
+    out = [f"## uncertified problems ({len(missing)}, not counted above)", ""]
+    if not missing:
+        return out + ["None: every problem has a witness path.", ""]
+    out += ["| scene | target | runs | solved |", "|---|---|---:|---:|"]
+    for scene, target in missing:
+        g = [r for r in other if problem_key(r) == (scene, target)]
+        out.append(f"| {scene} | {target} | {len(g)} | {sum(bool(r.get('solved')) for r in g)} |")
+    return out + [""]
+
+
 def plot_success(rows: list[dict], path, planners=None, strategies=None, families=None) -> Path:
-    """Grouped bars: success rate per family and strategy, one panel per planner."""
+    """Grouped bars: success rate per family and strategy (Wilson 95 % whiskers), one panel
+    per planner."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -133,11 +208,16 @@ def plot_success(rows: list[dict], path, planners=None, strategies=None, familie
     x = np.arange(len(families))
     for ax, p in zip(axes[:, 0], planners):
         for i, s in enumerate(strategies):
-            vals = []
+            vals, err = [], [[], []]
             for f in families:
                 g = [r for r in rows if r["planner"] == p and r["strategy"] == s and r["family"] == f]
-                vals.append(100 * group_stats(g)["success"] if g else 0.0)
-            ax.bar(x + (i - (len(strategies) - 1) / 2) * w, vals, w, label=s)
+                st = group_stats(g)
+                v = 100 * st["success"] if g else 0.0
+                vals.append(v)
+                err[0].append(v - 100 * st["success_low"] if g else 0.0)
+                err[1].append(100 * st["success_high"] - v if g else 0.0)
+            ax.bar(x + (i - (len(strategies) - 1) / 2) * w, vals, w, label=s, yerr=err,
+                   error_kw={"elinewidth": 0.6, "capsize": 1.5})
         ax.set_ylabel("success (%)")
         ax.set_ylim(0, 105)
         ax.set_title(p, fontsize=10)
@@ -165,11 +245,17 @@ def plot_times(rows: list[dict], path, planners=None, strategies=None) -> Path:
     for ax, p in zip(axes[0], planners):
         data = [_num([r for r in rows if r["planner"] == p and r["strategy"] == s
                       and r.get("solved")], "total_time_s") for s in strategies]
-        data = [d if len(d) else np.array([np.nan]) for d in data]
-        ax.boxplot(data, whis=(10, 90), showfliers=True, flierprops={"markersize": 2})
         ax.set_xticks(range(1, len(strategies) + 1), strategies, rotation=35, ha="right",
                       fontsize=8)
-        ax.set_yscale("log")
+        if not any(len(d) for d in data):  # a log axis of no data cannot be drawn
+            ax.text(0.5, 0.5, "nothing solved", ha="center", va="center",
+                    transform=ax.transAxes)
+            ax.set_xlim(0.5, len(strategies) + 0.5)
+        else:
+            data = [d if len(d) else np.array([np.nan]) for d in data]
+            ax.boxplot(data, positions=range(1, len(strategies) + 1), whis=(10, 90),
+                       showfliers=True, flierprops={"markersize": 2})
+            ax.set_yscale("log")
         ax.set_title(p, fontsize=10)
         ax.grid(axis="y", alpha=0.3)
     axes[0, 0].set_ylabel("time to a solution, total_time_s (s)")

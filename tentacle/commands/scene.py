@@ -6,12 +6,19 @@ import json
 
 
 def _params(pairs) -> dict:
-    """``--param key=value`` pairs; values parsed as JSON where they can be (numbers, lists)."""
+    """``--param key=value`` pairs; values parsed as JSON where they can be (numbers, lists).
+
+    The values are checked by ``env.generate`` (GenerationError names the parameter).
+    """
+    from env.family_params import GenerationError
+
     out = {}
     for item in pairs or []:
-        if "=" not in item:
-            raise ValueError(f"--param wants key=value, got {item!r}")
-        k, v = item.split("=", 1)
+        k, eq, v = item.partition("=")
+        if not eq or not k:
+            raise GenerationError(f"--param wants KEY=VALUE, got {item!r}")
+        if k in out:
+            raise GenerationError(f"--param {k} given twice")
         try:
             out[k] = json.loads(v)
         except json.JSONDecodeError:
@@ -35,6 +42,8 @@ def register(sub) -> None:
     g.add_argument("--param", action="append", metavar="KEY=VALUE",
                    help="family parameter, e.g. n_objects=50 or rows=3 (repeatable)")
     g.add_argument("--png", help="also write a picture here")
+    g.add_argument("--no-certify", action="store_true",
+                   help="skip the witness path search (targets stay uncertified)")
     add_arm_arguments(g)
     s = ss.add_parser("show", help="write a PNG picture of a scene")
     s.add_argument("scene", help="scene YAML file")
@@ -55,11 +64,18 @@ def run(args) -> int:
 
     arm = arm_from_args(args)
     if args.scene_command == "generate":
-        scene = env.generate(args.family, args.seed, arm=arm, n_targets=args.targets,
-                             **_params(args.param))
+        params = _params(args.param)
+        if args.targets is not None:
+            params["targets"] = args.targets
+        if args.no_certify:
+            params["certify"] = False
+        scene = env.generate(args.family, args.seed, arm=arm, **params)
         scene.save(args.out)
-        print(f"{scene.name}: {len(scene.objects)} objects, {len(scene.targets)} targets "
-              f"-> {args.out}")
+        uncertified = [t.name for t in scene.targets if t.witness is None]
+        print(f"{scene.name}: {len(scene.objects)} objects, {len(scene.targets)} targets, "
+              f"{len(scene.targets) - len(uncertified)} certified -> {args.out}")
+        if uncertified and not args.no_certify:
+            print(f"uncertified (no witness path found; kept): {', '.join(uncertified)}")
         if args.png:
             witnesses = env.verify_scene(scene, arm)
             env.render_scene(scene, args.png, arm, [q for q in witnesses.values()

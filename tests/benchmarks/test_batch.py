@@ -63,6 +63,8 @@ def test_local_pool_runs_every_run_and_writes_every_output(local_batch):
             assert float(r["path_length_rad"]) <= float(r["path_length_raw_rad"]) + 1e-9
     md = (out / "summary.md").read_text()
     assert "| RRTConnect | all-ranges |" in md and "## occluded" in md
+    # The generated scenes are certified, so every problem counts.
+    assert "2 of 2 problems (scene, target) are certified" in md
 
 
 def test_runs_are_reproducible_from_their_seeds(local_batch, tmp_path):
@@ -247,3 +249,82 @@ def test_shipped_configs_parse():
     assert len(head.scenes) == 100 and len(head.strategies) == 6
     assert {p.name for p in head.planners} >= {"RRTConnect", "BITstar", "PRM"}
     load_config(root / "smoke.yaml")
+
+
+# ---------------------------------------------------------------------------------------
+# Summary and report: Wilson intervals, certified problems, nothing solved (issue 12, 16)
+# ---------------------------------------------------------------------------------------
+
+def _row(scene, target, solved, planner="RRTConnect", strategy="nearest", family="pipes"):
+    return {"experiment": f"x-{family}", "family": family, "scene": scene, "target": target,
+            "planner": planner, "strategy": strategy, "solved": solved,
+            "status": "solved" if solved else "timeout",
+            "total_time_s": 0.2 if solved else float("nan"), "path_length_rad": 1.0,
+            "trajectory_blended_s": 2.0}
+
+
+def test_wilson_interval_against_reference_values():
+    from benchmarks.batch.summary import wilson_interval
+
+    # Reference values (Wilson 1927; e.g. statsmodels proportion_confint(method="wilson")).
+    lo, hi = wilson_interval(8, 10)
+    assert abs(lo - 0.4901625) < 1e-6 and abs(hi - 0.9433178) < 1e-6
+    lo, hi = wilson_interval(0, 20)
+    assert lo == 0.0 and abs(hi - 0.1611251) < 1e-6
+    lo, hi = wilson_interval(20, 20)
+    assert abs(lo - 0.8388749) < 1e-6 and hi == 1.0
+    assert all(x != x for x in wilson_interval(0, 0))
+
+
+def test_wilson_interval_covers_its_rate():
+    from hypothesis import given, strategies as st
+
+    from benchmarks.batch.summary import wilson_interval
+
+    @given(st.integers(1, 5000), st.data())
+    def check(n, data):
+        k = data.draw(st.integers(0, n))
+        lo, hi = wilson_interval(k, n)
+        assert 0.0 <= lo <= k / n <= hi <= 1.0
+        # Symmetry: failures mirror successes.
+        lo2, hi2 = wilson_interval(n - k, n)
+        assert abs(lo - (1 - hi2)) < 1e-12 and abs(hi - (1 - lo2)) < 1e-12
+
+    check()
+
+
+def test_summary_counts_certified_problems_only():
+    from benchmarks.batch.summary import markdown_summary
+
+    rows = ([_row("pipes-00", "a", True)] * 3 + [_row("pipes-00", "a", False)]
+            + [_row("pipes-00", "b", False)] * 4)
+    md = markdown_summary(rows, "t", certified={("pipes-00", "a")})
+    assert "1 of 2 problems (scene, target) are certified" in md
+    # 3 of the 4 certified runs: 75 %, Wilson [30-95].
+    assert "| RRTConnect | nearest | 4 | 75 % [30–95] |" in md
+    assert "## uncertified problems (1, not counted above)" in md
+    assert "| pipes-00 | b | 4 | 0 |" in md
+    everything = markdown_summary(rows, "t")
+    assert "| RRTConnect | nearest | 8 | 38 % [14–69] |" in everything
+
+
+def test_report_with_nothing_solved(local_batch, tmp_path):
+    """No solved run: summary says so, no time plot, no crash (issue 16)."""
+    import shutil
+
+    config, out, outcome, _ = local_batch
+    rows = [dict(r, solved=False, status="timeout") for r in outcome.rows]
+    o = tmp_path / "o"
+    shutil.copytree(out / "scenes", o / "scenes")
+    files = write_reports(config, rows, o, database=False)
+    md = (o / "summary.md").read_text()
+    assert "Nothing solved" in md and "| RRTConnect | nearest | 2 | 0 % [0–66] |" in md
+    assert not (o / "times.png").exists() and (o / "success.png") in files
+
+
+def test_time_plot_with_a_planner_that_solved_nothing(tmp_path):
+    from benchmarks.batch.summary import plot_times
+
+    rows = [_row("s", "t", True, "RRTConnect"), _row("s", "t", False, "PRM")]
+    path = plot_times(rows, tmp_path / "t.png", ["RRTConnect", "PRM"], ["nearest"])
+    assert path.stat().st_size > 1000

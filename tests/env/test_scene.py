@@ -153,3 +153,76 @@ def test_code_constructed_objects_normalise():
         Scene("s", objects=(b, b))
     assert Cylinder("c").type == "cylinder" and Capsule("c").type == "capsule"
     assert Sphere("s").type == "sphere"
+
+
+# ---------------------------------------------------------------------------------------
+# Witness paths (issue 12, item 3)
+# ---------------------------------------------------------------------------------------
+
+def _certified(tmp_path):
+    import env
+
+    s = env.generate("occluded", 1)
+    assert s.targets[0].witness is not None
+    return s
+
+
+def _write_with_witness(tmp_path, scene, witness):
+    import yaml
+
+    d = scene.to_dict()
+    d["targets"][0]["witness"] = witness
+    p = tmp_path / "w.yaml"
+    p.write_text(yaml.safe_dump(d))
+    return p
+
+
+def test_witness_round_trip_and_schema(tmp_path):
+    s = _certified(tmp_path)
+    s.save(tmp_path / "s.yaml")
+    text = (tmp_path / "s.yaml").read_text()
+    assert "witness:" in text
+    loaded = Scene.load(tmp_path / "s.yaml")
+    assert loaded.targets[0].witness == s.targets[0].witness
+    assert loaded.targets[0].witness_array.shape[1] == 6
+
+
+@pytest.mark.parametrize("bad,words", [
+    ([[0, 1, 2, 3, 4]], ["witness[0]", "6 numbers"]),
+    ("path", ["witness", "list of states"]),
+    ([], ["witness", "list of states"]),
+    ([[0, 0, 0, 0, 0, "x"]], ["witness[0][5]", "number"]),
+])
+def test_malformed_witness_names_target_and_state(tmp_path, bad, words):
+    s = _certified(tmp_path)
+    p = _write_with_witness(tmp_path, s, bad)
+    with pytest.raises(SceneError) as exc:
+        Scene.load(p)
+    msg = str(exc.value)
+    assert s.targets[0].name in msg
+    for w in words:
+        assert w in msg
+
+
+def test_colliding_witness_names_first_bad_state(tmp_path):
+    s = _certified(tmp_path)
+    W = [list(q) for q in s.targets[0].witness]
+    # Straight into the block behind the plate: q = 0 points the arm along +x.
+    W.insert(1, [0.0] * 6)
+    p = _write_with_witness(tmp_path, s, W)
+    with pytest.raises(SceneError, match=r"target 'hidden-\d+': witness state 1 collides"):
+        Scene.load(p)
+    # Skipping the check loads it.
+    assert Scene.load(p, check_witnesses=False).targets[0].witness[1] == (0.0,) * 6
+
+
+def test_witness_must_start_at_start_and_reach_the_target(tmp_path):
+    s = _certified(tmp_path)
+    W = [list(q) for q in s.targets[0].witness]
+    with pytest.raises(SceneError, match="state 0 is not the scene's start"):
+        Scene.load(_write_with_witness(tmp_path, s, W[1:] if len(W) > 1 else [[0.1] * 6]))
+    with pytest.raises(SceneError, match="does not reach the target"):
+        Scene.load(_write_with_witness(tmp_path, s, W[:-1] if len(W) > 2 else W[:1]))
+    far = W + [[v + 0.5 for v in W[-1]]]
+    with pytest.raises(SceneError, match="does not reach the target|outside"):
+        Scene.load(_write_with_witness(tmp_path, s, far))
