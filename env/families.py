@@ -45,7 +45,7 @@ CERTIFY_TIME_S = 10.0
 _RANGE_SAMPLES = 9
 #: Valid IK candidates whose clearance is computed per target (clearance is the slow query).
 _CLEARANCE_EVALS = 12
-#: Goal configurations kept per target (the roots of the witness search's goal tree).
+#: Goal configurations wanted per target (the roots of the witness search's goal tree).
 _GOALS = 4
 
 
@@ -78,11 +78,14 @@ def has_margins(checker, q, clearance_m: float, limit_margin_rad: float) -> bool
 
 
 def margin_goals(checker, scene: Scene, name: str, clearance_m: float = CLEARANCE_M,
-                 limit_margin_deg: float = LIMIT_MARGIN_DEG) -> np.ndarray:
-    """(K, 6) IK configurations of target ``name`` that keep both margins (0 <= K <= 4).
+                 limit_margin_deg: float = LIMIT_MARGIN_DEG, inflated=None) -> np.ndarray:
+    """(K, 6) IK configurations of target ``name`` that keep both margins (K may be 0).
 
-    The clearance of at most ``_CLEARANCE_EVALS`` valid candidates, spread over the list,
-    is computed, in order, until ``_GOALS`` of them keep the margins.
+    ``inflated`` is a checker of the same scene whose capsules are ``clearance_m`` thicker:
+    a configuration valid for it is exactly ``clearance_m`` clear of the scene and at
+    least ``2 clearance_m`` clear of itself, so it keeps the margin without the slow
+    ``clearance`` query. Only when it leaves fewer than ``_GOALS`` goals is ``clearance``
+    computed, for at most ``_CLEARANCE_EVALS`` of the others (spread over the list).
     """
     p, d = scene.target_in_base(name)
     Q = ik_candidates(checker.arm, p, d)
@@ -90,15 +93,28 @@ def margin_goals(checker, scene: Scene, name: str, clearance_m: float = CLEARANC
         return Q
     Q = Q[within_margin(checker.arm, Q, math.radians(limit_margin_deg))]
     Q = Q[checker.is_valid_many(Q)] if len(Q) else Q
-    if len(Q) > _CLEARANCE_EVALS:
-        Q = Q[np.unique(np.linspace(0, len(Q) - 1, _CLEARANCE_EVALS).round().astype(int))]
-    keep = []
-    for q in Q:  # clearance is the slow query: stop once a few goals are known
-        if checker.clearance(q) >= clearance_m:
-            keep.append(q)
-            if len(keep) == _GOALS:
-                break
+    if len(Q) == 0:
+        return Q
+    sure = inflated.is_valid_many(Q) if inflated is not None else np.zeros(len(Q), bool)
+    keep = list(Q[sure])
+    rest = Q[~sure]
+    if len(keep) < _GOALS and len(rest):
+        if len(rest) > _CLEARANCE_EVALS:
+            rest = rest[np.unique(np.linspace(0, len(rest) - 1, _CLEARANCE_EVALS).round().astype(int))]
+        for q in rest:  # clearance is the slow query: stop once a few goals are known
+            if checker.clearance(q) >= clearance_m:
+                keep.append(q)
+                if len(keep) >= _GOALS:
+                    break
     return np.array(keep).reshape(-1, 6)
+
+
+def inflated_checker(scene: Scene, arm, clearance_m: float):
+    """A checker whose link capsules are ``clearance_m`` thicker (see :func:`margin_goals`)."""
+    from env.collision import CollisionChecker
+    from env.links import DEFAULT_RADIUS_M
+
+    return CollisionChecker(scene, arm, radius_m=DEFAULT_RADIUS_M + clearance_m)
 
 
 def target_witness(checker, scene: Scene, name: str) -> np.ndarray | None:
@@ -490,11 +506,12 @@ def _pick_targets(scene: Scene, arm, opts, witness_rng) -> list | None:
     from env.witness import find_witness
 
     checker = CollisionChecker(scene, arm)
+    inflated = inflated_checker(scene, arm, opts["clearance_m"]) if opts["clearance_m"] > 0 else None
     want = opts["targets"]
     certified, uncertified = [], []
     for i, t in enumerate(scene.targets):
         goals = margin_goals(checker, scene, t.name, opts["clearance_m"],
-                             opts["limit_margin_deg"])
+                             opts["limit_margin_deg"], inflated)
         if len(goals) == 0:
             continue
         if not opts["certify"]:

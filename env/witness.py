@@ -17,8 +17,10 @@ from env.tolerances import WITNESS_POSE_TOL, WITNESS_RESOLUTION_RAD, WITNESS_STA
 
 log = logging.getLogger(__name__)
 
-#: Largest joint step (radians) of one RRT extension.
+#: Largest joint step (radians) between two nodes of a tree.
 STEP_RAD = 0.35
+#: Largest joint move (radians) of one random extension (RRT-Connect's range).
+REACH_RAD = 1.0
 #: Edge-check resolution of the RRT itself; the result is re-checked at WITNESS_RESOLUTION_RAD.
 _EDGE_RESOLUTION_RAD = 0.02
 #: Random shortcuts tried on a found path (fewer waypoints in the scene file).
@@ -55,28 +57,49 @@ class _Tree:
         return out
 
 
-def _steer(q_from, q_to, step: float):
-    d = q_to - q_from
-    span = float(np.max(np.abs(d)))
-    return q_to.copy() if span <= step else q_from + d * (step / span)
-
-
 def _extend(tree: _Tree, q, checker, connect: bool) -> tuple[int, bool]:
-    """Grow ``tree`` towards ``q`` (one step, or until blocked when ``connect``).
+    """Grow ``tree`` towards ``q``: one step of at most ``REACH_RAD``, or, when ``connect``,
+    as far as the straight motion stays valid. The motion's states are checked in one
+    batch; nodes are added every ``STEP_RAD`` along its valid part.
 
     Returns the last node added (-1 if none) and whether ``q`` itself was reached.
     """
     i = tree.nearest(q)
-    last = -1
-    while True:
-        q_new = _steer(tree.Q[i], q, STEP_RAD)
-        if checker.check_motion(tree.Q[i], q_new, _EDGE_RESOLUTION_RAD) is not None:
-            return last, False
-        i = last = tree.add(q_new, i)
-        if np.array_equal(q_new, q):
-            return last, True
-        if not connect:
-            return last, False
+    q0 = tree.Q[i]
+    d = q - q0
+    span = float(np.max(np.abs(d)))
+    if span == 0.0:
+        return -1, True
+    end = 1.0 if connect else min(1.0, REACH_RAD / span)
+    n = max(1, int(math.ceil(end * span / _EDGE_RESOLUTION_RAD)))
+    fr = end * np.arange(1, n + 1) / n
+    good = _valid_prefix(checker, q0 + fr[:, None] * d)
+    if good == 0:
+        return -1, False
+    f_last = fr[good - 1]
+    k = max(1, int(math.ceil(f_last * span / STEP_RAD)))
+    last = i
+    for f in f_last * np.arange(1, k + 1) / k:
+        last = tree.add(q0 + f * d, last)
+    tree.Q[last] = q0 + f_last * d
+    reached = good == n and end == 1.0
+    if reached:
+        tree.Q[last] = q
+    return last, reached
+
+
+def _valid_prefix(checker, Q: np.ndarray) -> int:
+    """Number of leading valid states of ``Q`` (N, 6), checked in growing batches so that
+    the states beyond the first collision are rarely checked."""
+    start, size = 0, 4
+    while start < len(Q):
+        ok = checker.is_valid_many(Q[start:start + size])
+        bad = np.flatnonzero(~ok)
+        if len(bad):
+            return start + int(bad[0])
+        start += size
+        size *= 2
+    return len(Q)
 
 
 def _shortcut(Q: np.ndarray, checker, rng) -> np.ndarray:
