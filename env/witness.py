@@ -77,14 +77,22 @@ def _extend(tree: _Tree, q, checker, connect: bool) -> tuple[int, bool]:
     if good == 0:
         return -1, False
     f_last = fr[good - 1]
-    k = max(1, int(math.ceil(f_last * span / STEP_RAD)))
-    last = i
-    for f in f_last * np.arange(1, k + 1) / k:
-        last = tree.add(q0 + f * d, last)
-    tree.Q[last] = q0 + f_last * d
     reached = good == n and end == 1.0
+    k = max(1, int(math.ceil(f_last * span / STEP_RAD)))
+    F = np.concatenate([[0.0], f_last * np.arange(1, k + 1) / k])
+    nodes = q0 + F[:, None] * d
     if reached:
-        tree.Q[last] = q
+        nodes[-1] = q
+    # The checker's own motion check has the last word on every new edge (a compiled
+    # checker certifies whole edges, which is stricter than the sampled states above).
+    s = checker.check_motions(nodes[:-1], nodes[1:], _EDGE_RESOLUTION_RAD)
+    bad = np.flatnonzero(~np.isnan(s))
+    n_ok = k if len(bad) == 0 else int(bad[0])
+    reached = reached and n_ok == k
+    last = -1
+    parent = i
+    for q_new in nodes[1:n_ok + 1]:
+        parent = last = tree.add(q_new, parent)
     return last, reached
 
 
