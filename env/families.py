@@ -170,15 +170,11 @@ def _to_world(objects, targets, T_world_base):
 
 
 def _replace_pose(o, pos, rpy):
-    from dataclasses import replace
-
     return replace(o, position=tuple(pos), rpy=tuple(rpy))
 
 
 def _inflated(obj, by_m: float):
     """``obj`` grown by ``by_m`` on every side: it contains every point within ``by_m`` of it."""
-    from dataclasses import replace
-
     if isinstance(obj, Box):
         return replace(obj, size=tuple(np.asarray(obj.size) + 2 * by_m))
     if isinstance(obj, Sphere):
