@@ -296,7 +296,16 @@ class Scene:
         log.info("wrote scene %s to %s", self.name, path)
 
     def replace(self, **changes) -> "Scene":
-        """A copy with some fields changed (``dataclasses.replace``)."""
+        """A copy with some fields changed (``dataclasses.replace``).
+
+        A witness path holds only for its scene's start, base and objects: when one of those
+        changes (and the targets are not given anew) the targets lose their witnesses.
+        """
+        moved = any(k in changes and changes[k] != getattr(self, k)
+                    for k in ("start", "base_position", "base_rpy", "objects"))
+        if moved and "targets" not in changes and any(t.witness for t in self.targets):
+            changes["targets"] = tuple(replace(t, witness=None) for t in self.targets)
+            log.info("scene %s changed: its targets' witness paths are dropped", self.name)
         return replace(self, **changes)
 
 

@@ -226,3 +226,12 @@ def test_witness_must_start_at_start_and_reach_the_target(tmp_path):
     far = W + [[v + 0.5 for v in W[-1]]]
     with pytest.raises(SceneError, match="does not reach the target|outside"):
         Scene.load(_write_with_witness(tmp_path, s, far))
+
+
+def test_replacing_start_or_objects_drops_witnesses(tmp_path):
+    s = _certified(tmp_path)
+    assert s.replace(name="other").targets[0].witness is not None
+    for change in ({"start": (0.1,) * 6}, {"objects": ()}, {"base_rpy": (0.0, 0.0, 1.0)}):
+        assert all(t.witness is None for t in s.replace(**change).targets)
+    # Same values: nothing moved, witnesses kept.
+    assert s.replace(start=s.start).targets[0].witness is not None
