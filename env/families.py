@@ -539,4 +539,6 @@ def _drop_spares(family: str, scene: Scene) -> Scene:
     used = {t.name[1:] for t in scene.targets}  # t3 inspects inspected3
     objs = [o for o in scene.objects
             if not (o.name.startswith("inspected") and o.name[len("inspected"):] not in used)]
-    return scene.replace(objects=tuple(objs))
+    # Removing obstacles keeps every witness valid, so they are kept (Scene.replace would
+    # drop them on any change of the objects).
+    return replace(scene, objects=tuple(objs))
