@@ -271,8 +271,10 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
         Default the scene's start.
     planner : str
         An OMPL geometric planner by name (``planner.planner_names()``).
-    strategy : str
-        A goal-selection strategy by name (``planner.STRATEGIES``).
+    strategy : str or callable
+        A goal-selection strategy by name (``planner.STRATEGIES``), or a callable with the
+        strategies' signature (``planner.tour`` offers a fixed goal this way); the result
+        records the callable's ``__name__``.
     time_limit_s : float, seconds
         Budget of OMPL's solve (overrides ``settings.time_limit_s``).
     rng : np.random.Generator, optional
@@ -314,7 +316,10 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
         overrides["planner_params"] = {**dict(settings.planner_params), **planner_params}
     settings = PlanSettings(**{**settings.__dict__, **overrides})
     spec = om.planner_spec(planner)
-    choose = goals_mod.strategy(strategy)
+    if callable(strategy):
+        choose, strategy = strategy, getattr(strategy, "__name__", "custom")
+    else:
+        choose = goals_mod.strategy(strategy)
     rng = np.random.default_rng() if rng is None else rng
     if not isinstance(rng, np.random.Generator):
         raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")

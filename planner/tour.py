@@ -1,0 +1,638 @@
+"""Inspection tours: every target of a scene in one motion, order and IK configuration chosen.
+
+Issue 13. Each target offers configurations sampled over its valid IK ranges (paper III-C);
+the tour's cost is the duration of its moves under the servo-derived limits
+(:class:`MoveTimeModel`); ``planner.tour_search`` chooses the order and the configurations
+on straight-line costs, and every leg is then planned with ``plan()`` from where the last
+one ended, its planned duration replacing the estimate (re-optimising when it differs).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from core.errors import TentacleError
+from planner.goals import GoalCandidate, GoalSelection
+from planner.plan import PlanResult, PlanStatus, plan
+from planner.settings import LIMIT_SLACK_RAD, PlanSettings
+from planner import tour_search
+
+log = logging.getLogger(__name__)
+
+#: How each target offers configurations: samples over every valid range, every valid
+#: midpoint (best choice by the layered shortest path), or the valid midpoint nearest the
+#: previous configuration (a single-answer IK: the baseline's rule).
+TOUR_STRATEGIES = ("all-ranges", "all-midpoints", "nearest")
+ORDERS = ("optimise", "given")
+#: Fractions of each range's [s_min, s_max] sampled by ``all-ranges`` (the middle one is the
+#: range's midpoint; the ends are avoided, where joints sit on their limits).
+RANGE_FRACTIONS = (0.1, 0.3, 0.5, 0.7, 0.9)
+#: Failed legs into a target before the target is skipped.
+MAX_LEG_ATTEMPTS = 2
+#: A planned leg slower than its straight-line estimate by more than this fraction sends
+#: the search back to choose again with the planned cost.
+REPLAN_RTOL = 0.05
+#: Re-optimisations allowed for slow legs (failures always re-optimise), per target.
+REPLANS_PER_TARGET = 2
+#: Share of the time limit given to a leg's first attempt, at the chosen configuration alone.
+FIXED_GOAL_TIME_SHARE = 0.25
+#: Largest distance (radians) between a planned leg's end and its goal configuration.
+GOAL_SNAP_RAD = 1e-9
+
+
+class TourError(TentacleError, ValueError):
+    """Bad input to ``plan_tour``: unknown or duplicate targets, an empty list, bad options."""
+
+
+# ---------------------------------------------------------------------------------------
+# The cost: move durations under the servo limits
+# ---------------------------------------------------------------------------------------
+
+
+def _matrix6(c) -> tuple:
+    C = np.asarray(c, dtype=float)
+    if C.shape != (6, 6) or not np.all(np.isfinite(C)):
+        raise ValueError(f"coupling must be a finite (6, 6) matrix, got shape {C.shape}")
+    return tuple(tuple(float(v) for v in row) for row in C)
+
+
+def _six(x, name: str) -> tuple:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (6,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
+        raise ValueError(f"{name} must be 6 finite positive values, got {np.asarray(x).tolist()}")
+    return tuple(float(v) for v in a)
+
+
+@dataclass(frozen=True)
+class MoveTimeModel:
+    """Rest-to-rest duration of straight joint-space moves under per-axis drive limits.
+
+    The drive axes (the tendon motors) turn with ``C q``; a straight segment ``dq`` moves
+    them along ``C dq``, so its path parameter may go at most ``min_i v_i / |C dq|_i``
+    (likewise acceleration and jerk) and the segment takes the jerk-limited rest-to-rest
+    time of a unit move under those bounds (``core.profiles.rest_to_rest_time_s``). With
+    ``C = I`` the limits are per joint (:meth:`per_joint`). The planner does not import
+    ``driver``: callers build the model from the servo limits and pass it in.
+
+    Attributes
+    ----------
+    coupling : (6, 6) float
+        ``C``: axis angle = C q (+ offset).
+    velocity, acceleration, jerk : (6,) float
+        Axis limits, rad/s, rad/s^2, rad/s^3.
+    """
+
+    coupling: tuple
+    velocity: tuple
+    acceleration: tuple
+    jerk: tuple
+
+    def __post_init__(self):
+        object.__setattr__(self, "coupling", _matrix6(self.coupling))
+        for name in ("velocity", "acceleration", "jerk"):
+            object.__setattr__(self, name, _six(getattr(self, name), name))
+
+    @classmethod
+    def per_joint(cls, velocity, acceleration, jerk) -> "MoveTimeModel":
+        """Independent joint limits (each joint its own share): ``C = I``."""
+        return cls(np.eye(6), velocity, acceleration, jerk)
+
+    def segment_times(self, dQ) -> np.ndarray:
+        """Durations (N,) seconds of the straight moves ``dQ`` (N, 6) radians."""
+        from core.profiles import rest_to_rest_time_s
+
+        D = np.abs(np.asarray(dQ, dtype=float).reshape(-1, 6) @ np.asarray(self.coupling).T)
+        moving = np.max(D, axis=1) > 0.0
+        out = np.zeros(D.shape[0])
+        if not moving.any():
+            return out
+        with np.errstate(divide="ignore"):
+            inv = 1.0 / D[moving]
+        vs = np.min(np.asarray(self.velocity) * inv, axis=1)
+        as_ = np.min(np.asarray(self.acceleration) * inv, axis=1)
+        js = np.min(np.asarray(self.jerk) * inv, axis=1)
+        out[moving] = rest_to_rest_time_s(np.ones_like(vs), vs, as_, js)
+        return out
+
+    def pair_times(self, A, B) -> np.ndarray:
+        """(n, m) durations of the straight moves from each row of A (n, 6) to each of B (m, 6)."""
+        A = np.asarray(A, dtype=float).reshape(-1, 6)
+        B = np.asarray(B, dtype=float).reshape(-1, 6)
+        dQ = B[None, :, :] - A[:, None, :]
+        return self.segment_times(dQ.reshape(-1, 6)).reshape(A.shape[0], B.shape[0])
+
+    def path_time(self, Q) -> float:
+        """Seconds to run the polyline Q (K, 6), stopping at every waypoint."""
+        Q = np.asarray(Q, dtype=float).reshape(-1, 6)
+        return float(np.sum(self.segment_times(np.diff(Q, axis=0)))) if len(Q) > 1 else 0.0
+
+
+#: The MX-64T servos through equal pulleys (driver.limits: 3.30 rad/s, 8.25 rad/s^2 and
+#: 41.3 rad/s^3 per motor, motor i turning with q_1 + ... + q_i). The CLI builds its model
+#: from ``driver``; a test checks that this copy agrees with it.
+_MX64_V = 63.0 * 2.0 * math.pi / 60.0 * 0.5
+DEFAULT_TIME_MODEL = MoveTimeModel(np.tril(np.ones((6, 6))), (_MX64_V,) * 6,
+                                   (_MX64_V / 0.4,) * 6, (_MX64_V / 0.4 / 0.2,) * 6)
+
+
+# ---------------------------------------------------------------------------------------
+# Results
+# ---------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class TourLeg:
+    """One planned move of a tour, from the previous leg's end to a target.
+
+    Attributes
+    ----------
+    target : str
+    status : PlanStatus
+        ``SOLVED`` for every leg of a tour (failed attempts are not legs).
+    path : (K, 6) float, radians
+        Densely re-checked by ``plan()``; ``path[0]`` is the previous leg's ``path[-1]``.
+    goal : (6,) float, radians
+        The configuration chosen for the target (``path[-1]``).
+    branch : (l3_sign, base_elbow, tip_elbow) or None
+        The IK branch of ``goal`` (None for a level-2 pointing solution).
+    level : int
+        IK level of the target.
+    duration_s : float, seconds
+        The leg's duration under the tour's time model (rest to rest at every waypoint).
+    length_rad : float, radians
+        Joint-space length of the path.
+    attempts : int
+        Legs planned into this target (failures and superseded plans included).
+    plan : PlanResult
+        The ``plan()`` result of this leg.
+    """
+
+    target: str
+    status: PlanStatus
+    path: np.ndarray
+    goal: np.ndarray
+    branch: tuple | None
+    level: int
+    duration_s: float
+    length_rad: float
+    attempts: int
+    plan: PlanResult = field(repr=False)
+
+
+@dataclass(frozen=True)
+class SkippedTarget:
+    """A target the tour does not visit, and why (one line)."""
+
+    target: str
+    reason: str
+
+
+@dataclass(frozen=True, eq=False)
+class TourResult:
+    """The outcome of ``plan_tour``.
+
+    Attributes
+    ----------
+    scene : str
+        The scene's name.
+    start : (6,) float, radians
+        The scene's start; the first leg begins here.
+    order : tuple of str
+        The visited targets in visiting order (``legs[k].target == order[k]``).
+    legs : tuple of TourLeg
+    skipped : tuple of SkippedTarget
+    planner, strategy, order_mode : str
+        How it was planned (``order_mode`` is ``"optimise"`` or ``"given"``).
+    planning_time_s : float, seconds
+        The whole ``plan_tour`` call.
+    ompl_time_s : float, seconds
+        Time inside ``plan()`` (every leg attempt).
+    legs_planned : int
+        ``plan()`` calls, failed and superseded ones included.
+    length_rad : float, radians
+        Sum of the legs' joint-space lengths.
+    duration_s : float, seconds
+        Sum of the legs' durations under ``time_model`` (no dwell).
+    estimated_duration_s : float, seconds
+        The chosen tour's straight-line estimate before its legs were planned.
+    baseline_duration_s : float, seconds
+        Straight-line estimate of the baseline tour over the same visited targets: the
+        given order, each target at its valid IK midpoint nearest the previous
+        configuration (NaN if some target has no valid midpoint).
+    time_model : MoveTimeModel
+    T_world_base : (4, 4) float
+    """
+
+    scene: str
+    start: np.ndarray
+    order: tuple
+    legs: tuple
+    skipped: tuple
+    planner: str
+    strategy: str
+    order_mode: str
+    planning_time_s: float
+    ompl_time_s: float
+    legs_planned: int
+    length_rad: float
+    duration_s: float
+    estimated_duration_s: float
+    baseline_duration_s: float
+    time_model: MoveTimeModel
+    T_world_base: np.ndarray
+    arm: Any = field(repr=False, default=None)
+
+    @property
+    def complete(self) -> bool:
+        """Every requested target visited."""
+        return not self.skipped
+
+    @property
+    def path(self) -> np.ndarray:
+        """(K, 6) the whole tour as one polyline (each leg's first state dropped after the first)."""
+        if not self.legs:
+            return self.start[None, :].copy()
+        return np.concatenate([self.legs[0].path] + [leg.path[1:] for leg in self.legs[1:]])
+
+
+# ---------------------------------------------------------------------------------------
+# Inputs and candidates
+# ---------------------------------------------------------------------------------------
+
+
+def _target_names(scene, targets) -> list[str]:
+    have = [t.name for t in scene.targets]
+    if targets is None:
+        names = have
+        if not names:
+            raise TourError(f"scene {scene.name!r} has no targets")
+        return list(names)
+    if isinstance(targets, str):
+        raise TourError("targets must be a sequence of target names, not one string")
+    names = [str(t) for t in targets]
+    if not names:
+        raise TourError("the target list is empty")
+    unknown = [n for n in names if n not in have]
+    if unknown:
+        raise TourError(f"scene {scene.name!r} has no target {unknown[0]!r}; it has {have}")
+    dup = sorted({n for n in names if names.count(n) > 1})
+    if dup:
+        raise TourError(f"duplicate targets: {dup}")
+    return names
+
+
+@dataclass(frozen=True, eq=False)
+class _Candidates:
+    """Valid configurations of one target: (m, 6), their branches, which are midpoints."""
+
+    Q: np.ndarray
+    branches: tuple
+    midpoint: np.ndarray
+    level: int
+    reason: str
+    ik_result: Any = None
+
+
+def _candidates(scene, name: str, arm, checker, strategy: str) -> _Candidates:
+    import ik
+
+    p, d = scene.target_in_base(name)
+    ikr = ik.solve(arm, p, d)
+    parts, branches, mids = [], [], []
+    if ikr.ranges:
+        fractions = RANGE_FRACTIONS if strategy == "all-ranges" else (0.5,)
+        for r in ikr.ranges:
+            parts.append(r.at_many([r.s_min + f * (r.s_max - r.s_min) for f in fractions]))
+            branches += [r.branch] * len(fractions)
+            mids += [f == 0.5 for f in fractions]
+    else:  # level 2: the pointing solution
+        parts.append(np.asarray(ikr.solutions, dtype=float).reshape(-1, 6))
+        branches += [None] * parts[-1].shape[0]
+        mids += [True] * parts[-1].shape[0]
+    Q = np.concatenate(parts) if parts else np.zeros((0, 6))
+    ok = np.zeros(Q.shape[0], dtype=bool)
+    if Q.shape[0]:
+        ok = np.asarray(arm.within_limits(Q), dtype=bool) & np.asarray(
+            checker.is_valid_many(Q), dtype=bool)
+    reason = "" if ok.any() else (
+        f"no collision-free IK configuration (level {ikr.level}, {Q.shape[0]} sampled)")
+    return _Candidates(Q[ok], tuple(b for b, k in zip(branches, ok) if k),
+                       np.asarray(mids, dtype=bool)[ok], int(ikr.level), reason, ikr)
+
+
+#: Points per range searched when finding the range of a configuration the planner reached.
+_BRANCH_SEARCH_POINTS = 65
+
+
+def _branch_of(ikr, q: np.ndarray) -> tuple | None:
+    """The branch of the range of ``ikr`` passing nearest ``q`` (None without ranges)."""
+    best, branch = np.inf, None
+    for r in ikr.ranges:
+        P = r.at_many(np.linspace(r.s_min, r.s_max, _BRANCH_SEARCH_POINTS))
+        d = float(np.min(np.linalg.norm(P - q, axis=1)))
+        if d < best:
+            best, branch = d, r.branch
+    return branch
+
+
+def _fixed_goal(Q: np.ndarray, source: str):
+    """A goal strategy for ``plan()`` offering exactly the configurations Q (k, 6), all
+    already checked valid."""
+    Q = np.array(Q, dtype=float).reshape(-1, 6)
+
+    def tour_goal(ik_result, start, arm, checker, settings, rng) -> GoalSelection:
+        cands = tuple(GoalCandidate(q, source, None, True, True, None) for q in Q)
+        return GoalSelection("tour-goal", cands, Q, None, 0.0)
+
+    return tour_goal
+
+
+def _start_problem(arm, checker, start) -> str:
+    if not arm.within_limits(start, tol=LIMIT_SLACK_RAD):
+        return "the scene's start configuration is outside the joint limits"
+    if not checker.is_valid(start):
+        return "the scene's start configuration is in collision"
+    return ""
+
+
+# ---------------------------------------------------------------------------------------
+# Planning the legs
+# ---------------------------------------------------------------------------------------
+
+
+class _LegPlanner:
+    """Plans arcs of the tour graph with ``plan()``, once each, and writes their costs back.
+
+    A leg first goes to the chosen configuration alone, with ``FIXED_GOAL_TIME_SHARE`` of
+    the time limit; if that fails, ``plan()`` runs as for a single target with the tour's
+    fallback strategy (the whole goal region of ``all-ranges``, or every valid midpoint)
+    and the whole time limit, and the configuration it reaches joins the target's nodes.
+    """
+
+    def __init__(self, scene, names, graph, sources, branches, ik_results, arm, checker,
+                 plan_kwargs, time_model, time_limit_s: float, fallback: str):
+        self.scene, self.names, self.graph = scene, names, graph
+        self.time_limit_s, self.fallback = float(time_limit_s), fallback
+        self.sources, self.branches, self.ik_results = sources, branches, ik_results
+        self.arm, self.checker = arm, checker
+        self.kwargs, self.model = plan_kwargs, time_model
+        self.planned: dict[tuple[int, int], tuple[PlanResult, np.ndarray | None]] = {}
+        self.attempts: dict[int, int] = {}
+        self.failures: dict[int, int] = {}
+        self.reasons: dict[int, str] = {}
+        self.ompl_time_s = 0.0
+
+    def _plan(self, a: int, group: int, goal, time_limit_s: float) -> PlanResult:
+        t0 = time.perf_counter()
+        res = plan(self.scene, self.names[group], start=self.graph.Q[a], strategy=goal,
+                   arm=self.arm, checker=self.checker, time_limit_s=time_limit_s, **self.kwargs)
+        self.ompl_time_s += time.perf_counter() - t0
+        self.attempts[group] = self.attempts.get(group, 0) + 1
+        if not res.solved:
+            self.reasons[group] = f"{res.status}: {res.reason}"
+            log.info("tour leg to %s failed: %s", self.names[group], self.reasons[group])
+        return res
+
+    def _record(self, a: int, b: int, res: PlanResult) -> None:
+        path = res.path.copy()
+        path[0], path[-1] = self.graph.Q[a], self.graph.Q[b]
+        self.graph.set_cost(a, b, self.model.path_time(path))
+        self.planned[a, b] = (res, path)
+
+    def _node_of(self, q: np.ndarray, group: int) -> int:
+        """The group's node at q (within GOAL_SNAP_RAD), added if it is new."""
+        g = self.graph.groups[group]
+        d = np.max(np.abs(self.graph.Q[g] - q), axis=1)
+        k = int(np.argmin(d))
+        if d[k] <= GOAL_SNAP_RAD:
+            return int(g[k])
+        self.sources.append("range")
+        self.branches.append(_branch_of(self.ik_results[group], q))
+        return self.graph.add_node(q, group, self.model.pair_times)
+
+    def leg(self, a: int, b: int, group: int) -> int | None:
+        """Plan towards arc a -> b; the node reached (b, another of the group's, or None).
+
+        After a failed first attempt every other unplanned arc from a into the group is
+        closed: near a configuration that straight-line estimates misjudge, the fallback's
+        reached configuration is the group's one way in from a.
+        """
+        if (a, b) in self.planned:
+            return b if self.planned[a, b][1] is not None else None
+        Q = self.graph.Q
+        res = self._plan(a, group, _fixed_goal(Q[b], self.sources[b]),
+                         self.time_limit_s * FIXED_GOAL_TIME_SHARE)
+        if res.solved and np.max(np.abs(res.path[-1] - Q[b])) <= GOAL_SNAP_RAD:
+            self._record(a, b, res)
+            return b
+        for n in self.graph.groups[group]:
+            if (a, int(n)) not in self.planned:
+                self.graph.set_cost(a, int(n), np.inf)
+                self.planned[a, int(n)] = (res, None)
+        res = self._plan(a, group, self.fallback, self.time_limit_s)
+        if not res.solved:
+            self.failures[group] = self.failures.get(group, 0) + 1
+            return None
+        reached = self._node_of(res.path[-1], group)
+        self._record(a, reached, res)
+        return reached
+
+
+def _walk_legs(walk, legs: _LegPlanner, replans_left: list) -> tuple[str, int | None]:
+    """Plan the walk's legs in order. Returns ("done", None); ("again", None) after a leg
+    that failed, reached another configuration or was much slower than its estimate; or
+    ("skip", group) when a target cannot be reached from any configuration offered."""
+    prev = 0
+    for g, node in zip(walk.order, walk.nodes):
+        known = (prev, node) in legs.planned
+        estimate = legs.graph.cost[prev, node]
+        reached = legs.leg(prev, node, g)
+        if reached is None:
+            return ("skip", g) if known or legs.failures[g] >= MAX_LEG_ATTEMPTS else ("again", None)
+        if reached != node:
+            return "again", None
+        slow = legs.graph.cost[prev, node] > estimate * (1.0 + REPLAN_RTOL) + 1e-12
+        if not known and slow and replans_left[0] > 0:
+            replans_left[0] -= 1
+            return "again", None
+        prev = node
+    return "done", None
+
+
+def _tour(graph, active: list[int], legs: _LegPlanner, optimise: bool, choose: str):
+    """Search, plan, and search again until every leg of the chosen tour is planned."""
+    replans_left = [REPLANS_PER_TARGET * len(active)]
+    first_estimate = None
+    while active:
+        walk = tour_search.search(graph, active, optimise_order=optimise, choose=choose)
+        if first_estimate is None:
+            first_estimate = walk.cost
+        if walk.blocked is not None:  # no way into this target from what comes before it
+            active.remove(walk.order[walk.blocked])
+            continue
+        outcome, group = _walk_legs(walk, legs, replans_left)
+        if outcome == "done":
+            return walk, first_estimate
+        if outcome == "skip":
+            active.remove(group)
+    return tour_search.Walk((), (), 0.0), (first_estimate or 0.0)
+
+
+def _baseline_estimate(Q, mid_groups, cost, visited: list[int]) -> float:
+    if any(mid_groups[g].size == 0 for g in visited):
+        return float("nan")
+    graph = tour_search.TourGraph(Q, mid_groups, cost)
+    return graph.nearest_nodes(visited).cost
+
+
+# ---------------------------------------------------------------------------------------
+# plan_tour()
+# ---------------------------------------------------------------------------------------
+
+
+def _check_options(planner, strategy, order, time_limit_s, rng):
+    from planner import ompl_setup as om
+
+    om.planner_spec(planner)
+    if strategy not in TOUR_STRATEGIES:
+        raise TourError(f"unknown tour strategy {strategy!r}; choose one of {list(TOUR_STRATEGIES)}")
+    if order not in ORDERS:
+        raise TourError(f"unknown order {order!r}; choose one of {list(ORDERS)}")
+    if not (isinstance(time_limit_s, (int, float)) and math.isfinite(time_limit_s)
+            and time_limit_s > 0):
+        raise TourError(f"time_limit_s must be a positive number of seconds, got {time_limit_s!r}")
+    if rng is not None and not isinstance(rng, np.random.Generator):
+        raise TourError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
+
+
+def _build_graph(cands, start, time_model, strategy):
+    """Nodes (start first), groups per target (all / midpoints) and the straight-line costs."""
+    Q, groups, mid_groups, branches, sources = [start[None, :]], [], [], [None], ["start"]
+    n = 1
+    for c in cands:
+        m = c.Q.shape[0]
+        idx = np.arange(n, n + m)
+        mid_groups.append(idx[c.midpoint])
+        groups.append(idx if strategy == "all-ranges" else idx[c.midpoint])
+        Q.append(c.Q)
+        branches += list(c.branches)
+        sources += ["range" if b is not None else "midpoint" for b in c.branches]
+        n += m
+    Q = np.concatenate(Q)
+    return Q, groups, mid_groups, branches, sources, time_model.pair_times(Q, Q)
+
+
+def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
+              strategy: str = "all-ranges", order: str = "optimise",
+              time_limit_s: float = 1.0, rng: np.random.Generator | None = None,
+              arm=None, checker=None, model: str = "capsules",
+              time_model: MoveTimeModel | None = None,
+              settings: PlanSettings | None = None) -> TourResult:
+    """Visit the targets in one motion from the scene's start, order and configurations chosen.
+
+    Parameters
+    ----------
+    scene : env.Scene
+    targets : sequence of str, optional
+        Target names (default every target of the scene, in file order). Their order is
+        the given order (``order="given"``, and the baseline's).
+    planner : str
+        OMPL planner of every leg (``planner.planner_names()``).
+    strategy : {"all-ranges", "all-midpoints", "nearest"}
+        Configurations each target offers: samples over every valid IK range
+        (``RANGE_FRACTIONS``), every valid midpoint, or the valid midpoint nearest the
+        previous configuration.
+    order : {"optimise", "given"}
+    time_limit_s : float, seconds
+        OMPL budget of each leg.
+    rng : np.random.Generator, optional
+        Every random draw (the legs' OMPL seeds). Default a fresh unseeded generator.
+    arm : ik.Arm, optional
+    checker : env.CollisionChecker, optional
+        Default a new one of ``scene`` with ``model``.
+    model : str
+        Collision model of the new checker.
+    time_model : MoveTimeModel, optional
+        The cost; default :data:`DEFAULT_TIME_MODEL` (the servos through equal pulleys).
+    settings : PlanSettings, optional
+        Passed to ``plan()`` for every leg.
+
+    Returns
+    -------
+    TourResult
+        Targets that cannot be reached or planned are skipped with a reason; never raises
+        for them.
+
+    Raises
+    ------
+    TourError
+        Unknown, duplicate or no targets; unknown strategy or order; bad time limit.
+    ValueError
+        Unknown planner.
+    """
+    t_total = time.perf_counter()
+    import ik
+
+    names = _target_names(scene, targets)
+    _check_options(planner, strategy, order, time_limit_s, rng)
+    rng = np.random.default_rng() if rng is None else rng
+    arm = ik.Arm() if arm is None else arm
+    if checker is None:
+        import env
+
+        checker = env.CollisionChecker(scene, arm, model=model)
+    time_model = DEFAULT_TIME_MODEL if time_model is None else time_model
+    start = scene.start_array
+    head = dict(scene=scene.name, start=start, planner=planner, strategy=strategy,
+                order_mode=order, time_model=time_model, T_world_base=scene.T_world_base,
+                arm=arm)
+
+    problem = _start_problem(arm, checker, start)
+    if problem:
+        return TourResult(order=(), legs=(), skipped=tuple(SkippedTarget(n, problem) for n in names),
+                          planning_time_s=time.perf_counter() - t_total, ompl_time_s=0.0,
+                          legs_planned=0, length_rad=0.0, duration_s=0.0,
+                          estimated_duration_s=0.0, baseline_duration_s=float("nan"), **head)
+    cands = [_candidates(scene, n, arm, checker, strategy) for n in names]
+    Q, groups, mid_groups, branches, sources, cost = _build_graph(cands, start, time_model, strategy)
+    graph = tour_search.TourGraph(Q, groups, cost)
+    legs = _LegPlanner(scene, names, graph, sources, branches, [c.ik_result for c in cands],
+                       arm, checker, dict(planner=planner, rng=rng, settings=settings),
+                       time_model, time_limit_s,
+                       "all-ranges" if strategy == "all-ranges" else "all-midpoints")
+    active = [g for g, c in enumerate(cands) if not c.reason]
+    choose = "nearest" if strategy == "nearest" else "best"
+    walk, estimate = _tour(graph, active, legs, order == "optimise", choose)
+    return _result(head, names, cands, walk, estimate, legs, branches,
+                   _baseline_estimate(Q, mid_groups, cost, sorted(walk.order)),
+                   time.perf_counter() - t_total)
+
+
+def _result(head, names, cands, walk, estimate, legs: _LegPlanner, branches, baseline,
+            elapsed) -> TourResult:
+    out, prev = [], 0
+    for g, node in zip(walk.order, walk.nodes):
+        res, path = legs.planned[prev, node]  # solved: the walk is done
+        out.append(TourLeg(names[g], res.status, path, path[-1].copy(), branches[node],
+                           cands[g].level, head["time_model"].path_time(path),
+                           float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))),
+                           legs.attempts.get(g, 0), res))
+        prev = node
+    visited = set(walk.order)
+    skipped = tuple(SkippedTarget(names[g], c.reason or legs.reasons.get(g, "not planned"))
+                    for g, c in enumerate(cands) if g not in visited)
+    if skipped:
+        log.info("tour skips %d of %d targets", len(skipped), len(names))
+    return TourResult(order=tuple(leg.target for leg in out), legs=tuple(out), skipped=skipped,
+                      planning_time_s=elapsed, ompl_time_s=legs.ompl_time_s,
+                      legs_planned=sum(legs.attempts.values()),
+                      length_rad=float(sum(leg.length_rad for leg in out)),
+                      duration_s=float(sum(leg.duration_s for leg in out)),
+                      estimated_duration_s=float(estimate), baseline_duration_s=float(baseline),
+                      **head)
