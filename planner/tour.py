@@ -38,8 +38,17 @@ MAX_LEG_ATTEMPTS = 2
 #: A planned leg slower than its straight-line estimate by more than this fraction sends
 #: the search back to choose again with the planned cost.
 REPLAN_RTOL = 0.05
-#: Re-optimisations allowed for slow legs (failures always re-optimise), per target.
-REPLANS_PER_TARGET = 2
+#: Rounds of search after planned legs came out slower than estimated (failures and
+#: blocked straight motions always send the search back).
+REPLAN_ROUNDS = 4
+#: A leg whose straight motion collides is estimated at this multiple of its straight
+#: time until it is planned (planned detours of the generated scenes take 1.5-4x).
+BLOCKED_FACTOR = 2.5
+#: Other arcs into the same target whose straight motion is checked with each leg's.
+CHECK_ALTERNATIVES = 4
+#: Rounds of search after finding blocked straight motions, before legs are planned as
+#: they are (bounds the search's time in cluttered scenes).
+CHECK_ROUNDS = 40
 #: Share of the time limit given to a leg's first attempt, at the chosen configuration alone.
 FIXED_GOAL_TIME_SHARE = 0.25
 #: Largest distance (radians) between a planned leg's end and its goal configuration.
@@ -383,6 +392,9 @@ class _LegPlanner:
         self.arm, self.checker = arm, checker
         self.kwargs, self.model = plan_kwargs, time_model
         self.planned: dict[tuple[int, int], tuple[PlanResult, np.ndarray | None]] = {}
+        self.straight: dict[tuple[int, int], bool] = {}  # straight motion free?
+        settings = plan_kwargs.get("settings") or PlanSettings()
+        self.resolution_rad = settings.resolution_rad
         self.attempts: dict[int, int] = {}
         self.failures: dict[int, int] = {}
         self.reasons: dict[int, str] = {}
@@ -444,39 +456,75 @@ class _LegPlanner:
         return reached
 
 
-def _walk_legs(walk, legs: _LegPlanner, replans_left: list) -> tuple[str, int | None]:
-    """Plan the walk's legs in order. Returns ("done", None); ("again", None) after a leg
-    that failed, reached another configuration or was much slower than its estimate; or
-    ("skip", group) when a target cannot be reached from any configuration offered."""
-    prev = 0
-    for g, node in zip(walk.order, walk.nodes):
-        known = (prev, node) in legs.planned
-        estimate = legs.graph.cost[prev, node]
-        reached = legs.leg(prev, node, g)
+def _arcs(walk) -> list[tuple[int, int, int]]:
+    """(from node, to node, target group) of every leg of the walk."""
+    nodes = (0, *walk.nodes)
+    return [(a, b, g) for a, b, g in zip(nodes[:-1], nodes[1:], walk.order)]
+
+
+def _check_straight(walk, legs: _LegPlanner) -> bool:
+    """Check, in one batch, the straight motions of the walk's legs and of each leg's
+    ``CHECK_ALTERNATIVES`` cheapest other arcs into the same target, where not yet checked
+    or planned; a blocked one costs ``BLOCKED_FACTOR`` times its estimate. True if any arc
+    of the walk itself was blocked."""
+    cost, todo = legs.graph.cost, []
+    for a, b, g in _arcs(walk):
+        nodes = legs.graph.groups[g]
+        near = nodes[np.argsort(cost[a, nodes], kind="stable")[:CHECK_ALTERNATIVES]]
+        for n in (b, *[int(n) for n in near if n != b]):
+            if (a, n) not in legs.planned and (a, n) not in legs.straight:
+                todo.append((a, n))
+    if not todo:
+        return False
+    Q = legs.graph.Q
+    A, B = (np.array([Q[i] for i in col]) for col in zip(*todo))
+    blocked = ~np.isnan(legs.checker.check_motions(A, B, legs.resolution_rad))
+    for (a, b), hit in zip(todo, blocked):
+        legs.straight[a, b] = not hit
+        if hit:
+            legs.graph.set_cost(a, b, cost[a, b] * BLOCKED_FACTOR)
+    walk_arcs = {(a, b) for a, b, _ in _arcs(walk)}
+    return any(hit and arc in walk_arcs for arc, hit in zip(todo, blocked))
+
+
+def _walk_legs(walk, legs: _LegPlanner, rounds_left: list) -> tuple[str, int | None]:
+    """Plan the walk's legs in order. Returns ("done", None); ("again", None) after a
+    straight motion found blocked, a failed leg, a leg reaching another configuration or
+    legs much slower than estimated (while ``rounds_left``); or ("skip", group) when the
+    walk needs an arc already known to fail."""
+    if rounds_left[1] > 0 and _check_straight(walk, legs):
+        rounds_left[1] -= 1
+        return "again", None
+    slow = False
+    for a, b, g in _arcs(walk):
+        known = (a, b) in legs.planned
+        estimate = legs.graph.cost[a, b]
+        reached = legs.leg(a, b, g)
         if reached is None:
             return ("skip", g) if known or legs.failures[g] >= MAX_LEG_ATTEMPTS else ("again", None)
-        if reached != node:
+        if reached != b:
             return "again", None
-        slow = legs.graph.cost[prev, node] > estimate * (1.0 + REPLAN_RTOL) + 1e-12
-        if not known and slow and replans_left[0] > 0:
-            replans_left[0] -= 1
-            return "again", None
-        prev = node
+        slow |= not known and legs.graph.cost[a, b] > estimate * (1.0 + REPLAN_RTOL) + 1e-12
+    if slow and rounds_left[0] > 0:
+        rounds_left[0] -= 1
+        return "again", None
     return "done", None
 
 
 def _tour(graph, active: list[int], legs: _LegPlanner, optimise: bool, choose: str):
     """Search, plan, and search again until every leg of the chosen tour is planned."""
-    replans_left = [REPLANS_PER_TARGET * len(active)]
-    first_estimate = None
+    rounds_left = [REPLAN_ROUNDS, CHECK_ROUNDS]
+    first_estimate, warm = None, None
     while active:
-        walk = tour_search.search(graph, active, optimise_order=optimise, choose=choose)
+        walk = tour_search.search(graph, active, optimise_order=optimise, choose=choose,
+                                  warm=warm)
+        warm = walk.order
         if first_estimate is None:
             first_estimate = walk.cost
         if walk.blocked is not None:  # no way into this target from what comes before it
             active.remove(walk.order[walk.blocked])
             continue
-        outcome, group = _walk_legs(walk, legs, replans_left)
+        outcome, group = _walk_legs(walk, legs, rounds_left)
         if outcome == "done":
             return walk, first_estimate
         if outcome == "skip":

@@ -99,9 +99,20 @@ class TourGraph:
         self.Q = np.asarray(Q, dtype=float)
         self.groups = [np.asarray(g, dtype=int) for g in groups]
         self.cost = np.array(cost, dtype=float)
+        self._blocks: dict[tuple[int, int], np.ndarray] = {}  # (group | -1, group) -> costs
 
     def set_cost(self, a: int, b: int, value: float) -> None:
         self.cost[a, b] = value
+        self._blocks.clear()
+
+    def block(self, ga: int, gb: int) -> np.ndarray:
+        """The cost matrix from group ``ga`` (-1: the start) to group ``gb``."""
+        key = (ga, gb)
+        B = self._blocks.get(key)
+        if B is None:
+            rows = np.array([0]) if ga < 0 else self.groups[ga]
+            B = self._blocks[key] = self.cost[np.ix_(rows, self.groups[gb])]
+        return B
 
     def add_node(self, q: np.ndarray, group: int, pair_cost) -> int:
         """Add configuration q (6,) to ``group``; its arcs get ``pair_cost(A, B) -> (n, m)``.
@@ -114,6 +125,7 @@ class TourGraph:
         cost[n, :] = pair_cost(q, np.vstack([self.Q, q]))[0]
         self.Q, self.cost = np.vstack([self.Q, q]), cost
         self.groups[group] = np.append(self.groups[group], n)
+        self._blocks.clear()
         return n
 
     def walk_cost(self, nodes: Sequence[int]) -> float:
@@ -123,8 +135,7 @@ class TourGraph:
     def best_nodes(self, order: Sequence[int]) -> Walk:
         """The exact best configurations for a fixed order (shortest path through layers)."""
         order = tuple(order)
-        layers = [np.array([0])] + [self.groups[g] for g in order]
-        costs = [self.cost[np.ix_(a, b)] for a, b in zip(layers[:-1], layers[1:])]
+        costs = [self.block(a, b) for a, b in zip((-1, *order[:-1]), order)]
         total, choice, blocked = layered_shortest_path(costs)
         nodes = tuple(int(self.groups[g][c]) for g, c in zip(order, choice))
         return Walk(order, nodes, total, blocked)
@@ -197,7 +208,7 @@ def improve_order(start: Walk, evaluate: Evaluate, max_rounds: int = 50) -> Walk
 
 
 def search(graph: TourGraph, groups: Sequence[int], *, optimise_order: bool,
-           choose: str = "best") -> Walk:
+           choose: str = "best", warm: Sequence[int] | None = None) -> Walk:
     """The tour over ``groups`` (in the given order unless ``optimise_order``).
 
     Parameters
@@ -210,11 +221,16 @@ def search(graph: TourGraph, groups: Sequence[int], *, optimise_order: bool,
         :func:`improve_order`); otherwise keep it.
     choose : {"best", "nearest"}
         Configurations by the layered shortest path, or greedily nearest in joint space.
+    warm : sequence of int, optional
+        An order of the same groups from an earlier search: the local search starts from
+        it alone (after a few arc costs changed, the earlier optimum is the best seed).
     """
     evaluate = graph.best_nodes if choose == "best" else graph.nearest_nodes
     given = evaluate(tuple(groups))
     if not optimise_order or len(groups) < 2:
         return given
+    if warm is not None and sorted(warm) == sorted(groups):
+        return improve_order(evaluate(tuple(warm)), evaluate)
     seeds = [given, evaluate(nearest_neighbour_order(graph, groups))]
     walks = [improve_order(s, evaluate) for s in seeds]
     return min(walks, key=lambda w: w.cost)
