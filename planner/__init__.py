@@ -6,10 +6,16 @@ from planner.plan import PlanResult, PlanStatistics, PlanStatus, densify, path_i
 from planner.planfile import SCHEMA, PlanFile, PlanFileError, plan_to_dict, read_plan, write_plan
 from planner.render import render_plan
 from planner.settings import PlanSettings
+from planner.tour import (
+    DEFAULT_TIME_MODEL, MoveTimeModel, SkippedTarget, TourError, TourLeg, TourResult, plan_tour,
+)
+from planner.tourfile import TOUR_SCHEMA, TourFile, TourFileLeg, read_tour, write_tour
 
 __all__ = [
     "PLANNERS", "SCHEMA", "PlanFile", "PlanFileError", "STRATEGIES", "GoalCandidate", "GoalSelection", "PlanResult",
     "PlanSettings", "PlanStatistics", "PlanStatus", "RangeGoalSampler", "densify",
     "path_is_valid", "plan", "plan_to_dict", "planner_names", "read_plan", "render_plan",
     "write_plan",
+    "DEFAULT_TIME_MODEL", "MoveTimeModel", "SkippedTarget", "TOUR_SCHEMA", "TourError",
+    "TourFile", "TourFileLeg", "TourLeg", "TourResult", "plan_tour", "read_tour", "write_tour",
 ]
