@@ -112,6 +112,12 @@ class MoveTimeModel:
         """Independent joint limits (each joint its own share): ``C = I``."""
         return cls(np.eye(6), velocity, acceleration, jerk)
 
+    @classmethod
+    def of(cls, space) -> "MoveTimeModel":
+        """The model of a timing space: anything with ``matrix`` (6, 6) and ``velocity``,
+        ``acceleration``, ``jerk`` (6,) (``driver.ruckig_input.TimingSpace``)."""
+        return cls(space.matrix, space.velocity, space.acceleration, space.jerk)
+
     def segment_times(self, dQ) -> np.ndarray:
         """Durations (N,) seconds of the straight moves ``dQ`` (N, 6) radians."""
         from core.profiles import rest_to_rest_time_s

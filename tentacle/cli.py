@@ -16,7 +16,7 @@ import sys
 from ik.errors import TentacleError
 
 # Sub-command modules, in the order `tentacle --help` lists them.
-COMMANDS = ["ik", "urdf", "plan", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench"]
+COMMANDS = ["ik", "urdf", "plan", "tour", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench"]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,125 @@
+"""``tentacle tour``: visit every target of a scene in one motion, write tour.json.
+
+Exit codes: 0 every target visited, 2 some skipped (the file is still written), 1 bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DEGREES_PER_RADIAN = 57.29577951308232
+
+
+def register(sub) -> None:
+    from tentacle.commands.ik import add_arm_arguments
+
+    p = sub.add_parser(
+        "tour", help="plan an inspection tour through the targets of a scene",
+        description="Visit the scene's targets (or --targets) from its start in one motion, "
+        "choosing the visiting order and each target's IK configuration to make the tour "
+        "fastest under the servos' limits; every leg is planned with OMPL and re-checked. "
+        "Writes tour.json (schema tentacle.tour/1) and optionally a PNG.")
+    p.add_argument("scene", help="scene YAML file")
+    p.add_argument("--targets", metavar="A,B,C",
+                   help="comma-separated target names, in the given order (default: every "
+                   "target of the scene, in file order)")
+    p.add_argument("--order", default="optimise", choices=("optimise", "given"),
+                   help="optimise the visiting order (default) or keep the given one")
+    p.add_argument("--planner", default="RRTConnect", help="OMPL planner of every leg "
+                   "(default RRTConnect; see `tentacle plan --help`)")
+    p.add_argument("--strategy", default="all-ranges",
+                   help="configurations each target offers: all-ranges (default; samples "
+                   "over every IK range), all-midpoints, nearest (the midpoint nearest the "
+                   "previous configuration)")
+    p.add_argument("--time", type=float, default=1.0, metavar="SECONDS",
+                   help="planning time limit of each leg in seconds (default 1.0)")
+    p.add_argument("--seed", type=int, default=None, help="random seed (default: unseeded)")
+    p.add_argument("--model", default="capsules", help="collision model: capsules or carved")
+    p.add_argument("--out", required=True, help="tour file to write (.json)")
+    p.add_argument("--png", help="also write a picture of the tour here (.png)")
+    add_arm_arguments(p)
+    p.set_defaults(func=run)
+
+
+def parse_targets(text: str | None) -> list[str] | None:
+    """``a,b,c`` as a list of names (None: every target); ValueError on an empty name."""
+    if text is None:
+        return None
+    names = [n.strip() for n in text.split(",")]
+    if names == [""]:
+        return []
+    if any(not n for n in names):
+        raise ValueError(f"--targets has an empty name in {text!r}")
+    return names
+
+
+def _check_outputs(args) -> None:
+    out = Path(args.out)
+    if out.suffix.lower() != ".json":
+        raise ValueError(f"--out must be a .json file, got {args.out!r}")
+    for p in (out, Path(args.png) if args.png else None):
+        if p is not None and not p.resolve().parent.is_dir():
+            raise ValueError(f"no folder {str(p.parent)!r} to write {p.name!r} in")
+    if args.png and Path(args.png).suffix.lower() != ".png":
+        raise ValueError(f"--png must be a .png file, got {args.png!r}")
+    if not args.time > 0:
+        raise ValueError(f"--time must be positive, got {args.time}")
+
+
+def time_model(arm):
+    """The tour's cost model from the servos' limits, in the executor's timing space."""
+    from driver import JointLimits
+    from driver.ruckig_input import TimingSpace
+    from planner import MoveTimeModel
+
+    return MoveTimeModel.of(TimingSpace.of(JointLimits.from_servos(arm), "motor"))
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    import env
+    import planner
+    from tentacle.commands.ik import arm_from_args
+
+    _check_outputs(args)
+    arm = arm_from_args(args)
+    scene = env.Scene.load(args.scene)
+    result = planner.plan_tour(scene, parse_targets(args.targets), planner=args.planner,
+                               strategy=args.strategy, order=args.order, time_limit_s=args.time,
+                               rng=np.random.default_rng(args.seed), arm=arm, model=args.model,
+                               time_model=time_model(arm))
+    planner.write_tour(result, args.out, scene_path=args.scene, seed=args.seed)
+    print_table(result)
+    print(f"tour -> {args.out}")
+    if args.png:
+        from tentacle.content import load
+        from tentacle.pictures import render
+
+        render(load(args.out), args.png)
+        print(f"picture -> {args.png}")
+    return 0 if result.complete else 2
+
+
+def _branch(b) -> str:
+    return "-" if b is None else "".join("+" if v > 0 else "-" for v in b)
+
+
+def print_table(result) -> None:
+    """The legs, the skipped targets and the totals, with the baseline's estimate beside."""
+    print(f"{'#':>2s} {'target':18s} {'branch':6s} {'level':>5s} {'waypts':>6s} "
+          f"{'length rad':>10s} {'duration s':>10s} {'tries':>5s}")
+    for k, leg in enumerate(result.legs, start=1):
+        print(f"{k:2d} {leg.target:18s} {_branch(leg.branch):6s} {leg.level:5d} "
+              f"{len(leg.path):6d} {leg.length_rad:10.3f} {leg.duration_s:10.2f} "
+              f"{leg.attempts:5d}")
+    for s in result.skipped:
+        print(f" - {s.target:18s} skipped: {s.reason}")
+    n = len(result.legs) + len(result.skipped)
+    print(f"visited {len(result.legs)}/{n} targets ({result.order_mode} order, "
+          f"{result.strategy}, {result.planner}): {result.duration_s:.2f} s of motion, "
+          f"{result.length_rad:.2f} rad, planned in {result.planning_time_s:.2f} s "
+          f"({result.legs_planned} legs planned)")
+    print(f"straight-line estimate: this tour {result.estimated_duration_s:.2f} s, baseline "
+          f"(given order, nearest midpoints) {result.baseline_duration_s:.2f} s")
