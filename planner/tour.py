@@ -123,16 +123,19 @@ class MoveTimeModel:
         from core.profiles import rest_to_rest_time_s
 
         D = np.abs(np.asarray(dQ, dtype=float).reshape(-1, 6) @ np.asarray(self.coupling).T)
-        moving = np.max(D, axis=1) > 0.0
+        n = np.max(D, axis=1)
+        moving = n > 0.0
         out = np.zeros(D.shape[0])
         if not moving.any():
             return out
-        with np.errstate(divide="ignore"):
-            inv = 1.0 / D[moving]
+        # T(1, v/D, a/D, j/D) = T(n, v/(D/n), ...): the axis that moves most has share 1,
+        # so the bounds stay finite however short the move
+        with np.errstate(divide="ignore", over="ignore"):
+            inv = n[moving, None] / D[moving]
         vs = np.min(np.asarray(self.velocity) * inv, axis=1)
         as_ = np.min(np.asarray(self.acceleration) * inv, axis=1)
         js = np.min(np.asarray(self.jerk) * inv, axis=1)
-        out[moving] = rest_to_rest_time_s(np.ones_like(vs), vs, as_, js)
+        out[moving] = rest_to_rest_time_s(n[moving], vs, as_, js)
         return out
 
     def pair_times(self, A, B) -> np.ndarray:
