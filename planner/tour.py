@@ -19,7 +19,7 @@ import numpy as np
 
 from core.errors import TentacleError
 from planner.goals import GoalCandidate, GoalSelection
-from planner.plan import PlanResult, PlanStatus, plan
+from planner.plan import PlanResult, PlanStatus, path_is_valid, plan
 from planner.settings import LIMIT_SLACK_RAD, PlanSettings
 from planner import tour_search
 
@@ -32,7 +32,7 @@ TOUR_STRATEGIES = ("all-ranges", "all-midpoints", "nearest")
 ORDERS = ("optimise", "given")
 #: Fractions of each range's [s_min, s_max] sampled by ``all-ranges`` (the middle one is the
 #: range's midpoint; the ends are avoided, where joints sit on their limits).
-RANGE_FRACTIONS = (0.1, 0.3, 0.5, 0.7, 0.9)
+RANGE_FRACTIONS = (0.2, 0.5, 0.8)
 #: Failed legs into a target before the target is skipped.
 MAX_LEG_ATTEMPTS = 2
 #: A planned leg slower than its straight-line estimate by more than this fraction sends
@@ -43,12 +43,14 @@ REPLAN_RTOL = 0.05
 REPLAN_ROUNDS = 4
 #: A leg whose straight motion collides is estimated at this multiple of its straight
 #: time until it is planned (planned detours of the generated scenes take 1.5-4x).
-BLOCKED_FACTOR = 2.5
-#: Other arcs into the same target whose straight motion is checked with each leg's.
-CHECK_ALTERNATIVES = 4
+BLOCKED_FACTOR = 4.0
+#: Arcs between the same two targets checked finely when a leg's straight motion is blocked.
+FINE_BATCH = 32
+#: Fractions along a straight motion sampled by the coarse screen of alternative arcs.
+SCREEN_FRACTIONS = (0.25, 0.5, 0.75)
 #: Rounds of search after finding blocked straight motions, before legs are planned as
 #: they are (bounds the search's time in cluttered scenes).
-CHECK_ROUNDS = 40
+CHECK_ROUNDS = 100
 #: Share of the time limit given to a leg's first attempt, at the chosen configuration alone.
 FIXED_GOAL_TIME_SHARE = 0.25
 #: Largest distance (radians) between a planned leg's end and its goal configuration.
@@ -402,8 +404,10 @@ class _LegPlanner:
         self.kwargs, self.model = plan_kwargs, time_model
         self.planned: dict[tuple[int, int], tuple[PlanResult, np.ndarray | None]] = {}
         self.straight: dict[tuple[int, int], bool] = {}  # straight motion free?
+        self.screened: set[tuple[int, int]] = set()  # passed the coarse screen
         settings = plan_kwargs.get("settings") or PlanSettings()
         self.resolution_rad = settings.resolution_rad
+        self.dense_resolution_rad = settings.dense_resolution_rad
         self.attempts: dict[int, int] = {}
         self.failures: dict[int, int] = {}
         self.reasons: dict[int, str] = {}
@@ -423,6 +427,8 @@ class _LegPlanner:
     def _record(self, a: int, b: int, res: PlanResult) -> None:
         path = res.path.copy()
         path[0], path[-1] = self.graph.Q[a], self.graph.Q[b]
+        path = fewer_stops(path, self.arm, self.checker, self.resolution_rad,
+                           self.dense_resolution_rad)
         self.graph.set_cost(a, b, self.model.path_time(path))
         self.planned[a, b] = (res, path)
 
@@ -465,45 +471,129 @@ class _LegPlanner:
         return reached
 
 
+def fewer_stops(path: np.ndarray, arm, checker, resolution_rad: float,
+                dense_resolution_rad: float) -> np.ndarray:
+    """The path with waypoints dropped wherever a straight motion skips them.
+
+    The executor stops at every waypoint, so a leg's duration grows with its waypoints
+    (OMPL's smoothing adds many). From each kept waypoint the farthest later one whose
+    straight motion is valid (checked in one batch at ``resolution_rad``) is kept next.
+    The result is re-checked as ``plan()`` checks its paths (``dense_resolution_rad``);
+    if that fails, the path is returned unchanged.
+
+    Parameters
+    ----------
+    path : (K, 6) float, radians, a valid path
+    Returns
+    -------
+    (K', 6) float, K' <= K, same first and last waypoint
+    """
+    if len(path) <= 2:
+        return path
+    keep, i = [0], 0
+    while i < len(path) - 1:
+        later = np.arange(i + 2, len(path))
+        ok = (np.isnan(checker.check_motions(np.repeat(path[i:i + 1], len(later), axis=0),
+                                             path[later], resolution_rad))
+              if later.size else np.zeros(0, dtype=bool))
+        i = int(later[ok][-1]) if ok.any() else i + 1
+        keep.append(i)
+    short = path[keep]
+    if len(short) < len(path) and path_is_valid(short, arm, checker, dense_resolution_rad):
+        return short
+    return path
+
+
 def _arcs(walk) -> list[tuple[int, int, int]]:
     """(from node, to node, target group) of every leg of the walk."""
     nodes = (0, *walk.nodes)
     return [(a, b, g) for a, b, g in zip(nodes[:-1], nodes[1:], walk.order)]
 
 
+def _block(legs: _LegPlanner, arcs, hits) -> None:
+    for (a, b), hit in zip(arcs, hits):
+        if hit:
+            legs.straight[a, b] = False
+            legs.graph.set_cost(a, b, legs.graph.cost[a, b] * BLOCKED_FACTOR)
+
+
+def _screen(walk, legs: _LegPlanner) -> set:
+    """Coarse look at every arc between consecutive targets of the walk's order (once
+    each): a collision at one of ``SCREEN_FRACTIONS`` along the straight motion blocks an
+    arc. Returns the arcs it blocked."""
+    graph, arcs = legs.graph, []
+    for prev, g in zip((None, *walk.order[:-1]), walk.order):
+        rows = [0] if prev is None else graph.groups[prev]
+        arcs += [(int(a), int(b)) for a in rows for b in graph.groups[g]
+                 if (int(a), int(b)) not in legs.screened]
+    arcs = [arc for arc in arcs if arc not in legs.straight and arc not in legs.planned]
+    if not arcs:
+        return set()
+    A, B = (graph.Q[list(col)] for col in zip(*arcs))
+    f = np.asarray(SCREEN_FRACTIONS)[None, :, None]
+    S = (A[:, None, :] + f * (B - A)[:, None, :]).reshape(-1, 6)
+    hits = ~np.asarray(legs.checker.is_valid_many(S), dtype=bool).reshape(len(arcs), -1).all(axis=1)
+    legs.screened.update(arcs)
+    _block(legs, arcs, hits)
+    return {arc for arc, hit in zip(arcs, hits) if hit}
+
+
+def _fine_check(legs: _LegPlanner, arcs) -> np.ndarray:
+    """Check straight motions at the planner's resolution in one batch; True where blocked."""
+    Q = legs.graph.Q
+    A, B = (Q[list(col)] for col in zip(*arcs))
+    hits = ~np.isnan(legs.checker.check_motions(A, B, legs.resolution_rad))
+    for arc, hit in zip(arcs, hits):
+        legs.straight[arc] = not hit
+    _block(legs, arcs, hits)
+    return hits
+
+
+def _cheapest_unchecked(legs: _LegPlanner, prev, g) -> list:
+    """Up to ``FINE_BATCH`` unverified arcs from group ``prev`` (None: the start) into
+    group ``g``, cheapest first."""
+    graph = legs.graph
+    rows = np.array([0]) if prev is None else graph.groups[prev]
+    B = graph.block(-1 if prev is None else prev, g)
+    out = []
+    for flat in np.argsort(B, axis=None, kind="stable"):
+        i, j = np.unravel_index(flat, B.shape)
+        arc = (int(rows[i]), int(graph.groups[g][j]))
+        if arc not in legs.straight and arc not in legs.planned and np.isfinite(B[i, j]):
+            out.append(arc)
+            if len(out) == FINE_BATCH:
+                break
+    return out
+
+
 def _check_straight(walk, legs: _LegPlanner) -> bool:
-    """Check, in one batch, the straight motions of the walk's legs and of each leg's
-    ``CHECK_ALTERNATIVES`` cheapest other arcs into the same target, where not yet checked
-    or planned; a blocked one costs ``BLOCKED_FACTOR`` times its estimate. True if any arc
-    of the walk itself was blocked."""
-    cost, todo = legs.graph.cost, []
-    for a, b, g in _arcs(walk):
-        nodes = legs.graph.groups[g]
-        near = nodes[np.argsort(cost[a, nodes], kind="stable")[:CHECK_ALTERNATIVES]]
-        for n in (b, *[int(n) for n in near if n != b]):
-            if (a, n) not in legs.planned and (a, n) not in legs.straight:
-                todo.append((a, n))
+    """Screen the arcs between the walk's consecutive targets, then check the straight
+    motions of its unplanned legs at the planner's resolution; where one is blocked, also
+    the ``FINE_BATCH`` cheapest unverified arcs between the same two targets. A blocked
+    arc costs ``BLOCKED_FACTOR`` times its estimate. True if a leg of the walk was found
+    blocked (a walk through arcs known to be blocked is planned: they are its best bet)."""
+    newly = _screen(walk, legs)
+    arcs = [(a, b) for a, b, _ in _arcs(walk)]
+    if newly.intersection(arcs):
+        return True
+    todo = [arc for arc in arcs if arc not in legs.planned and arc not in legs.straight]
     if not todo:
         return False
-    Q = legs.graph.Q
-    A, B = (np.array([Q[i] for i in col]) for col in zip(*todo))
-    blocked = ~np.isnan(legs.checker.check_motions(A, B, legs.resolution_rad))
-    for (a, b), hit in zip(todo, blocked):
-        legs.straight[a, b] = not hit
+    hits = _fine_check(legs, todo)
+    prev_of = dict(zip(walk.order, (None, *walk.order[:-1])))
+    owner = dict(zip(arcs, walk.order))
+    for arc, hit in zip(todo, hits):
         if hit:
-            legs.graph.set_cost(a, b, cost[a, b] * BLOCKED_FACTOR)
-    walk_arcs = {(a, b) for a, b, _ in _arcs(walk)}
-    return any(hit and arc in walk_arcs for arc, hit in zip(todo, blocked))
+            more = _cheapest_unchecked(legs, prev_of[owner[arc]], owner[arc])
+            if more:
+                _fine_check(legs, more)
+    return bool(hits.any())
 
 
-def _walk_legs(walk, legs: _LegPlanner, rounds_left: list) -> tuple[str, int | None]:
-    """Plan the walk's legs in order. Returns ("done", None); ("again", None) after a
-    straight motion found blocked, a failed leg, a leg reaching another configuration or
-    legs much slower than estimated (while ``rounds_left``); or ("skip", group) when the
-    walk needs an arc already known to fail."""
-    if rounds_left[1] > 0 and _check_straight(walk, legs):
-        rounds_left[1] -= 1
-        return "again", None
+def _plan_walk(walk, legs: _LegPlanner, rounds_left: list) -> tuple[str, int | None]:
+    """Plan the walk's legs in order. Returns ("done", None); ("again", None) after a failed
+    leg, a leg reaching another configuration, or legs much slower than estimated (while
+    ``rounds_left``); or ("skip", group) when the walk needs an arc known to fail."""
     slow = False
     for a, b, g in _arcs(walk):
         known = (a, b) in legs.planned
@@ -521,23 +611,38 @@ def _walk_legs(walk, legs: _LegPlanner, rounds_left: list) -> tuple[str, int | N
 
 
 def _tour(graph, active: list[int], legs: _LegPlanner, optimise: bool, choose: str):
-    """Search, plan, and search again until every leg of the chosen tour is planned."""
+    """Search, check, plan, and search again until every leg of the chosen tour is planned.
+
+    While straight motions of the walk turn out blocked, only the configurations are
+    chosen again (for the same order: one shortest path); the order is searched again
+    once the walk is clear, and after planned legs changed the costs.
+    """
     rounds_left = [REPLAN_ROUNDS, CHECK_ROUNDS]
-    first_estimate, warm = None, None
+    first_estimate, warm, full = None, None, True
     while active:
-        walk = tour_search.search(graph, active, optimise_order=optimise, choose=choose,
-                                  warm=warm)
-        warm = walk.order
-        if first_estimate is None:
-            first_estimate = walk.cost
+        if full or warm is None:
+            walk = tour_search.search(graph, active, optimise_order=optimise, choose=choose,
+                                      warm=warm)
+        else:
+            walk = tour_search.search(graph, warm, optimise_order=False, choose=choose)
+        first_estimate = walk.cost if first_estimate is None else first_estimate
+        warm, searched, full = walk.order, full, True
         if walk.blocked is not None:  # no way into this target from what comes before it
             active.remove(walk.order[walk.blocked])
+            warm = None
             continue
-        outcome, group = _walk_legs(walk, legs, rounds_left)
+        if rounds_left[1] > 0 and _check_straight(walk, legs):
+            rounds_left[1] -= 1
+            full = False
+            continue
+        if optimise and not searched:
+            continue  # a clear walk for the old order: search the order once more
+        outcome, group = _plan_walk(walk, legs, rounds_left)
         if outcome == "done":
             return walk, first_estimate
         if outcome == "skip":
             active.remove(group)
+            warm = None
     return tour_search.Walk((), (), 0.0), (first_estimate or 0.0)
 
 
