@@ -24,7 +24,7 @@ from typing import Callable
 import numpy as np
 import ruckig
 
-from core.profiles import rest_to_rest_time_s
+from core.profiles import straight_line_time_s
 from driver.errors import DriverError
 from driver.limits import JointLimits
 from driver.ruckig_input import OK, SPACES, VELOCITY_MARGIN, TimingSpace, ruckig_input
@@ -37,6 +37,8 @@ DEFAULT_RATE_HZ = 100.0
 BLEND_FACTOR = 1.0
 # Scales of the heuristic waypoint velocity tried by the local search of the blended mode.
 BLEND_SCALES = (1.0, 0.6, 0.3, 0.0)
+# Coordinate-descent sweeps of that local search.
+BLEND_SWEEPS = 2
 # Joint-space distance between two samples of the dense collision re-check (radians).
 CHECK_RESOLUTION_RAD = 0.01
 # Consecutive waypoints closer than this are one waypoint (radians).
@@ -131,11 +133,10 @@ class Trajectory:
         starts = self.waypoint_times_s[:-1]
         idx = np.clip(np.searchsorted(starts, ts, side="right") - 1, 0, self.n_segments - 1)
         out = np.empty((3, ts.shape[0], 6))
-        for n, (k, tk) in enumerate(zip(idx, ts)):
+        for k in np.unique(idx):
             seg = self._segments[k]
-            local = min(max(tk - starts[k], 0.0), seg.duration)
-            p, v, a = seg.at_time(local)
-            out[0, n], out[1, n], out[2, n] = p, v, a
+            sel = idx == k
+            out[:, sel] = seg.at_times(np.clip(ts[sel] - starts[k], 0.0, seg.duration))
         if single:
             return out[0, 0], out[1, 0], out[2, 0]
         return out[0], out[1], out[2]
@@ -160,11 +161,17 @@ class _LineSegment:
         self.profile = profile
         self.duration = 0.0 if profile is None else profile.duration
 
-    def at_time(self, t: float):
+    def at_times(self, ts: np.ndarray) -> np.ndarray:
+        """(3, N, 6): q, qd, qdd at the segment's local times ``ts`` (N,)."""
+        out = np.zeros((3, len(ts), 6))
+        out[0] = self.q0
         if self.profile is None:
-            return list(self.q0), [0.0] * 6, [0.0] * 6
-        (s,), (sd,), (sdd,) = self.profile.at_time(t)
-        return list(self.q0 + s * self.delta), list(sd * self.delta), list(sdd * self.delta)
+            return out
+        s = np.array([[x[0] for x in self.profile.at_time(float(t))[:3]] for t in ts]).reshape(-1, 3)
+        out[0] += s[:, 0, None] * self.delta
+        out[1] = s[:, 1, None] * self.delta
+        out[2] = s[:, 2, None] * self.delta
+        return out
 
 
 class _BlendSegment:
@@ -175,8 +182,11 @@ class _BlendSegment:
         self.profile = profile
         self.duration = profile.duration
 
-    def at_time(self, t: float):
-        return [list(self.space.joint_from(np.array(x))) for x in self.profile.at_time(t)[:3]]
+    def at_times(self, ts: np.ndarray) -> np.ndarray:
+        """(3, N, 6): q, qd, qdd at the segment's local times ``ts`` (N,)."""
+        x = np.array([self.profile.at_time(float(t))[:3] for t in ts]).reshape(-1, 3, 6)
+        q = self.space.joint_from(x.transpose(1, 0, 2).reshape(-1, 6))
+        return q.reshape(3, len(ts), 6)
 
 
 class _Problem:
@@ -245,7 +255,7 @@ def segment_optimum_times_s(path, limits: JointLimits, space: str = DEFAULT_SPAC
     The path parameter of segment ``k`` may move at most as fast as the tightest axis
     allows along its direction (``min_i bound_i / |(M dq)_i|``, see
     :meth:`driver.ruckig_input.TimingSpace.path_limits`); its jerk-limited rest-to-rest time
-    over [0, 1] is :func:`core.profiles.rest_to_rest_time_s`. Exact mode reaches it up to
+    over [0, 1] is :func:`core.profiles.straight_line_time_s`. Exact mode reaches it up to
     the rounding of each segment to whole control periods.
 
     Parameters
@@ -260,11 +270,7 @@ def segment_optimum_times_s(path, limits: JointLimits, space: str = DEFAULT_SPAC
     """
     P = _as_path(path)
     sp = TimingSpace.of(limits, space)
-    out = np.zeros(P.shape[0] - 1)
-    for k, dq in enumerate(np.diff(P, axis=0)):
-        bounds = sp.path_limits(dq)
-        out[k] = 0.0 if bounds is None else rest_to_rest_time_s(1.0, *bounds)
-    return out
+    return straight_line_time_s(sp.from_joint(np.diff(P, axis=0)), sp.velocity, sp.acceleration, sp.jerk)
 
 
 # -- blended waypoint velocities --------------------------------------------------------------
@@ -310,32 +316,37 @@ def blend_velocities(path, limits: JointLimits, factor: float = BLEND_FACTOR,
     return sp.joint_from(_heuristic_velocities(sp.from_joint(P), sp.velocity, factor))
 
 
-def _refine_blend(prob: _Problem, V: np.ndarray) -> np.ndarray:
-    """One coordinate-descent sweep over the inner waypoints' velocities (timing space).
+def _blend_candidates(V_k: np.ndarray, u_in: np.ndarray, u_out: np.ndarray) -> list[np.ndarray]:
+    """Velocities tried at one inner waypoint: the current one scaled by :data:`BLEND_SCALES`,
+    the faster variant (larger of the two cruise speeds where both agree in sign), the mean
+    of the two cruise velocities, and half of either."""
+    same = np.sign(u_in) * np.sign(u_out) > 0.0
+    fast = np.where(same, np.sign(u_out) * np.maximum(np.abs(u_in), np.abs(u_out)), 0.0)
+    mean = 0.5 * (u_in + u_out)
+    return ([V_k * s for s in BLEND_SCALES] + [fast * s for s in BLEND_SCALES[:2]]
+            + [mean, 0.6 * mean, 0.5 * u_in, 0.5 * u_out])
 
-    For each inner waypoint try the heuristic velocity scaled by :data:`BLEND_SCALES` and
-    the faster variant (larger of the two cruise speeds); keep whichever makes the two
-    adjacent segments shortest. Cheap: a ruckig segment takes tens of microseconds.
-    """
+
+def _refine_blend(prob: _Problem, V: np.ndarray) -> np.ndarray:
+    """:data:`BLEND_SWEEPS` coordinate-descent sweeps over the inner waypoints' velocities
+    (timing space): at each, keep the candidate of :func:`_blend_candidates` that makes the
+    two adjacent segments shortest. Cheap: a ruckig segment takes a few microseconds."""
     U = _cruise_velocities(prob.X, prob.space.velocity)
-    same = np.sign(U[:-1]) * np.sign(U[1:]) > 0.0
-    fast = np.where(same, np.sign(U[1:]) * np.maximum(np.abs(U[:-1]), np.abs(U[1:])), 0.0)
     V = V.copy()
 
     def duration(k: int) -> float:
         seg, _ = prob.segment(k, V)
         return np.inf if seg is None else seg.duration
 
-    for k in range(1, prob.P.shape[0] - 1):
-        base = V[k].copy()
-        candidates = [base * s for s in BLEND_SCALES] + [fast[k - 1] * s for s in BLEND_SCALES[:2]]
-        best_d, best_v = np.inf, np.zeros(6)
-        for cand in candidates:
-            V[k] = cand
-            d = duration(k - 1) + duration(k)
-            if d < best_d - 1e-12:
-                best_d, best_v = d, cand
-        V[k] = best_v
+    for _ in range(BLEND_SWEEPS):
+        for k in range(1, prob.P.shape[0] - 1):
+            best_d, best_v = np.inf, np.zeros(6)
+            for cand in _blend_candidates(V[k].copy(), U[k - 1], U[k]):
+                V[k] = cand
+                d = duration(k - 1) + duration(k)
+                if d < best_d - 1e-12:
+                    best_d, best_v = d, cand
+            V[k] = best_v
     return V
 
 
@@ -396,12 +407,18 @@ def _solve_dirty(prob: _Problem, V, segments: list, calc, fallback: set, dirty: 
         segments[k] = seg
 
 
-def _dense_joint_samples(seg, speed_bound: float, resolution_rad: float) -> tuple[np.ndarray, float]:
+def _dense_joint_samples(seg, accel_bound: float, resolution_rad: float, period_s: float) -> tuple[np.ndarray, float]:
     """Samples of a segment no more than ``resolution_rad`` of joint motion apart, and the
-    time step between them."""
-    n = max(2, int(np.ceil(seg.duration * speed_bound / resolution_rad)) + 1)
-    ts = np.linspace(0.0, seg.duration, n)
-    return np.array([seg.at_time(float(t))[0] for t in ts]), seg.duration / (n - 1)
+    time step between them.
+
+    The joint speed is sampled every control period first; between those samples it rises
+    by at most ``accel_bound * period / 2`` above their maximum, which bounds the spacing.
+    """
+    n0 = max(2, int(np.ceil(seg.duration / period_s)) + 1)
+    _, qd, _ = seg.at_times(np.linspace(0.0, seg.duration, n0))
+    speed = np.max(np.abs(qd)) + accel_bound * seg.duration / (n0 - 1) / 2.0
+    n = max(2, int(np.ceil(seg.duration * speed / resolution_rad)) + 1)
+    return seg.at_times(np.linspace(0.0, seg.duration, n))[0], seg.duration / (n - 1)
 
 
 def _offending_segments(prob: _Problem, V, segments, limits: JointLimits, is_valid_many,
@@ -412,12 +429,12 @@ def _offending_segments(prob: _Problem, V, segments, limits: JointLimits, is_val
     samples ``h`` apart, so the samples are held that far inside the position limits.
     """
     pos = np.array(limits.position_rad)
-    speed, accel = prob.space.joint_speed_bound(), prob.space.joint_acceleration_bound()
+    accel = prob.space.joint_acceleration_bound()
     out = []
     for k in range(prob.n_segments):
         if not _is_blended(V, k):
             continue  # a rest-to-rest segment is the planner's straight segment
-        Q, h = _dense_joint_samples(segments[k], speed, resolution_rad)
+        Q, h = _dense_joint_samples(segments[k], accel, resolution_rad, prob.dt)
         ok = np.all(np.abs(Q) <= pos - accel * h * h / 8.0, axis=1)
         if is_valid_many is not None:
             valid = np.asarray(is_valid_many(Q), dtype=bool)
@@ -486,8 +503,8 @@ def time_parameterize(
     check_resolution_rad : float
         Largest joint motion between two re-check samples.
     blend_factor : float in [0, 1]
-        See :func:`blend_velocities`; a one-sweep local search then rescales each inner
-        waypoint velocity to shorten its two segments.
+        See :func:`blend_velocities`; a local search (:data:`BLEND_SWEEPS` sweeps) then
+        picks each inner waypoint velocity among a few candidates to shorten its two segments.
     space : {"motor", "joint"}
         ``"motor"`` (default): ruckig under the servos' own limits at the motors (needs
         ``limits`` from :meth:`JointLimits.from_servos`); ``"joint"``: the old timing under the
