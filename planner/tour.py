@@ -87,7 +87,7 @@ class MoveTimeModel:
     The drive axes (the tendon motors) turn with ``C q``; a straight segment ``dq`` moves
     them along ``C dq``, so its path parameter may go at most ``min_i v_i / |C dq|_i``
     (likewise acceleration and jerk) and the segment takes the jerk-limited rest-to-rest
-    time of a unit move under those bounds (``core.profiles.rest_to_rest_time_s``). With
+    time of a unit move under those bounds (``core.profiles.straight_line_time_s``). With
     ``C = I`` the limits are per joint (:meth:`per_joint`). The planner does not import
     ``driver``: callers build the model from the servo limits and pass it in.
 
@@ -122,23 +122,11 @@ class MoveTimeModel:
 
     def segment_times(self, dQ) -> np.ndarray:
         """Durations (N,) seconds of the straight moves ``dQ`` (N, 6) radians."""
-        from core.profiles import rest_to_rest_time_s
+        from core.profiles import straight_line_time_s
 
-        D = np.abs(np.asarray(dQ, dtype=float).reshape(-1, 6) @ np.asarray(self.coupling).T)
-        n = np.max(D, axis=1)
-        moving = n > 0.0
-        out = np.zeros(D.shape[0])
-        if not moving.any():
-            return out
-        # T(1, v/D, a/D, j/D) = T(n, v/(D/n), ...): the axis that moves most has share 1,
-        # so the bounds stay finite however short the move
-        with np.errstate(divide="ignore", over="ignore"):
-            inv = n[moving, None] / D[moving]
-        vs = np.min(np.asarray(self.velocity) * inv, axis=1)
-        as_ = np.min(np.asarray(self.acceleration) * inv, axis=1)
-        js = np.min(np.asarray(self.jerk) * inv, axis=1)
-        out[moving] = rest_to_rest_time_s(n[moving], vs, as_, js)
-        return out
+        X = np.asarray(dQ, dtype=float).reshape(-1, 6) @ np.asarray(self.coupling).T
+        return np.asarray(straight_line_time_s(X, self.velocity, self.acceleration, self.jerk),
+                          dtype=float).reshape(-1)
 
     def pair_times(self, A, B) -> np.ndarray:
         """(n, m) durations of the straight moves from each row of A (n, 6) to each of B (m, 6)."""
