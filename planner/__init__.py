@@ -4,7 +4,6 @@ from planner.goals import STRATEGIES, GoalCandidate, GoalSelection, RangeGoalSam
 from planner.ompl_setup import PLANNERS, planner_names
 from planner.plan import PlanResult, PlanStatistics, PlanStatus, densify, path_is_valid, plan
 from planner.planfile import SCHEMA, PlanFile, PlanFileError, plan_to_dict, read_plan, write_plan
-from planner.render import render_plan
 from planner.settings import PlanSettings
 from planner.tour import (
     DEFAULT_TIME_MODEL, MoveTimeModel, SkippedTarget, TourError, TourLeg, TourResult, plan_tour,
@@ -12,10 +11,10 @@ from planner.tour import (
 from planner.tourfile import TOUR_SCHEMA, TourFile, TourFileLeg, read_tour, write_tour
 
 __all__ = [
-    "PLANNERS", "SCHEMA", "PlanFile", "PlanFileError", "STRATEGIES", "GoalCandidate", "GoalSelection", "PlanResult",
-    "PlanSettings", "PlanStatistics", "PlanStatus", "RangeGoalSampler", "densify",
-    "path_is_valid", "plan", "plan_to_dict", "planner_names", "read_plan", "render_plan",
-    "write_plan",
+    "PLANNERS", "SCHEMA", "STRATEGIES", "GoalCandidate", "GoalSelection", "PlanFile",
+    "PlanFileError", "PlanResult", "PlanSettings", "PlanStatistics", "PlanStatus",
+    "RangeGoalSampler", "densify", "path_is_valid", "plan", "plan_to_dict", "planner_names",
+    "read_plan", "write_plan",
     "DEFAULT_TIME_MODEL", "MoveTimeModel", "SkippedTarget", "TOUR_SCHEMA", "TourError",
     "TourFile", "TourFileLeg", "TourLeg", "TourResult", "plan_tour", "read_tour", "write_tour",
 ]
