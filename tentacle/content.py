@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.frames import apply_transform, pose_base_from_world
+from core.frames import apply_transform, pose_base_from_world, rotate, world_from_base
 from tentacle.branches import branch_label
 from tentacle.ikview import IKView, ik_view
 from tentacle.meshes import capsule_links
@@ -112,7 +112,8 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
     Parameters
     ----------
     path : str or Path
-        ``*.yaml``/``*.yml`` scene or ``*.json`` plan (``tentacle.plan/1``).
+        ``*.yaml``/``*.yml`` scene, or ``*.json`` plan (``tentacle.plan/1``) or tour
+        (``tentacle.tour/1``: the targets numbered in visiting order, the whole motion).
     target : str, optional
         Scene target whose IK is shown (default: the plan's target, else the scene's
         first target). Refused for a plan whose target is another one.
@@ -131,6 +132,8 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     suffix = path.suffix.lower()
+    if suffix == ".json" and _schema_of(path) == "tentacle.tour/1":
+        return _tour_content(path, target, links, carved)
     if suffix == ".json":
         plan = read_plan(path)
         scene = None
@@ -170,6 +173,43 @@ def _plan_content(path, plan: PlanView, scene, target, links, carved) -> Content
         plan = replace(plan, goal_source=f"a sample of {branch_label(_branch(pf.arm, plan.goal, view))}")
     return _content(path, scene, pf.arm, pf.T_world_base, pf.start, targets, tname, view, plan,
                     _want_carved(links, carved, plan.model), links)
+
+
+def _schema_of(path) -> str | None:
+    """The ``schema`` key of a JSON file, or None (the file's reader then says what is wrong)."""
+    import json
+
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return data.get("schema") if isinstance(data, dict) else None
+
+
+def _tour_content(path, target, links, carved) -> Content:
+    """A tour (``tentacle.tour/1``): its scene, every target numbered, the whole motion."""
+    from tentacle.tourview import read_tour_view
+
+    tour = read_tour_view(path)
+    tf = tour.file
+    if target is not None:
+        raise ValueError(f"{path}: a tour shows no single target's IK (drop --target)")
+    scene = None
+    if tf.scene_path is not None:
+        if not tf.scene_path.is_file():
+            raise ValueError(f"{path}: key 'scene_file': no scene file at {tf.scene_path}")
+        scene = _scene_from(tf.scene_path)
+        tf.check_scene(scene)
+    T = tf.T_world_base if tf.T_world_base is not None else (
+        scene.T_world_base if scene is not None else np.eye(4))
+    if scene is not None:
+        targets = _scene_targets(scene)
+    else:  # where the legs end is where the targets are
+        p, d = tf.arm.fk(tour.stops)
+        targets = [(n, world_from_base(T, pk), rotate(T, dk))
+                   for n, pk, dk in zip(tf.order, p, d)]
+    return _content(path, scene, tf.arm, T, tf.start, targets, None, None, tour,
+                    _want_carved(links, carved, tour.model), links)
 
 
 def _scene_content(path, scene, target, links, carved) -> Content:

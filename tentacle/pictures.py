@@ -186,12 +186,16 @@ def _draw_carved_links(ax, content: Content) -> list:
 
 
 def _draw_targets(ax, content: Content, pts: list) -> None:
+    numbers = getattr(content.plan, "numbers", None) or {}  # a tour: the visiting order
     for name, p, d in content.targets:
         shown = name == content.target_name
         L = 0.04 if shown else 0.03
         ax.quiver(*(p - L * d), *(L * d), color=_TARGET if shown else "tab:pink",
                   arrow_length_ratio=0.35, lw=1.5 if shown else 1.0)
         ax.scatter(*p, color=_TARGET, s=10 if shown else 5)
+        if name in numbers:
+            ax.text(*(p - L * d), str(numbers[name]), fontsize=9, fontweight="bold",
+                    color="k")
         pts.append(np.stack([p, p - L * d]))
 
 

@@ -126,13 +126,15 @@ class Viewer:
                      axes_length=0.03, axes_radius=0.0015)
         sc.add_box("/scene/base/mount", dimensions=(0.03, 0.03, 0.01), color=(90, 90, 90),
                    position=(-c.arm.lengths[0], 0.0, -0.008))
+        numbers = getattr(c.plan, "numbers", None) or {}  # a tour: the visiting order
         for name, p, d in c.targets:
             shown = name == c.target_name
             L = 0.04 if shown else 0.03
             sc.add_arrows(f"/scene/targets/{name}", np.array([[p - L * d, p]]),
                           _TARGET_RGB if shown else _OTHER_TARGET_RGB, shaft_radius=0.0015,
                           head_radius=0.004, head_length=0.01)
-            sc.add_label(f"/scene/targets/{name}/label", name, position=p - L * d)
+            label = f"{numbers[name]}. {name}" if name in numbers else name
+            sc.add_label(f"/scene/targets/{name}/label", label, position=p - L * d)
         self.start_arm = _ArmNodes(sc, c, "/scene/start_arm", _START_RGB, opacity=0.7)
         self.start_arm.set_q(c.start)
 

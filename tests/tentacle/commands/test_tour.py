@@ -79,3 +79,56 @@ def test_bad_output_paths_exit_1_before_planning(scene_file, tmp_path, capsys):
         assert main(["tour", str(scene_file), *extra]) == 1
         assert len(capsys.readouterr().err.strip().splitlines()) == 1
     assert not list(tmp_path.iterdir())
+
+
+# -- render and view of a tour (tentacle.content dispatches on the file's schema) ---------
+
+@pytest.fixture(scope="module")
+def tour_file(scene_file, tmp_path_factory):
+    out = tmp_path_factory.mktemp("tour") / "tour.json"
+    assert main(["tour", str(scene_file), "--seed", "4", "--out", str(out)]) == 0
+    return out
+
+
+def test_render_draws_a_tour_with_numbered_targets(tour_file, tmp_path, capsys):
+    from tentacle.content import load
+
+    c = load(tour_file)
+    tf = read_tour(tour_file)
+    assert c.plan.numbers == {name: k for k, name in enumerate(tf.order, start=1)}
+    assert c.ik is None and c.scene is not None
+    png = tmp_path / "tour.png"
+    assert main(["render", str(tour_file), "-o", str(png)]) == 0
+    assert png.stat().st_size > 10_000
+    assert "tour" in capsys.readouterr().out
+
+
+def test_the_tour_plays_leg_after_leg_stopping_at_each_target(tour_file):
+    from tentacle.content import load
+    from tentacle.viewer import Viewer
+    from tests.tentacle.cdp import free_port
+
+    c = load(tour_file)
+    tf = c.plan.file
+    v = Viewer(c, host="127.0.0.1", port=free_port())
+    try:
+        names = set(v.node_names())
+        assert {f"/scene/targets/{n}" for n in tf.order} <= names
+        assert "/plan/tip_trace" in names and v.time_slider is not None
+        times = c.plan.trajectory.waypoint_times_s
+        for leg, stop in zip(tf.legs, tf.stops):
+            np.testing.assert_allclose(v.set_time(times[stop]), leg.goal, atol=1e-9)
+    finally:
+        v.close()
+
+
+@pytest.mark.parametrize("command", ["render", "view"])
+def test_a_malformed_tour_file_exits_1_in_one_line(tour_file, tmp_path, command, capsys):
+    data = json.loads(tour_file.read_text())
+    data["legs"][1]["path"][0][0] += 0.1  # the second leg no longer starts where the first ends
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    args = [command, str(bad)] + (["-o", str(tmp_path / "x.png")] if command == "render" else [])
+    assert main(args) == 1
+    err = capsys.readouterr().err
+    assert "legs[1].path" in err and len(err.strip().splitlines()) == 1
