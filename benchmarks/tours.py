@@ -1,7 +1,7 @@
 """Inspection tours: what the visiting order and the IK branch choice each buy (issue 13).
 
 Run: ``python -m benchmarks.tours [--families ...] [--seeds 0 .. 9] [--targets 8]
-[--time 1.0] [--out benchmarks/results/tours.csv]``.
+[--time 1.0] [--backend compiled|fcl] [--out benchmarks/results/tours.csv]``.
 
 For every scene (family, seed, ``targets`` targets) four tours are planned side by side with
 the same planner, time limit and seed, and every leg is timed with ruckig exactly as the
@@ -31,7 +31,7 @@ import numpy as np
 
 VARIANTS = {"baseline": ("given", "nearest"), "order": ("optimise", "nearest"),
             "branch": ("given", "all-ranges"), "both": ("optimise", "all-ranges")}
-COLUMNS = ["family", "seed", "variant", "order_mode", "strategy", "targets", "visited",
+COLUMNS = ["family", "seed", "variant", "backend", "order_mode", "strategy", "targets", "visited",
            "skipped", "ruckig_duration_s", "model_duration_s", "estimated_duration_s",
            "baseline_estimate_s", "planning_time_s", "ompl_time_s", "legs_planned",
            "length_rad", "load_1m", "order"]
@@ -52,7 +52,8 @@ def scene_for(family: str, seed: int, n_targets: int, arm):
     return env.generate(family, seed, arm=arm, targets=n_targets, certify=False)
 
 
-def run(families, seeds, n_targets: int, time_limit_s: float, planner: str, progress=True):
+def run(families, seeds, n_targets: int, time_limit_s: float, planner: str,
+        backend: str = "compiled", progress=True):
     """Yield one row dict per (scene, variant)."""
     import env
     from driver import JointLimits
@@ -66,13 +67,14 @@ def run(families, seeds, n_targets: int, time_limit_s: float, planner: str, prog
     for family in families:
         for seed in seeds:
             scene = scene_for(family, seed, n_targets, arm)
-            checker = env.CollisionChecker(scene, arm)
+            checker = env.CollisionChecker(scene, arm, backend=backend)
             for variant, (order, strategy) in VARIANTS.items():
                 t0 = time.perf_counter()
                 r = plan_tour(scene, order=order, strategy=strategy, planner=planner,
                               time_limit_s=time_limit_s, rng=np.random.default_rng(seed),
                               arm=arm, checker=checker, time_model=model)
-                row = {"family": family, "seed": seed, "variant": variant, "order_mode": order,
+                row = {"family": family, "seed": seed, "variant": variant, "backend": backend,
+                       "order_mode": order,
                        "strategy": strategy, "targets": len(scene.targets),
                        "visited": len(r.legs), "skipped": len(r.skipped),
                        "ruckig_duration_s": ruckig_duration_s(r, limits),
@@ -148,11 +150,13 @@ def main(argv=None) -> int:
     import env
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.tours", description=__doc__.split("\n")[0])
-    ap.add_argument("--families", nargs="+", default=list(env.FAMILIES))
+    ap.add_argument("--families", nargs="+", default=list(env.FAMILIES), choices=env.FAMILIES)
     ap.add_argument("--seeds", nargs="+", type=int, default=list(range(10)))
     ap.add_argument("--targets", type=int, default=8)
     ap.add_argument("--time", type=float, default=1.0, help="OMPL budget per leg (s)")
     ap.add_argument("--planner", default="RRTConnect")
+    ap.add_argument("--backend", default="compiled", choices=("compiled", "fcl"),
+                    help="collision checker (fcl: the checker before the compiled one)")
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--report-only", action="store_true", help="summarise an existing CSV")
     args = ap.parse_args(argv)
@@ -162,7 +166,8 @@ def main(argv=None) -> int:
     else:
         print(f"load before: {os.getloadavg()}")
         rows = []
-        for row in run(args.families, args.seeds, args.targets, args.time, args.planner):
+        for row in run(args.families, args.seeds, args.targets, args.time, args.planner,
+                       args.backend):
             rows.append(row)
             _write(rows, args.out)  # durable as it goes
         print(f"load after: {os.getloadavg()}")
