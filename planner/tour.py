@@ -235,6 +235,8 @@ class TourResult:
         configuration (NaN if some target has no valid midpoint).
     time_model : MoveTimeModel
     T_world_base : (4, 4) float
+    model : str
+        The collision model the legs were checked with ("capsules", "carved").
     """
 
     scene: str
@@ -255,6 +257,7 @@ class TourResult:
     time_model: MoveTimeModel
     T_world_base: np.ndarray
     arm: Any = field(repr=False, default=None)
+    model: str = "capsules"
 
     @property
     def complete(self) -> bool:
@@ -741,7 +744,7 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
     start = scene.start_array
     head = dict(scene=scene.name, start=start, planner=planner, strategy=strategy,
                 order_mode=order, time_model=time_model, T_world_base=scene.T_world_base,
-                arm=arm)
+                arm=arm, model=str(getattr(checker, "model", model)))
 
     problem = _start_problem(arm, checker, start)
     if problem:

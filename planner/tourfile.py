@@ -15,7 +15,8 @@ Schema ``tentacle.tour/1`` (JSON object; SI units, radians in the base frame)::
 Added keys (the schema allows them; readers ignore what they do not know):
 ``scene_file`` (the scene YAML relative to this file's folder, or null), ``arm``
 (``{"lengths", "limits"}`` as in ``tentacle.plan/1``), ``base`` (``{"position", "rpy"}``),
-``start`` ([6] rad), ``planner``, ``strategy``, ``order_mode``, ``seed``,
+``start`` ([6] rad), ``model`` (the collision model), ``planner``, ``strategy``,
+``order_mode``, ``seed``,
 ``planning_time_s``, ``length_rad``, ``estimated_duration_s``, ``baseline_duration_s``.
 
 Checks on reading: the first leg begins at ``start``, each later leg where the previous one
@@ -62,7 +63,7 @@ log = logging.getLogger(__name__)
 TOUR_SCHEMA = "tentacle.tour/1"
 REQUIRED_KEYS = ("schema", "scene", "order", "legs", "skipped", "duration_s")
 _LEG_KEYS = ("target", "status", "path", "goal", "duration_s")
-_KNOWN = set(REQUIRED_KEYS) | {"scene_file", "arm", "base", "start", "planner", "strategy",
+_KNOWN = set(REQUIRED_KEYS) | {"scene_file", "arm", "base", "start", "model", "planner", "strategy",
                                "order_mode", "seed", "planning_time_s", "length_rad",
                                "estimated_duration_s", "baseline_duration_s"}
 
@@ -98,6 +99,7 @@ class TourFile:
     scene_file : str or None, as written (relative to the file's folder)
     arm : ik.Arm (default ``ik.Arm()`` when the file has none)
     base_position : (3,) float or None; base_rpy : (3,) float or None
+    model : str, the collision model of the legs' checks (default "capsules")
     planner, strategy, order_mode : str or None
     seed : int or None
     planning_time_s, length_rad, estimated_duration_s, baseline_duration_s : float or None
@@ -115,6 +117,7 @@ class TourFile:
     arm: Any = None
     base_position: np.ndarray | None = None
     base_rpy: np.ndarray | None = None
+    model: str = "capsules"
     planner: str | None = None
     strategy: str | None = None
     order_mode: str | None = None
@@ -154,6 +157,13 @@ class TourFile:
 
         return transform_from_pose(self.base_position, self.base_rpy)
 
+    def require_solved(self) -> "TourFile":
+        """This tour, if it has a leg to execute; else a PlanFileError."""
+        if not self.legs:
+            raise file_error(self.source, "legs", "is empty: no target was visited, nothing "
+                                                  "to execute")
+        return self
+
     def check_scene(self, scene) -> "TourFile":
         """This tour if it belongs to ``scene`` (its start); else a PlanFileError."""
         d = float(np.max(np.abs(np.asarray(scene.start_array) - self.start)))
@@ -178,7 +188,7 @@ class TourFile:
             "legs": [_leg_dict(leg) for leg in self.legs],
             "skipped": [{"target": t, "reason": r} for t, r in self.skipped],
             "duration_s": float(self.duration_s),
-            "scene_file": self.scene_file, "start": _list(self.start),
+            "scene_file": self.scene_file, "start": _list(self.start), "model": self.model,
             "planner": self.planner, "strategy": self.strategy, "order_mode": self.order_mode,
             "seed": self.seed, "planning_time_s": _num(self.planning_time_s),
             "length_rad": _num(self.length_rad),
@@ -212,7 +222,7 @@ class TourFile:
                    duration_s=float(result.duration_s), start=np.array(result.start, float),
                    scene_file=scene_relative(scene_path, tour_path), arm=result.arm,
                    base_position=np.array(base["position"]), base_rpy=np.array(base["rpy"]),
-                   planner=result.planner, strategy=result.strategy,
+                   model=str(result.model), planner=result.planner, strategy=result.strategy,
                    order_mode=result.order_mode, seed=None if seed is None else int(seed),
                    planning_time_s=float(result.planning_time_s),
                    length_rad=float(result.length_rad),
@@ -260,6 +270,7 @@ def _parse(data: dict, path: Path) -> TourFile:
         duration_s=_seconds(data["duration_s"], "duration_s", path), start=start,
         scene_file=text(data.get("scene_file"), "scene_file", path, optional=True), arm=arm,
         base_position=base[0], base_rpy=base[1],
+        model=text(data.get("model", "capsules"), "model", path),
         planner=text(data.get("planner"), "planner", path, optional=True),
         strategy=text(data.get("strategy"), "strategy", path, optional=True),
         order_mode=text(data.get("order_mode"), "order_mode", path, optional=True),

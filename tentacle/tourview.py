@@ -32,7 +32,7 @@ class TourView(PlanView):
 
     @property
     def model(self) -> str:
-        return str(self.file.extra.get("model", "capsules"))
+        return self.file.model
 
     @property
     def level(self) -> int:
