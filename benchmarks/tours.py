@@ -1,7 +1,7 @@
 """Inspection tours: what the visiting order and the IK branch choice each buy (issue 13).
 
 Run: ``python -m benchmarks.tours [--families ...] [--seeds 0 .. 9] [--targets 8]
-[--time 1.0] [--backend compiled|fcl] [--out benchmarks/results/tours.csv]``.
+[--time 1.0] [--backends compiled fcl] [--variants ...] [--out benchmarks/results/tours.csv]``.
 
 For every scene (family, seed, ``targets`` targets) four tours are planned side by side with
 the same planner, time limit and seed, and every leg is timed with ruckig exactly as the
@@ -53,7 +53,7 @@ def scene_for(family: str, seed: int, n_targets: int, arm):
 
 
 def run(families, seeds, n_targets: int, time_limit_s: float, planner: str,
-        backend: str = "compiled", progress=True):
+        backends=("compiled",), variants=tuple(VARIANTS), progress=True):
     """Yield one row dict per (scene, variant)."""
     import env
     from driver import JointLimits
@@ -67,8 +67,9 @@ def run(families, seeds, n_targets: int, time_limit_s: float, planner: str,
     for family in families:
         for seed in seeds:
             scene = scene_for(family, seed, n_targets, arm)
-            checker = env.CollisionChecker(scene, arm, backend=backend)
-            for variant, (order, strategy) in VARIANTS.items():
+            for backend, variant in [(b, v) for b in backends for v in variants]:
+                order, strategy = VARIANTS[variant]
+                checker = env.CollisionChecker(scene, arm, backend=backend)
                 t0 = time.perf_counter()
                 r = plan_tour(scene, order=order, strategy=strategy, planner=planner,
                               time_limit_s=time_limit_s, rng=np.random.default_rng(seed),
@@ -85,7 +86,8 @@ def run(families, seeds, n_targets: int, time_limit_s: float, planner: str,
                        "legs_planned": r.legs_planned, "length_rad": r.length_rad,
                        "load_1m": os.getloadavg()[0], "order": " ".join(r.order)}
                 if progress:
-                    print(f"  {family:9s} {seed:2d} {variant:8s} {len(r.legs)}/{len(scene.targets)} "
+                    print(f"  {family:9s} {seed:2d} {backend:8s} {variant:8s} "
+                          f"{len(r.legs)}/{len(scene.targets)} "
                           f"visited  {row['ruckig_duration_s']:7.2f} s motion  "
                           f"planned in {r.planning_time_s:6.2f} s  "
                           f"({time.perf_counter() - t0:.1f} s)", flush=True)
@@ -96,12 +98,14 @@ def _median(xs):
     return statistics.median(xs) if xs else float("nan")
 
 
-def summarise(rows) -> dict:
-    """Per family and overall: median ratio of each variant's ruckig duration to the
-    baseline's, over the scenes where both visited every target; median planning times."""
+def summarise(rows, backend: str = "compiled") -> dict:
+    """Per family and overall, for one backend: median ratio of each variant's ruckig
+    duration to the baseline's, over the scenes where both visited every target; median
+    planning times."""
     by_scene: dict[tuple, dict] = {}
     for r in rows:
-        by_scene.setdefault((r["family"], int(r["seed"])), {})[r["variant"]] = r
+        if r.get("backend", "compiled") == backend:
+            by_scene.setdefault((r["family"], int(r["seed"])), {})[r["variant"]] = r
     out: dict = {}
     families = sorted({f for f, _ in by_scene})
     for fam in families + ["all"]:
@@ -110,12 +114,15 @@ def summarise(rows) -> dict:
         for variant in VARIANTS:
             ratios, times, complete = [], [], 0
             for v in scenes:
-                if variant not in v or "baseline" not in v:
+                if variant not in v:
                     continue
-                r, b = v[variant], v["baseline"]
+                r = v[variant]
                 times.append(float(r["planning_time_s"]))
-                full = int(r["skipped"]) == 0 and int(b["skipped"]) == 0
                 complete += int(r["skipped"]) == 0
+                if "baseline" not in v:
+                    continue
+                b = v["baseline"]
+                full = int(r["skipped"]) == 0 and int(b["skipped"]) == 0
                 if full and float(b["ruckig_duration_s"]) > 0:
                     ratios.append(float(r["ruckig_duration_s"]) / float(b["ruckig_duration_s"]))
             entry[variant] = {"ratio": _median(ratios), "compared": len(ratios),
@@ -155,8 +162,9 @@ def main(argv=None) -> int:
     ap.add_argument("--targets", type=int, default=8)
     ap.add_argument("--time", type=float, default=1.0, help="OMPL budget per leg (s)")
     ap.add_argument("--planner", default="RRTConnect")
-    ap.add_argument("--backend", default="compiled", choices=("compiled", "fcl"),
-                    help="collision checker (fcl: the checker before the compiled one)")
+    ap.add_argument("--backends", nargs="+", default=["compiled"], choices=("compiled", "fcl"),
+                    help="collision checkers, side by side (fcl: the one before the compiled)")
+    ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--report-only", action="store_true", help="summarise an existing CSV")
     args = ap.parse_args(argv)
@@ -167,11 +175,13 @@ def main(argv=None) -> int:
         print(f"load before: {os.getloadavg()}")
         rows = []
         for row in run(args.families, args.seeds, args.targets, args.time, args.planner,
-                       args.backend):
+                       args.backends, args.variants):
             rows.append(row)
             _write(rows, args.out)  # durable as it goes
         print(f"load after: {os.getloadavg()}")
-    print_summary(summarise(rows))
+    for backend in sorted({r.get("backend", "compiled") for r in rows}):
+        print(f"backend {backend}:")
+        print_summary(summarise(rows, backend))
     return 0
 
 
