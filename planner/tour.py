@@ -51,6 +51,9 @@ SCREEN_FRACTIONS = (0.25, 0.5, 0.75)
 #: Rounds of search after finding blocked straight motions, before legs are planned as
 #: they are (bounds the search's time in cluttered scenes).
 CHECK_ROUNDS = 100
+#: Legs planned per target (failed and superseded ones included) before the search stops
+#: choosing again and the rest of the tour is planned target by target in its order.
+LEG_PLANS_PER_TARGET = 5
 #: Share of the time limit given to a leg's first attempt, at the chosen configuration alone.
 FIXED_GOAL_TIME_SHARE = 0.25
 #: Largest distance (radians) between a planned leg's end and its goal configuration.
@@ -609,8 +612,12 @@ def _tour(graph, active: list[int], legs: _LegPlanner, optimise: bool, choose: s
     once the walk is clear, and after planned legs changed the costs.
     """
     rounds_left = [REPLAN_ROUNDS, CHECK_ROUNDS]
+    budget = LEG_PLANS_PER_TARGET * len(active)
     first_estimate, warm, full = None, None, True
     while active:
+        if sum(legs.attempts.values()) >= budget:
+            log.info("tour: %d legs planned; planning the rest target by target", budget)
+            return _in_turn(warm or tuple(active), active, legs), (first_estimate or 0.0)
         if full or warm is None:
             walk = tour_search.search(graph, active, optimise_order=optimise, choose=choose,
                                       warm=warm)
@@ -635,6 +642,23 @@ def _tour(graph, active: list[int], legs: _LegPlanner, optimise: bool, choose: s
             active.remove(group)
             warm = None
     return tour_search.Walk((), (), 0.0), (first_estimate or 0.0)
+
+
+def _in_turn(order, active: list[int], legs: _LegPlanner):
+    """The targets of ``order`` one after the other, each from where the last leg ended, to
+    its cheapest configuration (or where the fallback reaches); failures are skipped."""
+    graph, prev, done, nodes = legs.graph, 0, [], []
+    for g in [g for g in order if g in active]:
+        group = graph.groups[g]
+        b = int(group[int(np.argmin(graph.cost[prev, group]))])
+        reached = legs.leg(prev, b, g) if np.isfinite(graph.cost[prev, b]) else None
+        if reached is None:
+            active.remove(g)
+            continue
+        done.append(g)
+        nodes.append(reached)
+        prev = reached
+    return tour_search.Walk(tuple(done), tuple(nodes), graph.walk_cost(nodes))
 
 
 def _baseline_estimate(Q, mid_groups, cost, visited: list[int]) -> float:

@@ -212,3 +212,16 @@ def test_longer_moves_take_longer_and_direction_does_not_matter(dq, k):
 
 def test_range_fractions_include_the_midpoint():
     assert 0.5 in RANGE_FRACTIONS and all(0 < f < 1 for f in RANGE_FRACTIONS)
+
+
+def test_out_of_budget_the_rest_is_planned_in_turn(scene5, arm, monkeypatch):
+    """With no leg budget the search is skipped: the targets are planned one after the
+    other (from the start, in the given order), and the legs are as valid as ever."""
+    from planner import tour as tour_mod
+
+    scene, checker = scene5
+    monkeypatch.setattr(tour_mod, "LEG_PLANS_PER_TARGET", 0)
+    r = plan_tour(scene, order="given", rng=np.random.default_rng(4), arm=arm, checker=checker)
+    assert r.order == tuple(t.name for t in scene.targets) and r.complete
+    assert r.legs_planned >= len(r.legs)
+    assert_valid_tour(r, scene, checker, arm)
