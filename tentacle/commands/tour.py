@@ -6,9 +6,10 @@ Exit codes: 0 every target visited, 2 some skipped (the file is still written), 
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
-DEGREES_PER_RADIAN = 57.29577951308232
+from tentacle.commands.args import CommandInputError, duration_s, output_file, seed
+
+MODELS = ("capsules", "carved")
 
 
 def register(sub) -> None:
@@ -32,39 +33,40 @@ def register(sub) -> None:
                    help="configurations each target offers: all-ranges (default; samples "
                    "over every IK range), all-midpoints, nearest (the midpoint nearest the "
                    "previous configuration)")
-    p.add_argument("--time", type=float, default=1.0, metavar="SECONDS",
-                   help="planning time limit of each leg in seconds (default 1.0)")
-    p.add_argument("--seed", type=int, default=None, help="random seed (default: unseeded)")
-    p.add_argument("--model", default="capsules", help="collision model: capsules or carved")
-    p.add_argument("--out", required=True, help="tour file to write (.json)")
-    p.add_argument("--png", help="also write a picture of the tour here (.png)")
+    p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
+                   help="planning time limit of each leg in seconds, (0, 3600] (default 1.0)")
+    p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
+    p.add_argument("--model", choices=MODELS, default="capsules", help="collision model")
+    p.add_argument("--out", type=output_file(".json"), required=True,
+                   help="tour file to write (.json)")
+    p.add_argument("--png", type=output_file(".png"),
+                   help="also write a picture of the tour here (.png)")
     add_arm_arguments(p)
     p.set_defaults(func=run)
 
 
 def parse_targets(text: str | None) -> list[str] | None:
-    """``a,b,c`` as a list of names (None: every target); ValueError on an empty name."""
+    """``a,b,c`` as a list of names (None: every target); an empty list for ``""``."""
     if text is None:
         return None
     names = [n.strip() for n in text.split(",")]
     if names == [""]:
         return []
     if any(not n for n in names):
-        raise ValueError(f"--targets has an empty name in {text!r}")
+        raise CommandInputError(f"--targets: an empty name in {text!r}")
     return names
 
 
-def _check_outputs(args) -> None:
-    out = Path(args.out)
-    if out.suffix.lower() != ".json":
-        raise ValueError(f"--out must be a .json file, got {args.out!r}")
-    for p in (out, Path(args.png) if args.png else None):
-        if p is not None and not p.resolve().parent.is_dir():
-            raise ValueError(f"no folder {str(p.parent)!r} to write {p.name!r} in")
-    if args.png and Path(args.png).suffix.lower() != ".png":
-        raise ValueError(f"--png must be a .png file, got {args.png!r}")
-    if not args.time > 0:
-        raise ValueError(f"--time must be positive, got {args.time}")
+def _check_choices(args) -> None:
+    """The planner and strategy exist (before the scene is loaded or anything is planned)."""
+    import planner
+
+    if args.planner not in planner.PLANNERS:
+        raise CommandInputError(f"--planner: unknown planner {args.planner!r}; choose one of "
+                                f"{planner.planner_names()}")
+    if args.strategy not in planner.tour.TOUR_STRATEGIES:
+        raise CommandInputError(f"--strategy: unknown tour strategy {args.strategy!r}; choose "
+                                f"one of {list(planner.tour.TOUR_STRATEGIES)}")
 
 
 def time_model(arm):
@@ -83,23 +85,38 @@ def run(args: argparse.Namespace) -> int:
     import planner
     from tentacle.commands.ik import arm_from_args
 
-    _check_outputs(args)
+    _check_choices(args)
+    targets = parse_targets(args.targets)
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
-    result = planner.plan_tour(scene, parse_targets(args.targets), planner=args.planner,
+    result = planner.plan_tour(scene, targets, planner=args.planner,
                                strategy=args.strategy, order=args.order, time_limit_s=args.time,
                                rng=np.random.default_rng(args.seed), arm=arm, model=args.model,
                                time_model=time_model(arm))
-    planner.write_tour(result, args.out, scene_path=args.scene, seed=args.seed)
+    _write(result, args)
     print_table(result)
     print(f"tour -> {args.out}")
     if args.png:
-        from tentacle.content import load
-        from tentacle.pictures import render
-
-        render(load(args.out), args.png)
         print(f"picture -> {args.png}")
     return 0 if result.complete else 2
+
+
+def _write(result, args) -> None:
+    """tour.json and its picture: both or neither (the picture is drawn from the file)."""
+    import contextlib
+
+    import planner
+    from core.files import atomic_path
+
+    with contextlib.ExitStack() as stack:
+        tmp = stack.enter_context(atomic_path(args.out))  # same folder: the scene path holds
+        planner.write_tour(result, tmp, scene_path=args.scene, seed=args.seed)
+        if args.png:
+            from tentacle.content import load
+            from tentacle.pictures import render
+
+            content = load(tmp)
+            render(content, stack.enter_context(atomic_path(args.png)))
 
 
 def _branch(b) -> str:

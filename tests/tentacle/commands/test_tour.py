@@ -61,7 +61,7 @@ def test_skipped_target_exits_2_and_still_writes_the_file(clutter, tmp_path, cap
     (["--targets", "t0,nope"], "nope"), (["--targets", "t0,t0"], "duplicate"),
     (["--targets", ""], "empty"), (["--targets", "t0,,t1"], "empty"),
     (["--strategy", "numeric"], "strategy"), (["--planner", "X"], "planner"),
-    (["--time", "0"], "--time"),
+    (["--time", "0"], "--time"), (["--seed", "-1"], "--seed"), (["--model", "x"], "--model"),
 ])
 def test_bad_input_exits_1_in_one_line(scene_file, tmp_path, extra, word, capsys):
     out = tmp_path / "tour.json"
