@@ -12,20 +12,25 @@ import math
 import sys
 
 from core.tolerances import PLAN_START_TOL_RAD
-from tentacle.commands.args import CommandInputError, joint_vector, rate_hz
+from tentacle.commands.args import CommandInputError, joint_vector, number, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
 # The plan's start counts as its scene's start within this joint distance (radians), and its
 # base pose as the scene's within this on every entry of the 4x4 transform (metres, unitless).
 START_MATCH_TOL_RAD = PLAN_START_TOL_RAD
 BASE_MATCH_TOL = 1e-6
+# A tour holds still this long at each target by default (seconds): the inspection image.
+DWELL_S = 0.5
 # Plain progress lines (not a TTY) are printed this often (seconds of motion).
 PROGRESS_PERIOD_S = 1.0
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("execute", help="time a plan.json with ruckig and execute it on the servos")
-    p.add_argument("plan", help="plan file written by `tentacle plan` (schema tentacle.plan/1)")
+    p = subparsers.add_parser("execute", help="time a plan.json or tour.json with ruckig and execute it on the servos")
+    p.add_argument("plan", help="plan file written by `tentacle plan` (schema tentacle.plan/1) or "
+                   "tour file written by `tentacle tour` (tentacle.tour/1)")
+    p.add_argument("--dwell", type=number(0.0, 3600.0, unit="s"), default=None, metavar="S",
+                   help=f"a tour: seconds held still at each target, [0, 3600] (default {DWELL_S:g})")
     add_bus_arguments(p)
     p.add_argument("--mode", choices=("exact", "blended"), default="exact",
                    help="exact: stop at every waypoint; blended: pass through them (re-checked)")
@@ -75,7 +80,8 @@ def _check_plan_matches(plan, scene) -> None:
         raise CommandInputError(
             f"the plan's start differs from its scene's start by {math.degrees(gap):.3f} deg "
             f"({plan.scene_path}): the scene changed since planning; plan again")
-    moved = float(np.max(np.abs(plan.T_world_base - scene.T_world_base)))
+    T = plan.T_world_base if plan.T_world_base is not None else scene.T_world_base  # a tour may omit it
+    moved = float(np.max(np.abs(T - scene.T_world_base)))
     if moved > BASE_MATCH_TOL:
         raise CommandInputError(
             f"the plan's base pose is not its scene's ({plan.scene_path}): the scene changed since "
@@ -99,9 +105,38 @@ def _scene_checker(plan, args):
     return env.CollisionChecker(scene, plan.arm, model=plan.model)
 
 
+def _read_motion(path, args):
+    """The plan (``PlanFile``) or tour (``TourFile``) to execute, by the file's schema; a tour's
+    legs chain and keep the joint limits (checked by its reader) before anything moves."""
+    from planner.planfile import PlanFile
+    from planner.tourfile import TOUR_SCHEMA, TourFile
+    from tentacle.content import _schema_of
+
+    if _schema_of(path) == TOUR_SCHEMA:
+        return TourFile.read(path).require_solved()
+    if args.dwell is not None:
+        raise CommandInputError("--dwell: only a tour (tentacle.tour/1) holds at its targets")
+    return PlanFile.read(path).require_solved()
+
+
+def _timed_tour(tour, limits, args, checker):
+    from driver.tour_timing import time_tour
+
+    dwell = DWELL_S if args.dwell is None else args.dwell
+    paths = [leg.path for leg in tour.legs]
+    valid = checker.is_valid_many if args.mode == "blended" else None
+    traj = time_tour(paths, limits, args.mode, args.rate, dwell, is_valid_many=valid)
+    print(f"tour: {len(paths)} legs ({args.mode}), {dwell:g} s at each target: "
+          f"{traj.duration_s:.2f} s")
+    return traj
+
+
 def _timed(plan, limits, args, checker):
     from driver import time_parameterize
+    from planner.tourfile import TourFile
 
+    if isinstance(plan, TourFile):
+        return _timed_tour(plan, limits, args, checker)
     exact = time_parameterize(plan.path, limits, "exact", args.rate)
     if args.mode == "exact":
         print(f"duration: exact {exact.duration_s:.2f} s ({exact.n_segments} segments)")
@@ -206,11 +241,10 @@ def _report(result, args) -> int:
 
 def run(args) -> int:
     from driver import ExecuteSettings, JointLimits, Transmission
-    from planner.planfile import PlanFile
 
     if args.sim_start is not None and args.port != "sim":
         raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")
-    plan = PlanFile.read(args.plan).require_solved()
+    plan = _read_motion(args.plan, args)
     settings = ExecuteSettings(
         read_rate_hz=min(args.read_rate, args.rate),
         at_end=args.at_end,

@@ -132,3 +132,48 @@ def test_a_malformed_tour_file_exits_1_in_one_line(tour_file, tmp_path, command,
     assert main(args) == 1
     err = capsys.readouterr().err
     assert "legs[1].path" in err and len(err.strip().splitlines()) == 1
+
+
+# -- execute a tour on the simulated bus ------------------------------------------------
+
+def test_a_tour_executes_on_the_simulated_bus_end_to_end(tour_file, capsys):
+    tf = read_tour(tour_file)
+    rc = main(["execute", str(tour_file), "--port", "sim", "--dwell", "0.2"])
+    text = capsys.readouterr().out
+    assert rc == 0, text
+    assert f"tour: {len(tf.legs)} legs" in text and "executed" in text
+    final = [line for line in text.splitlines() if line.startswith("final error")][0]
+    assert max(float(v) for v in final.split(":")[1].split()) < 0.5  # degrees
+
+
+def test_the_tour_dry_run_checks_everything_and_sends_nothing(tour_file, capsys):
+    assert main(["execute", str(tour_file), "--port", "sim", "--dry-run"]) == 0
+    text = capsys.readouterr().out
+    assert "collision-free in its scene" in text and "nothing sent" in text
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda d: d["legs"][1]["path"][0].__setitem__(0, d["legs"][1]["path"][0][0] + 0.1),
+     "legs[1].path"),  # the second leg does not start where the first ends
+    (lambda d: d["legs"][0]["path"][-1].__setitem__(1, 3.5), "legs[0].path"),  # beyond a limit
+])
+def test_execute_refuses_a_broken_tour_before_anything_moves(tour_file, tmp_path, edit, key,
+                                                            capsys):
+    data = json.loads(tour_file.read_text())
+    edit(data)
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({**data, "scene_file": str(read_tour(tour_file).scene_path)}))
+    assert main(["execute", str(bad), "--port", "sim"]) == 1
+    out = capsys.readouterr()
+    assert key in out.err and len(out.err.strip().splitlines()) == 1
+    assert "executed" not in out.out and "approach" not in out.out
+
+
+def test_dwell_is_for_tours_only(clutter, tmp_path, capsys):
+    scene, _ = clutter
+    path = tmp_path / "s.yaml"
+    scene.save(path)
+    plan = tmp_path / "plan.json"
+    assert main(["plan", str(path), "--target", "t0", "--seed", "1", "--out", str(plan)]) == 0
+    assert main(["execute", str(plan), "--port", "sim", "--dwell", "0.5"]) == 1
+    assert "--dwell" in capsys.readouterr().err
