@@ -340,19 +340,11 @@ def _candidates(scene, name: str, arm, checker, strategy: str) -> _Candidates:
                        np.asarray(mids, dtype=bool)[ok], int(ikr.level), reason, ikr)
 
 
-#: Points per range searched when finding the range of a configuration the planner reached.
-_BRANCH_SEARCH_POINTS = 65
+def _branch_of(arm, ikr, q: np.ndarray) -> tuple | None:
+    """The IK branch of ``q`` for the pose ``ikr`` reached (None without ranges: pointing)."""
+    from ik.branches import branch_of
 
-
-def _branch_of(ikr, q: np.ndarray) -> tuple | None:
-    """The branch of the range of ``ikr`` passing nearest ``q`` (None without ranges)."""
-    best, branch = np.inf, None
-    for r in ikr.ranges:
-        P = r.at_many(np.linspace(r.s_min, r.s_max, _BRANCH_SEARCH_POINTS))
-        d = float(np.min(np.linalg.norm(P - q, axis=1)))
-        if d < best:
-            best, branch = d, r.branch
-    return branch
+    return branch_of(arm, q, ikr.position, ikr.direction)[0] if ikr.ranges else None
 
 
 def _fixed_goal(Q: np.ndarray, source: str):
@@ -434,7 +426,7 @@ class _LegPlanner:
         if d[k] <= GOAL_SNAP_RAD:
             return int(g[k])
         self.sources.append("range")
-        self.branches.append(_branch_of(self.ik_results[group], q))
+        self.branches.append(_branch_of(self.arm, self.ik_results[group], q))
         return self.graph.add_node(q, group, self.model.pair_times)
 
     def leg(self, a: int, b: int, group: int) -> int | None:
