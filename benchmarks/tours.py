@@ -143,6 +143,19 @@ def print_summary(summary) -> None:
         print(f"{fam:9s} {e['scenes']:6d}  " + "  ".join(cells))
 
 
+def markdown(summary) -> str:
+    """The summary as a Markdown table (RESULTS.md)."""
+    head = ("| family | scenes | order alone | branch alone | both (the tour) | both: full tours | "
+            "planning s (baseline / both) |\n|---|---:|---:|---:|---:|---:|---:|")
+    lines = [head]
+    for fam, e in summary.items():
+        cell = {v: f"{e[v]['ratio']:.3f} (n={e[v]['compared']})" for v in VARIANTS}
+        lines.append(f"| {fam} | {e['scenes']} | {cell['order']} | {cell['branch']} | {cell['both']} | "
+                     f"{e['both']['complete']} vs {e['baseline']['complete']} | "
+                     f"{e['baseline']['planning_s']:.2f} / {e['both']['planning_s']:.2f} |")
+    return "\n".join(lines)
+
+
 def _write(rows, path: Path) -> None:
     from core.files import atomic_open
 
@@ -167,6 +180,7 @@ def main(argv=None) -> int:
     ap.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--report-only", action="store_true", help="summarise an existing CSV")
+    ap.add_argument("--markdown", action="store_true", help="print the summary as Markdown")
     args = ap.parse_args(argv)
     if args.report_only:
         with open(args.out) as f:
@@ -181,7 +195,9 @@ def main(argv=None) -> int:
         print(f"load after: {os.getloadavg()}")
     for backend in sorted({r.get("backend", "compiled") for r in rows}):
         print(f"backend {backend}:")
-        print_summary(summarise(rows, backend))
+        summary = summarise(rows, backend)
+        print(markdown(summary) if args.markdown else "", end="\n" if args.markdown else "")
+        print_summary(summary)
     return 0
 
 
