@@ -132,7 +132,7 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     suffix = path.suffix.lower()
-    if suffix == ".json" and _schema_of(path) == "tentacle.tour/1":
+    if suffix == ".json" and schema_of(path) == "tentacle.tour/1":
         return _tour_content(path, target, links, carved)
     if suffix == ".json":
         plan = read_plan(path)
@@ -175,7 +175,7 @@ def _plan_content(path, plan: PlanView, scene, target, links, carved) -> Content
                     _want_carved(links, carved, plan.model), links)
 
 
-def _schema_of(path) -> str | None:
+def schema_of(path) -> str | None:
     """The ``schema`` key of a JSON file, or None (the file's reader then says what is wrong)."""
     import json
 

@@ -110,9 +110,9 @@ def _read_motion(path, args):
     legs chain and keep the joint limits (checked by its reader) before anything moves."""
     from planner.planfile import PlanFile
     from planner.tourfile import TOUR_SCHEMA, TourFile
-    from tentacle.content import _schema_of
+    from tentacle.content import schema_of
 
-    if _schema_of(path) == TOUR_SCHEMA:
+    if schema_of(path) == TOUR_SCHEMA:
         return TourFile.read(path).require_solved()
     if args.dwell is not None:
         raise CommandInputError("--dwell: only a tour (tentacle.tour/1) holds at its targets")
