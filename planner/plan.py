@@ -250,8 +250,10 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
         Default the scene's start.
     planner : str
         An OMPL geometric planner by name (``planner.planner_names()``).
-    strategy : str
-        A goal-selection strategy by name (``planner.STRATEGIES``).
+    strategy : str or callable
+        A goal-selection strategy by name (``planner.STRATEGIES``), or a callable with the
+        strategies' signature (``planner.tour`` offers a fixed goal this way); the result
+        records the callable's ``__name__``.
     time_limit_s : float, seconds
         Wall-clock budget of OMPL's ``solve``. Optimising planners use all of it unless
         ``settings.stop_at_first_solution``; IK, goal selection and simplification are extra
@@ -354,7 +356,10 @@ def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, chec
             or not math.isfinite(time_limit_s) or time_limit_s <= 0:
         raise ValueError(f"time_limit_s must be a positive finite number, got {time_limit_s!r}")
     spec = om.planner_spec(planner)
-    choose = goals_mod.strategy(strategy)
+    if callable(strategy):
+        choose, strategy = strategy, getattr(strategy, "__name__", "custom")
+    else:
+        choose = goals_mod.strategy(strategy)
     rng = np.random.default_rng() if rng is None else rng
     if not isinstance(rng, np.random.Generator):
         raise PlannerInputError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
