@@ -13,6 +13,7 @@ interrupted.
 from __future__ import annotations
 
 import importlib
+import re
 import sys
 
 from core.cli import ArgumentParser, run_command
@@ -34,8 +35,24 @@ def build_parser() -> ArgumentParser:
     return parser
 
 
+# A comma-separated list of numbers ("-2.05,0,1.2"): argparse would take a leading minus
+# sign for an option, so such a value is glued to the option before it ("--sim-start=...").
+_NUMBER_LIST = re.compile(r"^-[0-9.]+(e[-+]?[0-9]+)?(,[-+]?[0-9.]+(e[-+]?[0-9]+)?)+$", re.I)
+
+
+def _glue_negative_lists(argv: list[str]) -> list[str]:
+    out: list[str] = []
+    for tok in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NUMBER_LIST.match(tok):
+            out[-1] = f"{out[-1]}={tok}"
+        else:
+            out.append(tok)
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
+    argv = _glue_negative_lists(list(sys.argv[1:] if argv is None else argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (1, see core.cli.ArgumentParser)

@@ -113,6 +113,8 @@ def test_a_changed_scene_is_refused(shelf_plan, tmp_path, capsys):
     data = yaml.safe_load(scene_file.read_text())
     changed = tmp_path / scene_file.name
     data["start"] = [float(v) + 0.01 for v in data["start"]]
+    for t in data["targets"]:
+        t.pop("witness", None)  # witnesses start at the old start: they would not load
     changed.write_text(yaml.safe_dump(data))
     (tmp_path / plan.name).write_text(plan.read_text())
     rc, out, err = _run(capsys, "execute", str(tmp_path / plan.name), "--port", "sim", "--dry-run")
