@@ -137,7 +137,8 @@ def verify_path(path, problem: Problem, arm, checker,
     if len(path) == 0:
         return False, False, float("nan"), float("nan")
     starts = bool(np.allclose(path[0], problem.start, atol=1e-6, rtol=0))
-    valid = starts and path_is_valid(path, arm, checker, PlanSettings().dense_resolution_rad)
+    valid = starts and path_is_valid(path, arm, checker, PlanSettings().dense_resolution_rad,
+                                     method="states")
     ep, ed = goal_errors(arm, path[-1], problem.p_base, problem.d_base)
     return valid, (ep <= tolerance and ed <= tolerance), ep, ed
 

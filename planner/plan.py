@@ -219,12 +219,29 @@ def _path_length(Q: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(Q, axis=0), axis=1))) if len(Q) > 1 else 0.0
 
 
-def path_is_valid(Q: np.ndarray, arm, checker, resolution_rad: float) -> bool:
-    """Within limits and collision-free at every state of ``densify(Q, resolution_rad)``."""
-    D = densify(Q, resolution_rad)
-    if not np.all(arm.within_limits(D, tol=LIMIT_SLACK_RAD)):
+#: How a returned path is re-checked (``PlanSettings.recheck``).
+RECHECKS = ("motions", "states")
+
+
+def path_is_valid(Q: np.ndarray, arm, checker, resolution_rad: float,
+                  method: str = "motions") -> bool:
+    """Whether the path ``Q`` (K, 6) is within the limits and collision-free between its states.
+
+    ``method="motions"``: every segment through ``checker.check_motions``, which the compiled
+    capsule checker certifies whole (conservative advancement: stronger than any sampling)
+    and the others sample at ``resolution_rad``. ``method="states"``: every state of
+    ``densify(Q, resolution_rad)`` through ``checker.is_valid_many`` (the previous rule, kept
+    as the baseline). The joint limits are checked at the waypoints in both: the limits are
+    a box, so a straight segment between two states inside it stays inside.
+    """
+    if method not in RECHECKS:
+        raise PlannerInputError(f"re-check method must be one of {RECHECKS}, got {method!r}")
+    Q = np.asarray(Q, dtype=float)
+    if not np.all(arm.within_limits(Q, tol=LIMIT_SLACK_RAD)):
         return False
-    return bool(np.all(checker.is_valid_many(D)))
+    if method == "states" or len(Q) < 2:
+        return bool(np.all(checker.is_valid_many(densify(Q, resolution_rad))))
+    return bool(np.all(np.isnan(checker.check_motions(Q[:-1], Q[1:], resolution_rad))))
 
 
 # ---------------------------------------------------------------------------------------
@@ -312,8 +329,8 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     ok, path, raw = _recheck(q, run, path, raw)
     if not ok:
         return run.finish(PlanStatus.INVALID_PATH,
-                          f"the planned path fails the dense re-check at "
-                          f"{q.settings.dense_resolution_rad:g} rad",
+                          f"the planned path fails the re-check ({q.settings.recheck}, "
+                          f"{q.settings.dense_resolution_rad:g} rad)",
                           path_raw=raw, candidates=selection.candidates)
     return run.finish(PlanStatus.SOLVED, "", path=path, path_raw=raw, goal=path[-1].copy(),
                       candidates=selection.candidates)
@@ -526,7 +543,8 @@ def _recheck(q: _Query, run: _Run, path, raw):
     raw = _anchor(raw, q.start)
 
     def valid(Q):
-        return _reaches(q.arm, Q[-1], run.ikr) and path_is_valid(Q, q.arm, q.checker, res)
+        return _reaches(q.arm, Q[-1], run.ikr) and path_is_valid(Q, q.arm, q.checker, res,
+                                                                 q.settings.recheck)
 
     ok = valid(path)
     if not ok:

@@ -81,6 +81,12 @@ class PlanSettings:
         (PRM and FMT families, BIT*): the region is offered to them as fixed states.
     numeric_attempts : int
         Random restarts of the numeric (least-squares) baseline before giving up.
+    recheck : str
+        How the returned path is re-checked (``planner.path_is_valid``): ``"motions"``
+        (default) checks every segment with the checker's motion check, certified whole by
+        the compiled capsule checker and sampled at ``dense_resolution_rad`` by the others;
+        ``"states"`` checks every state of the path densified at ``dense_resolution_rad``
+        (the previous rule, the baseline).
     """
 
     resolution_rad: float = DEFAULT_RESOLUTION_RAD
@@ -93,6 +99,7 @@ class PlanSettings:
     range_probe: int = 32
     materialised_per_range: int = 8
     numeric_attempts: int = 100
+    recheck: str = "motions"
 
     def __post_init__(self):
         object.__setattr__(self, "planner_params", _frozen_params(self.planner_params))
@@ -101,6 +108,9 @@ class PlanSettings:
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise PlannerInputError(f"{name} must be a positive finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
+        if self.recheck not in ("motions", "states"):
+            raise PlannerInputError(
+                f"recheck must be 'motions' or 'states', got {self.recheck!r}")
         for name in ("range_batch", "range_probe", "materialised_per_range", "numeric_attempts"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:

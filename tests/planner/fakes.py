@@ -75,6 +75,16 @@ class BoxChecker:
         ok = self.is_valid_many(q0 + (q1 - q0) * s[:, None])
         return None if ok.all() else float(s[np.argmin(ok)])
 
+    def check_motions(self, Q0, Q1, resolution=0.01):
+        """Batched :meth:`check_motion`, as env's checkers: NaN where the motion is valid."""
+        Q0 = np.atleast_2d(np.asarray(Q0, float))
+        Q1 = np.atleast_2d(np.asarray(Q1, float))
+        out = np.full(len(Q0), np.nan)
+        for i, (a, b) in enumerate(zip(Q0, Q1)):
+            s = self.check_motion(a, b, resolution)
+            out[i] = np.nan if s is None else s
+        return out
+
     def clearance(self, q):
         q = np.asarray(q, float)
         if not self.is_valid(q):

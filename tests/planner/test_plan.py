@@ -209,3 +209,25 @@ def test_the_time_limit_is_plans_argument_not_a_setting(arm, reachable_pose):
     r = plan(scene, "t", strategy="all-midpoints", time_limit_s=0.2, checker=checker, arm=arm,
              rng=np.random.default_rng(0))
     assert r.status is PlanStatus.TIMEOUT and "within 0.2 s" in r.reason
+
+
+def test_the_motions_recheck_passes_nothing_the_dense_states_recheck_rejects():
+    """The default re-check (certified motions) is at least as strict as dense states."""
+    import env
+    import ik
+    from planner import path_is_valid
+
+    arm = ik.Arm()
+    scene = env.Scene.load("examples/scenes/shelf-01.yaml")
+    checker = env.CollisionChecker(scene, arm)
+    rng = np.random.default_rng(3)
+    verdicts = []
+    for _ in range(150):
+        P = scene.start_array + np.cumsum(rng.uniform(-0.6, 0.6, (3, 6)), axis=0)
+        lim = np.asarray(arm.limits)
+        P = np.clip(np.vstack([scene.start_array, P]), -lim, lim)
+        by_motions = path_is_valid(P, arm, checker, 0.005, method="motions")
+        by_states = path_is_valid(P, arm, checker, 0.005, method="states")
+        assert not (by_motions and not by_states), P
+        verdicts.append(by_motions)
+    assert 0 < sum(verdicts) < len(verdicts)  # both verdicts occur: the test can fail
