@@ -3,11 +3,11 @@
 
 Run: ``python -m benchmarks.planning_speed [--seeds 0 .. 19] [--strategies all-ranges]
 [--backends compiled fcl] [--first-target] [--planner RRTConnect] [--time 0.5]
-[--out FILE.csv] [--profile]``. One row per (family, seed, target, strategy, backend)
-query, default capsule model, simplification off (planning time is OMPL's solve alone);
-the backends plan the same queries with the same seeds one after the other, so their
-ratio survives the machine's load (written beside each row). ``--profile`` instead runs
-the queries under cProfile and prints where the time goes.
+[--recheck motions|states] [--out FILE.csv] [--profile]``. One row per (family, seed,
+target, strategy, backend) query, default capsule model, simplification off (planning
+time is OMPL's solve alone); the backends plan the same queries with the same seeds one
+after the other, so their ratio survives the machine's load (written beside each row).
+``--profile`` instead runs the queries under cProfile and prints where the time goes.
 """
 
 from __future__ import annotations
@@ -21,16 +21,16 @@ from pathlib import Path
 
 import numpy as np
 
-COLUMNS = ["family", "seed", "target", "strategy", "backend", "planner", "level", "status",
-           "solved", "time_limit_s", "load_1min", "planning_time_s", "ik_time_s",
-           "goal_time_s", "total_time_s", "collision_checks", "state_checks",
+COLUMNS = ["family", "seed", "target", "strategy", "backend", "recheck", "planner", "level",
+           "status", "solved", "time_limit_s", "load_1min", "planning_time_s", "ik_time_s",
+           "goal_time_s", "validation_time_s", "total_time_s", "collision_checks", "state_checks",
            "motion_checks", "goals_offered", "goals_valid", "path_length_raw_rad",
            "path_states_raw"]
 _STAT_COLUMNS = COLUMNS[COLUMNS.index("planning_time_s"):]
 
 
 def run_queries(families, seeds, strategies, planner_name, time_limit_s, progress=True,
-                backends=("compiled",), first_target=False):
+                backends=("compiled",), first_target=False, recheck="motions"):
     """Yield one row dict per query."""
     import os
 
@@ -39,7 +39,7 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
     from ik import Arm
 
     arm = Arm()
-    settings = planner.PlanSettings(simplify=False)
+    settings = planner.PlanSettings(simplify=False, recheck=recheck)
     for family in families:
         for seed in seeds:
             scene = env.generate(family, seed, arm=arm)
@@ -54,7 +54,7 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
                                          checker=checker, settings=settings)
                         s = r.statistics
                         row = {"family": family, "seed": seed, "target": target.name,
-                               "strategy": strategy, "backend": backend,
+                               "strategy": strategy, "backend": backend, "recheck": recheck,
                                "planner": planner_name, "level": r.level,
                                "status": str(r.status), "solved": int(r.solved),
                                "time_limit_s": time_limit_s,
@@ -154,13 +154,16 @@ def main(argv=None) -> int:
     ap.add_argument("--planner", default="RRTConnect")
     ap.add_argument("--time", type=float, default=0.5, help="time limit per query, seconds")
     ap.add_argument("--out", default="benchmarks/results/planning_speed.csv")
+    ap.add_argument("--recheck", default="motions", choices=["motions", "states"],
+                    help="plan()'s re-check of the returned path (PlanSettings.recheck)")
     ap.add_argument("--profile", action="store_true", help="profile instead of timing")
     args = ap.parse_args(argv)
     if args.profile:
         profile(args.families, args.seeds, args.strategies, args.planner, args.time)
         return 0
     rows = list(run_queries(args.families, args.seeds, args.strategies, args.planner,
-                            args.time, backends=args.backends, first_target=args.first_target))
+                            args.time, backends=args.backends, first_target=args.first_target,
+                            recheck=args.recheck))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as fh:
