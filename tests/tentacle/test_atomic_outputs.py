@@ -18,10 +18,10 @@ def _fail(*args, **kwargs):
 
 
 @pytest.mark.parametrize("argv, target", [
-    (["plan", SCENE, "--target", "cell00-back", "--seed", "1", "--out", "p.json", "--png", "p.png"],
+    (["plan", SCENE, "--target", "cell01-back", "--seed", "1", "--out", "p.json", "--png", "p.png"],
      "tentacle.pictures.render_plan"),
     (["scene", "generate", "shelf", "--seed", "1", "-o", "s.yaml", "--png", "s.png"], "env.render_scene"),
-    (["track", SCENE, "--target", "cell00-back", "--duration", "0.5", "--out", "t.csv", "--png", "t.png"],
+    (["track", SCENE, "--target", "cell01-back", "--duration", "0.5", "--out", "t.csv", "--png", "t.png"],
      "tentacle.commands.track._plot"),
 ])
 def test_a_failing_picture_leaves_no_file(argv, target, tmp_path, monkeypatch, capsys):

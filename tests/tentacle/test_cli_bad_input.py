@@ -16,7 +16,7 @@ from tentacle.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 SCENE = str(ROOT / "examples" / "scenes" / "shelf-01.yaml")
-TARGET = "cell00-back"
+TARGET = "cell01-back"
 PLAN = str(ROOT / "tests" / "driver" / "data" / "example_plan.json")
 POSE = ["0.12", "0.10", "0.08", "0", "0", "1"]
 SIM = ["--port", "sim"]
