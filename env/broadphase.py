@@ -14,8 +14,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from env.narrowphase import seg_seg_dist
 from env.scene import Capsule, Cylinder, Sphere
-from env.tolerances import PARALLEL_EPS, PREFILTER_MARGIN_M
+from env.tolerances import PREFILTER_MARGIN_M
 
 
 @dataclass(frozen=True)
@@ -76,49 +77,12 @@ class ObjectBounds:
         return cls(R, t, centre, half, cap_a, cap_b, cap_r)
 
 
-@numba.njit(cache=True, inline="always")
-def _clamp01(x):
-    return 0.0 if x < 0.0 else (1.0 if x > 1.0 else x)
-
-
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True)
 def _seg_seg_dist2(p0, p1, q0, q1):
-    """Squared distance between segments (Ericson 5.1.9), scalar kernel."""
-    d1x, d1y, d1z = p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]
-    d2x, d2y, d2z = q1[0] - q0[0], q1[1] - q0[1], q1[2] - q0[2]
-    rx, ry, rz = p0[0] - q0[0], p0[1] - q0[1], p0[2] - q0[2]
-    a = d1x * d1x + d1y * d1y + d1z * d1z
-    e = d2x * d2x + d2y * d2y + d2z * d2z
-    f = d2x * rx + d2y * ry + d2z * rz
-    if a <= PARALLEL_EPS and e <= PARALLEL_EPS:
-        s = 0.0
-        t = 0.0
-    elif a <= PARALLEL_EPS:
-        s = 0.0
-        t = _clamp01(f / e)
-    else:
-        c = d1x * rx + d1y * ry + d1z * rz
-        if e <= PARALLEL_EPS:
-            t = 0.0
-            s = _clamp01(-c / a)
-        else:
-            b = d1x * d2x + d1y * d2y + d1z * d2z
-            denom = a * e - b * b
-            if denom > PARALLEL_EPS * max(a * e, PARALLEL_EPS):
-                s = _clamp01((b * f - c * e) / denom)
-            else:
-                s = 0.0
-            t = (b * s + f) / e
-            if t < 0.0:
-                t = 0.0
-                s = _clamp01(-c / a)
-            elif t > 1.0:
-                t = 1.0
-                s = _clamp01((b - c) / a)
-    dx = rx + d1x * s - d2x * t
-    dy = ry + d1y * s - d2y * t
-    dz = rz + d1z * s - d2z * t
-    return dx * dx + dy * dy + dz * dz
+    """Squared distance between segments: ``env.narrowphase.seg_seg_dist`` on (3,) arrays."""
+    d = seg_seg_dist(p0[0], p0[1], p0[2], p1[0], p1[1], p1[2],
+                     q0[0], q0[1], q0[2], q1[0], q1[1], q1[2])
+    return d * d
 
 
 @numba.njit(cache=True)
