@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from core.errors import six_positive
+
 from driver.errors import DriverError
 from driver.transmission import Transmission
 
@@ -49,13 +51,6 @@ TIME_TO_FULL_ACCELERATION_S = 0.2
 # its limits up to floating-point round-off, never by more.
 LIMIT_RTOL = 1e-6
 LIMIT_ATOL = 1e-9
-
-
-def _six_positive(x, name: str) -> tuple[float, ...]:
-    arr = np.asarray(x, dtype=float)
-    if arr.shape != (6,) or not np.all(np.isfinite(arr)) or np.any(arr <= 0.0):
-        raise ValueError(f"{name} must be 6 finite positive values, got {np.asarray(x).tolist()}")
-    return tuple(float(v) for v in arr)
 
 
 @dataclass(frozen=True)
@@ -72,11 +67,8 @@ class MotorLimits:
     jerk_rad_s3: tuple[float, ...]
 
     def __post_init__(self):
-        object.__setattr__(self, "velocity_rad_s", _six_positive(self.velocity_rad_s, "velocity_rad_s"))
-        object.__setattr__(
-            self, "acceleration_rad_s2", _six_positive(self.acceleration_rad_s2, "acceleration_rad_s2")
-        )
-        object.__setattr__(self, "jerk_rad_s3", _six_positive(self.jerk_rad_s3, "jerk_rad_s3"))
+        for name in ("velocity_rad_s", "acceleration_rad_s2", "jerk_rad_s3"):
+            object.__setattr__(self, name, six_positive(getattr(self, name), name))
 
     @classmethod
     def mx64(cls, derating: float = SPEED_DERATING) -> "MotorLimits":
@@ -115,7 +107,7 @@ class JointLimits:
 
     def __post_init__(self):
         for name in ("position_rad", "velocity_rad_s", "acceleration_rad_s2", "jerk_rad_s3"):
-            object.__setattr__(self, name, _six_positive(getattr(self, name), name))
+            object.__setattr__(self, name, six_positive(getattr(self, name), name))
         if (self.motor is None) != (self.transmission is None):
             raise ValueError("motor and transmission must be given together (or neither)")
         if self.motor is not None and not isinstance(self.motor, MotorLimits):

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import TentacleError
+from core.errors import TentacleError, six_positive
 from planner.goals import GoalCandidate, GoalSelection
 from planner.plan import PlanResult, PlanStatus, path_is_valid, plan
 from planner.settings import LIMIT_SLACK_RAD, PlanSettings
@@ -76,13 +76,6 @@ def _matrix6(c) -> tuple:
     return tuple(tuple(float(v) for v in row) for row in C)
 
 
-def _six(x, name: str) -> tuple:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (6,) or not np.all(np.isfinite(a)) or np.any(a <= 0):
-        raise ValueError(f"{name} must be 6 finite positive values, got {np.asarray(x).tolist()}")
-    return tuple(float(v) for v in a)
-
-
 @dataclass(frozen=True)
 class MoveTimeModel:
     """Rest-to-rest duration of straight joint-space moves under per-axis drive limits.
@@ -110,7 +103,7 @@ class MoveTimeModel:
     def __post_init__(self):
         object.__setattr__(self, "coupling", _matrix6(self.coupling))
         for name in ("velocity", "acceleration", "jerk"):
-            object.__setattr__(self, name, _six(getattr(self, name), name))
+            object.__setattr__(self, name, six_positive(getattr(self, name), name))
 
     @classmethod
     def per_joint(cls, velocity, acceleration, jerk) -> "MoveTimeModel":
