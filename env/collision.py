@@ -309,69 +309,8 @@ class _CheckerBase(abc.ABC):
                 return False
         return True
 
-    @staticmethod
-    def _pair_lists(sc, pc, idx):
-        """Per state in ``idx``: its candidate (link, object) pairs and self-pair indices."""
-        n = len(idx)
-        s_state, s_link, s_obj = np.nonzero(sc[idx])
-        p_state, p_pair = np.nonzero(pc[idx])
-        s_cut = np.searchsorted(s_state, np.arange(n + 1))
-        p_cut = np.searchsorted(p_state, np.arange(n + 1))
-        s_pairs = list(zip(s_link.tolist(), s_obj.tolist()))
-        p_list = p_pair.tolist()
-        return [(s_pairs[s_cut[i]:s_cut[i + 1]], p_list[p_cut[i]:p_cut[i + 1]])
-                for i in range(n)]
-
-    def _prefiltered(self, Q, T_world_base):
-        """Limits ok (N,), scene candidates (N, 7, J) and self candidates (N, P)."""
-        raise NotImplementedError
-
-    def _fcl_valid_many(self, Q, T_world_base) -> np.ndarray:
-        ok, sc, pc = self._prefiltered(Q, T_world_base)
-        out = ok.copy()
-        busy = ok & (sc.any(axis=(1, 2)) | pc.any(axis=1))
-        idx = np.flatnonzero(busy)
-        if len(idx):
-            T = self.link_poses(Q[idx], T_world_base)
-            for n, (i, (sp, pp)) in enumerate(zip(idx, self._pair_lists(sc, pc, idx))):
-                out[i] = self._eval_state(T[n], sp, pp)
-        return out
-
-    def _fcl_check_motions(self, Q0, Q1, resolution, ends=None) -> np.ndarray:
-        """Sampled motions, FCL on the pre-filtered pairs; ``ends`` (M,) stops each motion
-        at that fraction (samples beyond it are not checked)."""
-        M = Q0.shape[0]
-        fracs = [motion_fractions(Q0[m], Q1[m], resolution) for m in range(M)]
-        if ends is not None:
-            fracs = [f[f <= e] for f, e in zip(fracs, ends)]
-        counts = np.array([len(f) for f in fracs])
-        starts = np.concatenate([[0], np.cumsum(counts)])
-        F = np.concatenate(fracs)
-        motion = np.repeat(np.arange(M), counts)
-        Q = Q0[motion] + F[:, None] * (Q1 - Q0)[motion]
-        ok, sc, pc = self._prefiltered(Q, self._T_world_base)
-        busy = ~ok | sc.any(axis=(1, 2)) | pc.any(axis=1)
-        out = np.full(M, np.nan)
-        checked = counts.copy()  # samples examined per motion
-        for m in range(M):
-            a, b = starts[m], starts[m + 1]
-            hits = a + np.flatnonzero(busy[a:b])
-            if len(hits) == 0:
-                continue
-            bad = np.flatnonzero(~ok[hits])
-            # Samples past the first limit violation need no collision check.
-            if len(bad):
-                hits = hits[:bad[0] + 1]
-            T = self.link_poses(Q[hits])
-            for n, (i, (sp, pp)) in enumerate(zip(hits, self._pair_lists(sc, pc, hits))):
-                if not ok[i] or not self._eval_state(T[n], sp, pp):
-                    out[m] = F[i]
-                    checked[m] = i - a + 1
-                    break
-        self._states += int(checked.sum())
-        return out
-
     # -- clearance (shared) ----------------------------------------------------------------
+
     def _clearance(self, q) -> float:
         fcl = self._fcl
         A, B = self._capsule_endpoints(q[None])
@@ -632,6 +571,64 @@ class CollisionChecker(_CheckerBase):
             return float(self._fc.state_clearance(np.ascontiguousarray(q, float), self._arm_f,
                                                   *self._exact))
         return super()._clearance(q)
+
+    @staticmethod
+    def _pair_lists(sc, pc, idx):
+        """Per state in ``idx``: its candidate (link, object) pairs and self-pair indices."""
+        n = len(idx)
+        s_state, s_link, s_obj = np.nonzero(sc[idx])
+        p_state, p_pair = np.nonzero(pc[idx])
+        s_cut = np.searchsorted(s_state, np.arange(n + 1))
+        p_cut = np.searchsorted(p_state, np.arange(n + 1))
+        s_pairs = list(zip(s_link.tolist(), s_obj.tolist()))
+        p_list = p_pair.tolist()
+        return [(s_pairs[s_cut[i]:s_cut[i + 1]], p_list[p_cut[i]:p_cut[i + 1]])
+                for i in range(n)]
+
+    def _fcl_valid_many(self, Q, T_world_base) -> np.ndarray:
+        ok, sc, pc = self._prefiltered(Q, T_world_base)
+        out = ok.copy()
+        busy = ok & (sc.any(axis=(1, 2)) | pc.any(axis=1))
+        idx = np.flatnonzero(busy)
+        if len(idx):
+            T = self.link_poses(Q[idx], T_world_base)
+            for n, (i, (sp, pp)) in enumerate(zip(idx, self._pair_lists(sc, pc, idx))):
+                out[i] = self._eval_state(T[n], sp, pp)
+        return out
+
+    def _fcl_check_motions(self, Q0, Q1, resolution, ends=None) -> np.ndarray:
+        """Sampled motions, FCL on the pre-filtered pairs; ``ends`` (M,) stops each motion
+        at that fraction (samples beyond it are not checked)."""
+        M = Q0.shape[0]
+        fracs = [motion_fractions(Q0[m], Q1[m], resolution) for m in range(M)]
+        if ends is not None:
+            fracs = [f[f <= e] for f, e in zip(fracs, ends)]
+        counts = np.array([len(f) for f in fracs])
+        starts = np.concatenate([[0], np.cumsum(counts)])
+        F = np.concatenate(fracs)
+        motion = np.repeat(np.arange(M), counts)
+        Q = Q0[motion] + F[:, None] * (Q1 - Q0)[motion]
+        ok, sc, pc = self._prefiltered(Q, self._T_world_base)
+        busy = ~ok | sc.any(axis=(1, 2)) | pc.any(axis=1)
+        out = np.full(M, np.nan)
+        checked = counts.copy()  # samples examined per motion
+        for m in range(M):
+            a, b = starts[m], starts[m + 1]
+            hits = a + np.flatnonzero(busy[a:b])
+            if len(hits) == 0:
+                continue
+            bad = np.flatnonzero(~ok[hits])
+            # Samples past the first limit violation need no collision check.
+            if len(bad):
+                hits = hits[:bad[0] + 1]
+            T = self.link_poses(Q[hits])
+            for n, (i, (sp, pp)) in enumerate(zip(hits, self._pair_lists(sc, pc, hits))):
+                if not ok[i] or not self._eval_state(T[n], sp, pp):
+                    out[m] = F[i]
+                    checked[m] = i - a + 1
+                    break
+        self._states += int(checked.sum())
+        return out
 
 
 class NaiveChecker(_CheckerBase):
