@@ -26,6 +26,7 @@ OK = (ruckig.Result.Working, ruckig.Result.Finished)
 
 
 def _readonly(a) -> np.ndarray:
+    """A float copy of ``a`` that cannot be written (frozen results' arrays, driver-wide)."""
     a = np.array(a, dtype=float)
     a.setflags(write=False)
     return a

@@ -28,7 +28,8 @@ import ruckig
 from core.profiles import straight_line_time_s
 from driver.errors import DriverError
 from driver.limits import JointLimits
-from driver.ruckig_input import OK, SPACES, VELOCITY_MARGIN, TimingSpace, ruckig_input
+from driver.ruckig_input import (OK, SPACES, VELOCITY_MARGIN, TimingSpace, _readonly,
+                                 ruckig_input)
 
 log = logging.getLogger(__name__)
 
@@ -58,12 +59,6 @@ def _as_path(path) -> np.ndarray:
     if not np.all(np.isfinite(P)):
         raise ValueError("path contains non-finite values")
     return P
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    a = np.array(a, dtype=float)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)

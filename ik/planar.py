@@ -171,6 +171,22 @@ def valid_both(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, t, tol):
 
 
 @njit(cache=True, error_model="numpy")
+def sort_events(ev, n):
+    """Sort the first ``n`` columns of the event table ``ev`` (2, N) by ``ev[0]``, in place
+    (insertion sort: n is small and nearly sorted)."""
+    for i in range(1, n):
+        x = ev[0, i]
+        f = ev[1, i]
+        j = i - 1
+        while j >= 0 and ev[0, j] > x:
+            ev[0, j + 1] = ev[0, j]
+            ev[1, j + 1] = ev[1, j]
+            j -= 1
+        ev[0, j + 1] = x
+        ev[1, j + 1] = f
+
+
+@njit(cache=True, error_model="numpy")
 def _add(ev, n, t, lo, hi, special=False):
     """Append event t if inside (lo, hi). ``special`` marks a tangency, where the
     configuration may be valid at that single point only (a zero-length range)."""
@@ -332,17 +348,7 @@ def collect_events(af, la, lb, lc, ma, mb, mc, lpx, lpy, wx, wy, gamma, wlo, whi
         ev[0, n] = hi
         ev[1, n] = ev[1, 0]
         n += 1
-    # insertion sort (n is small), then merge events closer than 1e-13
-    for i in range(1, n):
-        x = ev[0, i]
-        f = ev[1, i]
-        j = i - 1
-        while j >= 0 and ev[0, j] > x:
-            ev[0, j + 1] = ev[0, j]
-            ev[1, j + 1] = ev[1, j]
-            j -= 1
-        ev[0, j + 1] = x
-        ev[1, j + 1] = f
+    sort_events(ev, n)  # then merge events closer than 1e-13
     m = 1
     for i in range(1, n):
         if ev[0, i] - ev[0, m - 1] > 1e-13:

@@ -25,7 +25,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.planar import TOL_POINT, _mul2, _mul42, valid_both, wrap_angle
+from ik.planar import TOL_POINT, _mul2, _mul42, sort_events, valid_both, wrap_angle
 from ik.poly import real_roots
 
 MAX_ROT_EVENTS = 96
@@ -217,16 +217,7 @@ def rotation_events(af, la, lb, lc, ma, mb, mc, cx, cy, p0x, p0y, w0x, w0y, ev):
 
 @njit(cache=True, error_model="numpy")
 def _sort_circle(ev, n):
-    for i in range(1, n):
-        x = ev[0, i]
-        f = ev[1, i]
-        j = i - 1
-        while j >= 0 and ev[0, j] > x:
-            ev[0, j + 1] = ev[0, j]
-            ev[1, j + 1] = ev[1, j]
-            j -= 1
-        ev[0, j + 1] = x
-        ev[1, j + 1] = f
+    sort_events(ev, n)
     if n == 0:
         return 0
     m = 1
