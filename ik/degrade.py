@@ -38,6 +38,7 @@ BOUNDARY_TOL_RAD = 1e-10
 LEVEL3_GRID = (48, 24)  # yaw x pitch cells of the coarse level-3 search (7.5 degrees)
 LEVEL3_FINAL_STEP_RAD = math.radians(0.05)
 LEVEL3_WARM_STEP_RAD = math.radians(0.5)  # first probe radius around a warm start
+SINGULAR_PROBE_RAD = 1e-7  # the yaw or pitch step of _singular_neighbour
 
 
 @njit(cache=True, error_model="numpy")
@@ -310,11 +311,32 @@ def level4(L, M, p, d, method: str = "events") -> np.ndarray | None:
     n, k = degrade_search.SAMPLES, degrade_search.REFINE
     ok_y, change_y, ay, fy = degrade_search.keep_yaw(L, M, p[0], p[1], p[2], yaw, pitch, n, k)
     ok_p, change_p, ap, fp = degrade_search.keep_pitch(L, M, p[0], p[1], p[2], yaw, pitch, n, k)
+    if not (ok_y or ok_p) or min(change_y, change_p) > SINGULAR_PROBE_RAD:
+        near = _singular_neighbour(L, M, p, yaw, pitch)
+        if near is not None:
+            return near
     if not (ok_y or ok_p):
         return None
     if change_y <= change_p:
         return _direction_of(ay, fy)
     return _direction_of(ap, fp)
+
+
+def _singular_neighbour(L, M, p, yaw, pitch) -> np.ndarray | None:
+    """A direction SINGULAR_PROBE_RAD from the request, keeping its yaw or its pitch, that
+    reaches ``p`` exactly; None when there is none.
+
+    The level-5 solver misses some requests on a measure-zero set of singular poses (for
+    example a position with y = 0 exactly and a direction in its plane) although the
+    directions around them are reachable; the event search, which samples J4's place,
+    can then miss the sliver of reachable directions next to the request (found by the
+    hypothesis test of tests/ik/test_degrade.py). Four level-5 tests settle it.
+    """
+    e = SINGULAR_PROBE_RAD
+    for y, t in ((yaw, pitch + e), (yaw, pitch - e), (yaw + e, pitch), (yaw - e, pitch)):
+        if _reach_yp(L, M, p[0], p[1], p[2], y, t):
+            return direction_from(y, t)
+    return None
 
 
 def _level4_scan(L, M, p, yaw, pitch) -> np.ndarray | None:

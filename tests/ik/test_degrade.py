@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import ik
@@ -258,6 +258,10 @@ unit = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array).filt
 @settings(max_examples=30, deadline=None)
 @given(p=st.lists(st.floats(-0.28, 0.28), min_size=3, max_size=3).map(np.array), d=unit,
        seed=st.integers(0, 2**31))
+# singular poses the level-5 solver misses while the directions around them are reachable
+@example(p=np.array([0.09375, 0.0, 0.0]), d=np.array([0.0, 1.0, 0.0]), seed=0)
+@example(p=np.array([0.0625, 0.0, 0.0]), d=np.array([1.0, 0.0, 0.0]), seed=0)
+@example(p=np.array([0.0625, 0.0, 0.001]), d=np.array([1.0, 0.0, 0.0]), seed=0)
 def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
     """Whatever the level, the answer is reached exactly, and no reachable direction
     sampled at random is nearer the request than the optimum (0.5 degree slack at level 3,
