@@ -40,12 +40,16 @@ def _endpoints(arm, links, q):
 
 
 @pytest.fixture(scope="module")
-def robot(tmp_path_factory):
-    yourdfpy = pytest.importorskip("yourdfpy")
-    links = capsule_geometry(ARM, RADII)
+def urdf_path(tmp_path_factory):
     path = tmp_path_factory.mktemp("peers") / "arm.urdf"
-    path.write_text(urdf_with_capsules(ARM, links))
-    return yourdfpy.URDF.load(str(path)), links
+    path.write_text(urdf_with_capsules(ARM, capsule_geometry(ARM, RADII)))
+    return path
+
+
+@pytest.fixture(scope="module")
+def robot(urdf_path):
+    yourdfpy = pytest.importorskip("yourdfpy")
+    return yourdfpy.URDF.load(str(urdf_path)), capsule_geometry(ARM, RADII)
 
 
 def test_urdf_collisions_are_the_checkers_capsules(robot):
@@ -88,8 +92,11 @@ def test_urdf_radii_are_a_real_checkers(tmp_path):
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6))
-def test_tool_pose_is_the_urdf_tool_frame(robot, u):
-    urdf, _ = robot
+def test_tool_pose_is_the_urdf_tool_frame(urdf_path, u):
+    # A fresh model per example: yourdfpy (trimesh's scene graph) keeps a joint's old
+    # transform when the new value is within ~1e-8 of it, so a shared model would compare
+    # a stale frame whenever hypothesis tries two nearby configurations.
+    urdf = pytest.importorskip("yourdfpy").URDF.load(str(urdf_path))
     q = np.array(u) * ARM.limits_array
     urdf.update_cfg({f"joint{i + 1}": q[i] for i in range(6)})
     T = tool_pose(ARM, q)
