@@ -46,7 +46,8 @@ from env.links import (
     mesh_geometry,
 )
 from env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
-from env.tolerances import CA_FLOOR_M, CA_MAX_EVALUATIONS, PREFILTER_MARGIN_M
+from env.tolerances import (CA_FLOOR_M, CA_MAX_EVALUATIONS, EDGE_PRECHECK_RAD,
+                            PREFILTER_MARGIN_M)
 
 log = logging.getLogger(__name__)
 
@@ -386,6 +387,11 @@ class CollisionChecker(_CheckerBase):
         Compiled: ``env.fastcheck`` decides every capsule pair with a primitive or
         another link in one compiled call and certifies edges; FCL decides what involves
         a mesh. FCL: the previous checker (numpy pre-filter, then FCL; sampled edges).
+    precheck_rad : float, radians
+        Compiled capsule checker, valid-or-not edge checks (``motion_is_valid``, what a
+        planner asks): states sampled this far apart, coarse to fine, reject a colliding
+        edge before it is certified (``EDGE_PRECHECK_RAD``; 0: certify at once, the
+        previous rule). It changes the cost, never the verdict.
 
     Notes
     -----
@@ -405,11 +411,15 @@ class CollisionChecker(_CheckerBase):
     """
 
     def __init__(self, scene: Scene, arm, model: str = "capsules", radius_m=DEFAULT_RADIUS_M,
-                 link_meshes=None, backend: str = "compiled"):
+                 link_meshes=None, backend: str = "compiled",
+                 precheck_rad: float = EDGE_PRECHECK_RAD):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if not (isinstance(precheck_rad, (int, float)) and 0.0 <= precheck_rad < math.inf):
+            raise ValueError(f"precheck_rad must be a finite number >= 0, got {precheck_rad!r}")
         super().__init__(scene, arm, model, radius_m, link_meshes)
         self.backend = backend
+        self.precheck_rad = float(precheck_rad)
         if backend == "compiled":
             self._compile()
 
@@ -440,7 +450,7 @@ class CollisionChecker(_CheckerBase):
     def _pack_arm(self, T_world_base) -> np.ndarray:
         return self._fc.pack_arm(self.arm.lengths_array, self._limits, self.links.segments,
                                  self.links.radii, T_world_base, CA_FLOOR_M,
-                                 CA_MAX_EVALUATIONS)
+                                 CA_MAX_EVALUATIONS, self.precheck_rad)
 
     def _arm_at(self, T_world_base) -> np.ndarray:
         if T_world_base is self._T_world_base:

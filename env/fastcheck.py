@@ -45,14 +45,15 @@ A_RHO = 50  # 6 x 7: rho[m, k], joint m (0-based, at chain point m + 1), link k
 A_RHOB = 92  # 6 x 7: rhoback[m, i]
 A_FLOOR = 134  # clearance floor of an edge, metres
 A_MAXIT = 135  # evaluations allowed per edge before it is declared colliding
-A_SIZE = 136
+A_PRE = 136  # spacing (rad, largest joint step) of the rejection samples; 0: none
+A_SIZE = 137
 
 FREE = -1.0
 BAD_INPUT = -2.0
 
 
 def pack_arm(lengths, limits, segments, radii, T_world_base, floor_m: float,
-             max_evaluations: int) -> np.ndarray:
+             max_evaluations: int, precheck_rad: float = 0.0) -> np.ndarray:
     """The arm's data for the kernels (see the layout constants)."""
     a = np.asarray(lengths, float)
     x0, x1 = np.asarray(segments, float).T
@@ -68,6 +69,7 @@ def pack_arm(lengths, limits, segments, radii, T_world_base, floor_m: float,
     f[A_RHOB:A_RHOB + 42] = rho_back_table(a, segments, r).reshape(42)
     f[A_FLOOR] = floor_m
     f[A_MAXIT] = max_evaluations
+    f[A_PRE] = precheck_rad
     return f
 
 
@@ -525,11 +527,40 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
                  bound, front, counts)
 
 
+@numba.njit(cache=True, _nrt=False)
+def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+                 al, bl, brk, q, counts):
+    """Whether a state of q0 -> q1 collides among 2^k - 1 interior samples no farther
+    apart than ``spacing`` (largest joint step), visited coarse to fine (0.5, then 0.25 and
+    0.75, ...). Only a rejection filter: a sample never proves the edge free."""
+    span = 0.0
+    for i in range(6):
+        span = max(span, abs(q1[i] - q0[i]))
+    n = 1
+    while span > spacing * n and n < 1 << 20:
+        n *= 2
+    step = n
+    while step > 1:
+        half = step // 2
+        for j in range(half, n, step):
+            s = j / n
+            for i in range(6):
+                q[i] = q0[i] + s * (q1[i] - q0[i])
+            counts[0] += 1
+            if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al,
+                               bl, brk):
+                return True
+        step = half
+    return False
+
+
 @numba.njit(cache=True)
 def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
-    """Whether the edge q0 -> q1 is proven valid (:func:`edge_kernel` == FREE), testing the
-    end state q1 exactly first: a planner's rejected extensions mostly end in collision,
-    and then no advancement is needed. -1 for non-finite input, 1 valid, 0 not."""
+    """Whether the edge q0 -> q1 is proven valid (:func:`edge_kernel` == FREE). A planner's
+    rejected extensions mostly collide at their end or well inside, so the end state q1 is
+    tested exactly first, then states sampled coarse to fine at ``arm_f[A_PRE]`` spacing
+    (none when 0): a collision there rejects the edge without advancement. Only an edge
+    that passes them is certified. -1 for non-finite input, 1 valid, 0 not."""
     A = np.empty((7, 3))
     B = np.empty((7, 3))
     stack = np.empty(128, np.int64)
@@ -545,6 +576,10 @@ def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
                                   al, bl, brk):
         return 0
     q = np.empty(6)
+    if arm_f[A_PRE] > 0.0 and _code(q0, arm_f) < 0 and _samples_hit(
+            q0, q1, arm_f[A_PRE], arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+            al, bl, brk, q, counts):
+        return 0
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
     front = np.empty(N_LINKS + N_PAIRS)

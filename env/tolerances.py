@@ -37,3 +37,9 @@ CA_FLOOR_M = 1e-4
 #: States a certified edge check may evaluate before it gives up and reports the edge
 #: colliding (undecided is never free). Free 0.3 rad edges in clutter take ~10-40.
 CA_MAX_EVALUATIONS = 20_000
+
+#: Largest joint step (radians) between the states a planner's edge check samples before
+#: certifying the edge: only to reject colliding edges early (a sample never proves an
+#: edge free). Measured on recorded cavity and shelf planning edges, 0.2 rad was the
+#: fastest of 0.05-0.8 (benchmarks/RESULTS.md); 0 turns the samples off.
+EDGE_PRECHECK_RAD = 0.2

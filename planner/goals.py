@@ -10,6 +10,7 @@ Every strategy has the signature ``strategy(ik_result, start, arm, checker, sett
 from __future__ import annotations
 
 import logging
+import math
 import time
 from collections import deque
 from dataclasses import dataclass, field
@@ -389,7 +390,8 @@ class RangeGoalSampler:
         if self._dirty:
             self._points = np.concatenate([self._reference, np.array(self._drawn)])
             self._dirty = False
-        return float(np.sqrt(np.min(np.sum((self._points - q) ** 2, axis=1))))
+        d = self._points - q  # ndarray methods: this runs in OMPL's hot loop
+        return math.sqrt((d * d).sum(axis=1).min())
 
     def materialise(self, per_range: int) -> np.ndarray:
         """(M, 6) goals, up to ``per_range`` per live range, for planners without regions."""

@@ -265,12 +265,16 @@ def test_local_step_keeps_every_point_within_the_clearance(q, dq, scale, d, seed
                 assert min(fwd, back) < d * (1 + 1e-9)
 
 
-def test_motion_is_valid_is_check_motion_is_none():
+@pytest.mark.parametrize("precheck_rad", [0.0, 0.05, 0.2, 1.0])
+def test_motion_is_valid_is_check_motion_is_none(precheck_rad):
+    """The planner's valid-or-not check (end state, rejection samples, then certification)
+    gives check_motion's verdict, whatever the spacing of its rejection samples."""
     scene = random_scene(np.random.default_rng(11), n=40)
-    chk = CollisionChecker(scene, ARM)
+    chk = CollisionChecker(scene, ARM, precheck_rad=precheck_rad)
     rng = np.random.default_rng(12)
-    Q0 = random_states(rng, ARM, 300, 0.95)
-    Q1 = Q0 + rng.normal(scale=0.3, size=Q0.shape)
+    Q0 = random_states(rng, ARM, 400, 0.95)
+    Q1 = np.concatenate([Q0[:200] + rng.normal(scale=0.3, size=(200, 6)),
+                         Q0[200:] + rng.normal(scale=1.0, size=(200, 6))])
     want = np.isnan(chk.check_motions(Q0, Q1))
     assert want.any() and (~want).any()
     assert [chk.motion_is_valid(a, b) for a, b in zip(Q0, Q1)] == want.tolist()
@@ -279,3 +283,26 @@ def test_motion_is_valid_is_check_motion_is_none():
     old = CollisionChecker(scene, ARM, backend="fcl")
     assert [old.motion_is_valid(a, b, 0.01) for a, b in zip(Q0[:40], Q1[:40])] == \
         np.isnan(old.check_motions(Q0[:40], Q1[:40], 0.01)).tolist()
+
+
+def test_rejection_samples_save_work_on_edges_colliding_inside():
+    """An edge free at both ends and colliding in the middle is rejected by a sample,
+    with fewer evaluations than certifying up to the contact takes."""
+    # The straight arm (q = 0) lies along x: the sphere sits on it, away from either end.
+    scene = Scene("ball", objects=[Sphere("ball", (0.2, 0.0, 0.0), radius=0.01)])
+    q0 = np.array([0.9, 0.0, 0.0, 0.0, 0.0, 0.0])
+    q1 = -q0
+    counts = {}
+    for pre in (0.0, 0.2):
+        chk = CollisionChecker(scene, ARM, precheck_rad=pre)
+        assert chk.is_valid(q0) and chk.is_valid(q1)
+        chk.reset_stats()
+        assert not chk.motion_is_valid(q0, q1)
+        counts[pre] = chk.stats.states_checked
+    assert counts[0.2] < counts[0.0]
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf"), "0.2"])
+def test_precheck_spacing_is_checked(bad):
+    with pytest.raises(ValueError, match="precheck_rad"):
+        CollisionChecker(Scene("empty"), ARM, precheck_rad=bad)
