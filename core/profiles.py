@@ -75,10 +75,15 @@ def straight_line_time_s(delta, velocity, acceleration, jerk):
     bounds = [np.asarray(b, dtype=float) for b in (velocity, acceleration, jerk)]
     if D.ndim != 2 or any(b.shape != (D.shape[1],) for b in bounds):
         raise ValueError(f"delta must be (n,) or (N, n) with n = {bounds[0].shape} bounds, got {np.shape(delta)}")
-    with np.errstate(divide="ignore"):
-        v, a, j = (np.min(np.where(D > 0.0, b / D, np.inf), axis=1) for b in bounds)
-    moving = np.isfinite(v)
+    # The line's length in its largest axis, m, and the direction U = D / m (largest
+    # component 1): the move is m of U's parameter, whose bounds min_i b_i / U_i stay
+    # finite however short the move (b / D would overflow for a tiny delta).
+    m = D.max(axis=1) if D.shape[1] else np.zeros(D.shape[0])
+    moving = m > 0.0
     out = np.zeros(D.shape[0])
     if moving.any():
-        out[moving] = rest_to_rest_time_s(np.ones(int(moving.sum())), v[moving], a[moving], j[moving])
+        U = D[moving] / m[moving, None]
+        with np.errstate(divide="ignore", over="ignore"):
+            v, a, j = (np.min(np.where(U > 0.0, b / U, np.inf), axis=1) for b in bounds)
+        out[moving] = rest_to_rest_time_s(m[moving], v, a, j)
     return float(out[0]) if np.ndim(delta) == 1 else out

@@ -74,3 +74,13 @@ def test_straight_line_time_is_the_tightest_axis():
     assert many[0] == 0.0 and many[1] == pytest.approx(rest_to_rest_time_s(1.0, vmax[0], amax[0], jmax[0]))
     with pytest.raises(ValueError, match="delta"):
         straight_line_time_s(np.zeros(4), vmax, amax, jmax)
+
+
+def test_straight_line_time_of_a_tiny_move_is_tiny_and_finite():
+    """A move of 1e-307 (hypothesis found one in the tour's time model) must not overflow
+    its bounds to infinity: it takes the time of the same direction scaled down."""
+    vmax, amax, jmax = np.array([5.0, 4.0]), np.array([50.0, 40.0]), np.array([900.0, 800.0])
+    tiny = straight_line_time_s(np.array([6e-308, 1e-309]), vmax, amax, jmax)
+    assert np.isfinite(tiny) and 0.0 < tiny < 1e-100
+    # the same as the cube-root law of the pure-jerk profile: 4 (d / 2j)^(1/3)
+    assert tiny == pytest.approx(4.0 * np.cbrt(6e-308 / (2.0 * 900.0)), rel=1e-9)
