@@ -22,7 +22,10 @@ from core.cli import ArgumentParser, run_command
 COMMANDS = ["ik", "urdf", "plan", "tour", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench"]
 
 
-def build_parser() -> ArgumentParser:
+def build_parser(only: str | None = None) -> ArgumentParser:
+    """The command line's parser; with ``only``, just that sub-command's (the parser a
+    run needs: registering every command imports their modules, and some of those pull in
+    numba or the benchmarks at start-up)."""
     parser = ArgumentParser(
         prog="tentacle",
         description="Motion planning toolkit for the handheld 6-DoF tendon-driven arm.",
@@ -30,9 +33,19 @@ def build_parser() -> ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else [only]:
         importlib.import_module(f"tentacle.commands.{name}").register(sub)
     return parser
+
+
+def _command_of(argv: list[str]) -> str | None:
+    """The sub-command ``argv`` names, when it names a known one after the global options
+    (``-v``); None otherwise (then every command is registered, for help and errors)."""
+    for tok in argv:
+        if tok in ("-v", "--verbose"):
+            continue
+        return tok if tok in COMMANDS else None
+    return None
 
 
 # A comma-separated list of numbers ("-2.05,0,1.2"): argparse would take a leading minus
@@ -51,8 +64,8 @@ def _glue_negative_lists(argv: list[str]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
     argv = _glue_negative_lists(list(sys.argv[1:] if argv is None else argv))
+    parser = build_parser(_command_of(argv))
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help (0) or a usage error (1, see core.cli.ArgumentParser)
