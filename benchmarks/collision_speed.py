@@ -146,7 +146,7 @@ def main(argv=None) -> int:
     rows = []
     for seed in args.seeds:
         for n in args.objects:
-            scene = env.generate("clutter", seed, arm=arm, n_objects=n)
+            scene = env.generate("clutter", seed, arm=arm, n_objects=n, certify=False)
             rng = np.random.default_rng(1000 + seed)
             rows += measure(scene, arm, "capsules", args, rng)
             if n == 50 and not args.no_carved:

@@ -2,7 +2,7 @@
 (issues 4 and 11).
 
 Run: ``python -m benchmarks.planning_speed [--seeds 0 .. 19] [--strategies all-ranges]
-[--backends compiled fcl] [--first-target] [--planner RRTConnect] [--time 0.5]
+[--backends compiled compiled-certify-only fcl] [--first-target] [--planner RRTConnect] [--time 0.5]
 [--recheck motions|states] [--out FILE.csv] [--profile]``. One row per (family, seed,
 target, strategy, backend) query, default capsule model, simplification off (planning
 time is OMPL's solve alone); the backends plan the same queries with the same seeds one
@@ -43,7 +43,7 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
     for family in families:
         for seed in seeds:
             scene = env.generate(family, seed, arm=arm)
-            checkers = {b: env.CollisionChecker(scene, arm, backend=b) for b in backends}
+            checkers = {b: make_checker(scene, arm, b) for b in backends}
             targets = scene.targets[:1] if first_target else scene.targets
             for target in targets:
                 for strategy in strategies:
@@ -63,9 +63,23 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
                             row[k] = getattr(s, k)
                         if progress:
                             print(f"  {family:9s} {seed:2d} {target.name:16s} {strategy:11s} "
-                                  f"{backend:9s} {r.status!s:13s} "
+                                  f"{backend:21s} {r.status!s:13s} "
                                   f"{s.total_time_s * 1e3:8.1f} ms", flush=True)
                         yield row
+
+
+#: Backends by name: the compiled checker, the same without its rejection samples before
+#: certifying an edge (the rule before them), and the FCL checker.
+BACKENDS = ("compiled", "compiled-certify-only", "fcl")
+
+
+def make_checker(scene, arm, backend: str):
+    """The collision checker a backend name of :data:`BACKENDS` stands for."""
+    import env
+
+    if backend == "compiled-certify-only":
+        return env.CollisionChecker(scene, arm, backend="compiled", precheck_rad=0.0)
+    return env.CollisionChecker(scene, arm, backend=backend)
 
 
 def summarise(rows) -> list[dict]:
@@ -125,14 +139,14 @@ def profile(families, seeds, strategies, planner_name, time_limit_s) -> None:
     motion = c("planner/ompl_setup.py", "checkMotion")
     valid = c("planner/ompl_setup.py", "_within") + c("planner/ompl_setup.py", "_valid")
     goal = c("planner/ompl_setup.py", "sampleGoal") + c("planner/ompl_setup.py", "distanceGoal")
-    env_motion = c("env/collision.py", "check_motion")
-    kernel = c("env/fastcheck.py", "edge_kernel")
+    env_motion = c("env/collision.py", "check_motion") + c("env/collision.py", "motion_is_valid")
+    kernel = c("env/fastcheck.py", "edge_kernel") + c("env/fastcheck.py", "edge_valid_kernel")
     py_cb = motion + valid + goal
     print(f"profiled {len(rows)} queries, wall {wall:.1f} s (under cProfile), "
           f"OMPL solve {plan_t:.2f} s")
     print(f"  Python callbacks from OMPL (checkMotion, isValid, goal sampling): "
           f"{py_cb:.2f} s = {100 * py_cb / plan_t:.0f}% of solve")
-    print(f"    env check_motion inside them: {env_motion:.2f} s "
+    print(f"    env check_motion / motion_is_valid inside them: {env_motion:.2f} s "
           f"({100 * env_motion / plan_t:.0f}%)")
     print(f"      the compiled edge kernel: {kernel:.2f} s ({100 * kernel / plan_t:.0f}%)")
     print(f"  OMPL C++ and the binding (solve minus callbacks): {plan_t - py_cb:.2f} s "
@@ -149,7 +163,7 @@ def main(argv=None) -> int:
     ap.add_argument("--families", nargs="+", default=list(env.FAMILIES))
     ap.add_argument("--seeds", type=int, nargs="+", default=list(range(20)))
     ap.add_argument("--strategies", nargs="+", default=["all-ranges"])
-    ap.add_argument("--backends", nargs="+", default=["compiled", "fcl"])
+    ap.add_argument("--backends", nargs="+", default=["compiled", "fcl"], choices=BACKENDS)
     ap.add_argument("--first-target", action="store_true", help="only each scene's first target")
     ap.add_argument("--planner", default="RRTConnect")
     ap.add_argument("--time", type=float, default=0.5, help="time limit per query, seconds")
@@ -171,11 +185,11 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     print(f"{len(rows)} rows -> {out}")
-    print(f"{'family':10s} {'strategy':11s} {'backend':9s} {'solved':>9s} {'no_goal':>7s} "
+    print(f"{'family':10s} {'strategy':11s} {'backend':21s} {'solved':>9s} {'no_goal':>7s} "
           f"{'med plan ms':>11s} {'med total ms':>12s} {'x total':>8s} {'x plan':>7s} "
           f"{'both':>5s}")
     for s in summarise(rows):
-        print(f"{s['family']:10s} {s['strategy']:11s} {s['backend']:9s} "
+        print(f"{s['family']:10s} {s['strategy']:11s} {s['backend']:21s} "
               f"{s['solved']:>4d}/{s['queries']:<4d} {s['no_goal']:>7d} "
               f"{s['median_planning_time_ms']:>11.1f} {s['median_total_time_ms']:>12.1f} "
               f"{s['speedup_vs_fcl']:>8.1f} {s['planning_speedup_vs_fcl']:>7.1f} "

@@ -66,7 +66,7 @@ FAMILY = {
         "plate_m": Param("pair", 0.02, 0.5), "gap_m": Param("float", 0.03, 0.3),
     },
     "clutter": {
-        "n_objects": Param("int", 0, 200), "size_range_m": Param("pair", 0.002, 0.2),
+        "n_objects": Param("int", 0, 1000), "size_range_m": Param("pair", 0.002, 0.2),
         "workspace_m": Param("box3", -1.0, 1.0),
     },
 }

@@ -186,7 +186,7 @@ def test_uncertified_targets_are_kept_and_said(caplog):
 
 @pytest.mark.parametrize("params,words", [
     ({"foo": 1}, ["unknown parameter 'foo'"]),
-    ({"n_objects": 1e8}, ["n_objects", "[0, 200]"]),
+    ({"n_objects": 1e8}, ["n_objects", "[0, 1000]"]),
     ({"n_objects": -5}, ["n_objects", "-5"]),
     ({"n_objects": "lots"}, ["n_objects", "'lots'"]),
     ({"clearance_m": -0.001}, ["clearance_m", "[0, 0.05]"]),
