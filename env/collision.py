@@ -415,7 +415,8 @@ class CollisionChecker(_CheckerBase):
                  precheck_rad: float = EDGE_PRECHECK_RAD):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-        if not (isinstance(precheck_rad, (int, float)) and 0.0 <= precheck_rad < math.inf):
+        if (isinstance(precheck_rad, bool) or not isinstance(precheck_rad, (int, float))
+                or not 0.0 <= precheck_rad < math.inf):
             raise ValueError(f"precheck_rad must be a finite number >= 0, got {precheck_rad!r}")
         super().__init__(scene, arm, model, radius_m, link_meshes)
         self.backend = backend

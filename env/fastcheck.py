@@ -19,7 +19,9 @@ frame a point of link i moves at most ``sum_m |dq_m| rhoback[m, i]`` with ``rhob
 = sum_{l=i+1}^{m-1} a_l + max(|a_i - x0_i|, |x1_i - a_i|) + r_i``; the smaller bound holds.
 While those displacements stay below the exact clearance at the last evaluated state,
 nothing can touch, so each link (and each pair) advances by clearance / bound, each on its
-own frontier; an element whose clearance falls to ``CA_FLOOR_M`` makes the edge colliding.
+own frontier (the least frontier's state is evaluated next, with the elements about to
+need it, ``SYNC_FRACTION``); an element whose clearance falls to ``CA_FLOOR_M`` at an
+evaluated state makes the edge colliding.
 """
 
 from __future__ import annotations
@@ -33,6 +35,15 @@ from env.narrowphase import object_distance, seg_point_dist, seg_seg_dist
 
 N_LINKS = 7
 N_PAIRS = 15  # links at least two apart
+#: Link indices (i, j) of self pair p, the order of env.links.SELF_PAIRS.
+PAIR_I = (0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4)
+PAIR_J = (2, 3, 4, 5, 6, 3, 4, 5, 6, 4, 5, 6, 5, 6, 6)
+#: In an edge's advancement, an element whose frontier lies ahead of the state evaluated
+#: is evaluated there too once it has used up this share of its last certified step:
+#: fewer states (FK) per edge for a few more distance evaluations. 0.5 was the fastest of
+#: 0-0.75 on recorded cavity and shelf edges (15-20% against evaluating one element a
+#: state, benchmarks/RESULTS.md).
+SYNC_FRACTION = 0.5
 
 # arm_f layout (floats)
 A_LEN = 0  # 7 link lengths
@@ -236,16 +247,10 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, stack, 
     return min(found, pruned, math.sqrt(pruned2) - r)
 
 
-@numba.njit(cache=True, _nrt=False)
+@numba.njit(cache=True, inline="always", _nrt=False)
 def _pair(p):
     """Link indices (i, j) of self pair p (the order of env.links.SELF_PAIRS)."""
-    n = 0
-    for i in range(N_LINKS):
-        for j in range(i + 2, N_LINKS):
-            if n == p:
-                return i, j
-            n += 1
-    return -1, -1
+    return PAIR_I[p], PAIR_J[p]
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -466,9 +471,8 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
         dq[i] = q1[i] - q0[i]
     element_bounds(dq, arm_f, bound)
     n_el = N_LINKS + N_PAIRS
-    for e in range(n_el):
+    for e in range(2 * n_el):  # front[e]: certified up to; front[n_el + e]: evaluated at
         front[e] = 0.0
-    s_fk = -1.0
     it = 0
     while True:
         e = 0
@@ -479,27 +483,33 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
                 e = k
         if s >= s_end:
             break
-        if s != s_fk:
-            for i in range(6):
-                q[i] = q0[i] + s * dq[i]
-            endpoints(q, arm_f, A, B)
-            s_fk = s
-            counts[0] += 1
-        it += 1
-        if it > max_it:
-            return s  # undecided: colliding, never free
-        rate = bound[e]
-        if e < N_LINKS:
-            # Objects beyond what this link can reach in the rest of the edge do not matter.
-            reach = rate * (s_end - s) + floor
-            d = link_scene_distance(A, B, e, arm_f[A_RAD + e], reach, obj_f, obj_k,
-                                    node_f, node_i, stack, gstack, al, bl, brk)
-        else:
-            i, j = _pair(e - N_LINKS)
-            d = _pair_distance(A, B, arm_f, i, j, math.inf)
-        if d <= floor:
-            return s
-        front[e] = s + local_step(e, d, A, B, dq, arm_f, bound)
+        for i in range(6):
+            q[i] = q0[i] + s * dq[i]
+        endpoints(q, arm_f, A, B)
+        counts[0] += 1
+        # Element e's frontier is the least; the others that have used up SYNC_FRACTION of
+        # their last step are evaluated at this state too (one FK for several elements).
+        # Every frontier is >= s, so [0, front] and [s, s + step] join: still certified.
+        for k in range(n_el):
+            if k != e and (front[k] >= s_end
+                           or front[k] - s > SYNC_FRACTION * (front[k] - front[n_el + k])):
+                continue
+            it += 1
+            if it > max_it:
+                return s  # undecided: colliding, never free
+            if k < N_LINKS:
+                # Objects beyond what this link can reach in the rest of the edge do not
+                # matter.
+                reach = bound[k] * (s_end - s) + floor
+                d = link_scene_distance(A, B, k, arm_f[A_RAD + k], reach, obj_f, obj_k,
+                                        node_f, node_i, stack, gstack, al, bl, brk)
+            else:
+                i, j = _pair(k - N_LINKS)
+                d = _pair_distance(A, B, arm_f, i, j, math.inf)
+            if d <= floor:
+                return s
+            front[n_el + k] = s
+            front[k] = max(front[k], s + local_step(k, d, A, B, dq, arm_f, bound))
     return FREE if s_end >= 1.0 else s_end
 
 
@@ -521,7 +531,7 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
     q = np.empty(6)
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
-    front = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(2 * (N_LINKS + N_PAIRS))
     return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
                  q, dq,
                  bound, front, counts)
@@ -582,7 +592,7 @@ def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
         return 0
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
-    front = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(2 * (N_LINKS + N_PAIRS))
     s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
               q, dq, bound, front, counts)
     return 1 if s == FREE else 0
@@ -613,7 +623,7 @@ def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out):
     q = np.empty(6)
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
-    front = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(2 * (N_LINKS + N_PAIRS))
     q0 = np.empty(6)
     q1 = np.empty(6)
     _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,

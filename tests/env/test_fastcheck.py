@@ -302,7 +302,12 @@ def test_rejection_samples_save_work_on_edges_colliding_inside():
     assert counts[0.2] < counts[0.0]
 
 
-@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf"), "0.2"])
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), float("inf"), "0.2", True])
 def test_precheck_spacing_is_checked(bad):
     with pytest.raises(ValueError, match="precheck_rad"):
         CollisionChecker(Scene("empty"), ARM, precheck_rad=bad)
+
+
+def test_kernel_pair_table_is_the_self_pairs():
+    assert list(zip(fc.PAIR_I, fc.PAIR_J)) == [tuple(p) for p in SELF_PAIRS]
+    assert len(SELF_PAIRS) == fc.N_PAIRS
