@@ -4,7 +4,9 @@ Run: ``python -m benchmarks.collision_speed [--seeds 0 1 2] [--objects 10 50 200
 [--out FILE.csv]``. Scenes are the clutter family with ``--objects`` random objects (plus
 the inspected ones), one with a >= 20,000-triangle trimesh mesh added, and the carved link
 model at 50 objects. Both backends get the same inputs in the same run; the FCL backend a
-share of them (``--fcl-fraction``, it is slow). One row per (scene, model, query, backend):
+share of them (``--fcl-fraction``, it is slow). With capsules, the compiled checker also
+runs as ``compiled-one-per-state`` (``sync_fraction=0``: certified edges evaluate one
+element per state, the rule before the synchronised advancement). One row per (scene, model, query, backend):
 
 - ``states``: ``is_valid_many`` on random configurations (best of ``--repeats``), and
   ``states_valid`` on configurations valid in that scene (every pair is examined);
@@ -82,12 +84,14 @@ def measure(scene, arm, model: str, args, rng) -> list[dict]:
     import env
 
     chk = {b: env.CollisionChecker(scene, arm, model=model, backend=b) for b in ("compiled", "fcl")}
+    if model == "capsules":  # the certified edges' previous rule, one element per state
+        chk["compiled-one-per-state"] = env.CollisionChecker(scene, arm, sync_fraction=0.0)
     n_s, n_e = args.states, args.edges
     Q, Qv, E0, E1, R0, R1 = _inputs(rng, arm, chk["fcl"], min(n_s, 4000), n_e, args.edge_rad)
     Q = np.concatenate([Q, rng.uniform(-arm.limits_array, arm.limits_array, (n_s - len(Q), 6))])
     out = {}
     for b, c in chk.items():
-        share = 1.0 if b == "compiled" else args.fcl_fraction
+        share = args.fcl_fraction if b == "fcl" else 1.0
         ns, nv = max(1, int(len(Q) * share)), max(1, int(len(Qv) * share))
         ne = max(1, int(len(E0) * share))
         # load every kernel (numba cache) outside the timings
@@ -110,7 +114,7 @@ def measure(scene, arm, model: str, args, rng) -> list[dict]:
         out[b] = r
     rows = []
     load = os.getloadavg()[0]
-    for b in ("compiled", "fcl"):
+    for b in out:
         for query, (v, frac) in out[b].items():
             per_call = query in ("is_valid", "edge_free")
             base = out["fcl"][query][0]

@@ -392,6 +392,11 @@ class CollisionChecker(_CheckerBase):
         planner asks): states sampled this far apart, coarse to fine, reject a colliding
         edge before it is certified (``EDGE_PRECHECK_RAD``; 0: certify at once, the
         previous rule). It changes the cost, never the verdict.
+    sync_fraction : float in [0, 1] or None
+        Compiled capsule checker, certified edges: an element is also evaluated at the
+        state advancement stops at once it has used up this share of its last certified
+        step (None: ``env.fastcheck.SYNC_FRACTION``; 0: one element per state, the
+        previous rule, kept to measure the change).
 
     Notes
     -----
@@ -412,15 +417,20 @@ class CollisionChecker(_CheckerBase):
 
     def __init__(self, scene: Scene, arm, model: str = "capsules", radius_m=DEFAULT_RADIUS_M,
                  link_meshes=None, backend: str = "compiled",
-                 precheck_rad: float = EDGE_PRECHECK_RAD):
+                 precheck_rad: float = EDGE_PRECHECK_RAD, sync_fraction: float | None = None):
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if (isinstance(precheck_rad, bool) or not isinstance(precheck_rad, (int, float))
                 or not 0.0 <= precheck_rad < math.inf):
             raise ValueError(f"precheck_rad must be a finite number >= 0, got {precheck_rad!r}")
+        if sync_fraction is not None and (
+                isinstance(sync_fraction, bool) or not isinstance(sync_fraction, (int, float))
+                or not 0.0 <= sync_fraction <= 1.0):
+            raise ValueError(f"sync_fraction must be a number in [0, 1], got {sync_fraction!r}")
         super().__init__(scene, arm, model, radius_m, link_meshes)
         self.backend = backend
         self.precheck_rad = float(precheck_rad)
+        self._sync = sync_fraction
         if backend == "compiled":
             self._compile()
 
@@ -449,9 +459,10 @@ class CollisionChecker(_CheckerBase):
             fc.edge_valid_kernel(q, q, self._arm_f, *self._exact, np.zeros(1, np.int64))
 
     def _pack_arm(self, T_world_base) -> np.ndarray:
+        sync = self._fc.SYNC_FRACTION if self._sync is None else float(self._sync)
         return self._fc.pack_arm(self.arm.lengths_array, self._limits, self.links.segments,
                                  self.links.radii, T_world_base, CA_FLOOR_M,
-                                 CA_MAX_EVALUATIONS, self.precheck_rad)
+                                 CA_MAX_EVALUATIONS, self.precheck_rad, sync)
 
     def _arm_at(self, T_world_base) -> np.ndarray:
         if T_world_base is self._T_world_base:

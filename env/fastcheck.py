@@ -39,7 +39,8 @@ N_PAIRS = 15  # links at least two apart
 PAIR_I = (0, 0, 0, 0, 0, 1, 1, 1, 1, 2, 2, 2, 3, 3, 4)
 PAIR_J = (2, 3, 4, 5, 6, 3, 4, 5, 6, 4, 5, 6, 5, 6, 6)
 #: In an edge's advancement, an element whose frontier lies ahead of the state evaluated
-#: is evaluated there too once it has used up this share of its last certified step:
+#: is evaluated there too once it has used up this share of its last certified step
+#: (the default of ``pack_arm``; 0 evaluates one element per state, the previous rule):
 #: fewer states (FK) per edge for a few more distance evaluations. 0.5 was the fastest of
 #: 0-0.75 on recorded cavity and shelf edges (15-20% against evaluating one element a
 #: state, benchmarks/RESULTS.md).
@@ -57,14 +58,16 @@ A_RHOB = 92  # 6 x 7: rhoback[m, i]
 A_FLOOR = 134  # clearance floor of an edge, metres
 A_MAXIT = 135  # evaluations allowed per edge before it is declared colliding
 A_PRE = 136  # spacing (rad, largest joint step) of the rejection samples; 0: none
-A_SIZE = 137
+A_SYNC = 137  # SYNC_FRACTION of this arm; 0: one element per evaluated state
+A_SIZE = 138
 
 FREE = -1.0
 BAD_INPUT = -2.0
 
 
 def pack_arm(lengths, limits, segments, radii, T_world_base, floor_m: float,
-             max_evaluations: int, precheck_rad: float = 0.0) -> np.ndarray:
+             max_evaluations: int, precheck_rad: float = 0.0,
+             sync_fraction: float = SYNC_FRACTION) -> np.ndarray:
     """The arm's data for the kernels (see the layout constants)."""
     a = np.asarray(lengths, float)
     x0, x1 = np.asarray(segments, float).T
@@ -81,6 +84,7 @@ def pack_arm(lengths, limits, segments, radii, T_world_base, floor_m: float,
     f[A_FLOOR] = floor_m
     f[A_MAXIT] = max_evaluations
     f[A_PRE] = precheck_rad
+    f[A_SYNC] = sync_fraction
     return f
 
 
@@ -473,6 +477,7 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
     n_el = N_LINKS + N_PAIRS
     for e in range(2 * n_el):  # front[e]: certified up to; front[n_el + e]: evaluated at
         front[e] = 0.0
+    sync = arm_f[A_SYNC]
     it = 0
     while True:
         e = 0
@@ -492,7 +497,7 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
         # Every frontier is >= s, so [0, front] and [s, s + step] join: still certified.
         for k in range(n_el):
             if k != e and (front[k] >= s_end
-                           or front[k] - s > SYNC_FRACTION * (front[k] - front[n_el + k])):
+                           or front[k] - s > sync * (front[k] - front[n_el + k])):
                 continue
             it += 1
             if it > max_it:

@@ -311,3 +311,44 @@ def test_precheck_spacing_is_checked(bad):
 def test_kernel_pair_table_is_the_self_pairs():
     assert list(zip(fc.PAIR_I, fc.PAIR_J)) == [tuple(p) for p in SELF_PAIRS]
     assert len(SELF_PAIRS) == fc.N_PAIRS
+
+
+@pytest.mark.parametrize("sync", [0.0, 0.5, 1.0])
+def test_synchronised_advancement_never_frees_a_colliding_edge(sync):
+    """Whatever share of a step lets an element be evaluated early, a free verdict is
+    proven: every edge called free is free by the FCL backend sampled at 0.002 rad, and
+    the verdicts differ from one element per state only near contact (the floor rule
+    meets other states)."""
+    scene = random_scene(np.random.default_rng(21), n=40)
+    chk = CollisionChecker(scene, ARM, sync_fraction=sync)
+    ref = CollisionChecker(scene, ARM, backend="fcl")
+    rng = np.random.default_rng(22)
+    Q0 = random_states(rng, ARM, 150, 0.95)
+    Q1 = Q0 + rng.normal(scale=0.4, size=Q0.shape)
+    free = np.isnan(chk.check_motions(Q0, Q1))
+    assert free.any() and (~free).any()
+    assert np.all(np.isnan(ref.check_motions(Q0[free], Q1[free], 0.002)))
+    one = np.isnan(CollisionChecker(scene, ARM, sync_fraction=0.0).check_motions(Q0, Q1))
+    for i in np.flatnonzero(free != one):
+        assert chk.clearance(Q0[i]) > 0 and np.min([chk.clearance(q) for q in
+               np.linspace(Q0[i], Q1[i], 200)]) < 1e-3
+
+
+def test_synchronised_advancement_evaluates_fewer_states():
+    scene = random_scene(np.random.default_rng(23), n=40)
+    rng = np.random.default_rng(24)
+    Q0 = random_states(rng, ARM, 100, 0.95)
+    Q1 = Q0 + rng.normal(scale=0.3, size=Q0.shape)
+    states = {}
+    for sync in (0.0, 0.5):
+        chk = CollisionChecker(scene, ARM, sync_fraction=sync)
+        chk.reset_stats()
+        chk.check_motions(Q0, Q1)
+        states[sync] = chk.stats.states_checked
+    assert states[0.5] < 0.7 * states[0.0]
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, float("nan"), "0.5", True])
+def test_sync_fraction_is_checked(bad):
+    with pytest.raises(ValueError, match="sync_fraction"):
+        CollisionChecker(Scene("empty"), ARM, sync_fraction=bad)
