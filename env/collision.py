@@ -457,6 +457,8 @@ class CollisionChecker(_CheckerBase):
             fc.states_codes(q[None], self._arm_f, *self._exact, np.empty(1, np.int8))
             fc.edge_kernel(q, q, self._arm_f, *self._exact, np.zeros(1, np.int64))
             fc.edge_valid_kernel(q, q, self._arm_f, *self._exact, np.zeros(1, np.int64))
+            fc.edges_kernel(q[None], q[None], self._arm_f, *self._exact,  # plan()'s re-check
+                            np.zeros(1, np.int64), np.empty(1))
 
     def _pack_arm(self, T_world_base) -> np.ndarray:
         sync = self._fc.SYNC_FRACTION if self._sync is None else float(self._sync)
