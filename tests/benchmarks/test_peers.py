@@ -7,7 +7,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import env
@@ -92,12 +92,16 @@ def test_urdf_radii_are_a_real_checkers(tmp_path):
 
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6))
+@example([0.0, 0.0, 0.0, 0.0, 0.0, 1e-9])  # below the reference's resolution (see below)
 def test_tool_pose_is_the_urdf_tool_frame(urdf_path, u):
     # A fresh model per example: yourdfpy (trimesh's scene graph) keeps a joint's old
     # transform when the new value is within ~1e-8 of it, so a shared model would compare
     # a stale frame whenever hypothesis tries two nearby configurations.
+    # yourdfpy also treats a joint angle below ~1e-8 rad as 0 (an angle of 3e-9 gives the
+    # identity), so the reference is wrong by that much there: such angles are set to 0.
     urdf = pytest.importorskip("yourdfpy").URDF.load(str(urdf_path))
     q = np.array(u) * ARM.limits_array
+    q[np.abs(q) < 1e-7] = 0.0
     urdf.update_cfg({f"joint{i + 1}": q[i] for i in range(6)})
     T = tool_pose(ARM, q)
     np.testing.assert_allclose(T, urdf.get_transform(TOOL_LINK, "base_link"), atol=1e-9)
