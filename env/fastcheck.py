@@ -302,19 +302,29 @@ def _code(q, arm_f):
     return -1
 
 
+@numba.njit(cache=True, inline="always")
+def _scratch():
+    """Scratch arrays of a state check: link capsule ends A, B (7, 3); the BVH stack and
+    its squared gaps; two object-frame points; 8 break parameters of a narrow phase."""
+    return (np.empty((7, 3)), np.empty((7, 3)), np.empty(128, np.int64), np.empty(128),
+            np.empty(3), np.empty(3), np.empty(8))
+
+
+@numba.njit(cache=True, inline="always")
+def _edge_scratch():
+    """Scratch arrays of an edge's advancement: q, dq (6,), the elements' bounds (22,),
+    their frontiers and last evaluated fractions (44,)."""
+    return (np.empty(6), np.empty(6), np.empty(N_LINKS + N_PAIRS),
+            np.empty(2 * (N_LINKS + N_PAIRS)))
+
+
 @numba.njit(cache=True)
 def state_code(q, arm_f, obj_f, obj_k, node_f, node_i):
     """0 valid, 1 invalid (limits or collision), 2 not finite, for one (6,) state."""
     c = _code(q, arm_f)
     if c >= 0:
         return c
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
+    A, B, stack, gstack, al, bl, brk = _scratch()
     free = _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk)
     return 0 if free else 1
 
@@ -335,13 +345,7 @@ def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstac
 @numba.njit(cache=True)
 def states_codes(Q, arm_f, obj_f, obj_k, node_f, node_i, out):
     """:func:`state_code` of every row of Q (N, 6) into out (N,) int8."""
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
+    A, B, stack, gstack, al, bl, brk = _scratch()
     q = np.empty(6)
     _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstack, al, bl, brk, q)
 
@@ -526,17 +530,8 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
     a joint limit, or too many steps), FREE (-1.0) when the whole edge is proven valid,
     BAD_INPUT (-2.0) for non-finite input; ``counts[0]`` gains the states evaluated.
     """
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
-    q = np.empty(6)
-    dq = np.empty(6)
-    bound = np.empty(N_LINKS + N_PAIRS)
-    front = np.empty(2 * (N_LINKS + N_PAIRS))
+    A, B, stack, gstack, al, bl, brk = _scratch()
+    q, dq, bound, front = _edge_scratch()
     return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
                  q, dq,
                  bound, front, counts)
@@ -576,28 +571,20 @@ def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
     tested exactly first, then states sampled coarse to fine at ``arm_f[A_PRE]`` spacing
     (none when 0): a collision there rejects the edge without advancement. Only an edge
     that passes them is certified. -1 for non-finite input, 1 valid, 0 not."""
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
+    A, B, stack, gstack, al, bl, brk = _scratch()
+    c0 = _code(q0, arm_f)
     c1 = _code(q1, arm_f)
-    if c1 == 2 or _code(q0, arm_f) == 2:
+    if c1 == 2 or c0 == 2:
         return -1
     counts[0] += 1
     if c1 == 1 or not _state_free(q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
                                   al, bl, brk):
         return 0
-    q = np.empty(6)
-    if arm_f[A_PRE] > 0.0 and _code(q0, arm_f) < 0 and _samples_hit(
+    q, dq, bound, front = _edge_scratch()
+    if arm_f[A_PRE] > 0.0 and c0 < 0 and _samples_hit(
             q0, q1, arm_f[A_PRE], arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
             al, bl, brk, q, counts):
         return 0
-    dq = np.empty(6)
-    bound = np.empty(N_LINKS + N_PAIRS)
-    front = np.empty(2 * (N_LINKS + N_PAIRS))
     s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
               q, dq, bound, front, counts)
     return 1 if s == FREE else 0
@@ -618,17 +605,8 @@ def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, 
 @numba.njit(cache=True)
 def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out):
     """:func:`edge_kernel` for every row of Q0, Q1 (M, 6) into out (M,)."""
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
-    q = np.empty(6)
-    dq = np.empty(6)
-    bound = np.empty(N_LINKS + N_PAIRS)
-    front = np.empty(2 * (N_LINKS + N_PAIRS))
+    A, B, stack, gstack, al, bl, brk = _scratch()
+    q, dq, bound, front = _edge_scratch()
     q0 = np.empty(6)
     q1 = np.empty(6)
     _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,
@@ -639,13 +617,7 @@ def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out):
 def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i):
     """Smallest clearance (m) of the links to the scene and of the self pairs at q;
     <= 0 when something touches (not a penetration depth)."""
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
+    A, B, stack, gstack, al, bl, brk = _scratch()
     endpoints(q, arm_f, A, B)
     best = math.inf
     for k in range(N_LINKS):
@@ -664,13 +636,7 @@ def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, margin, ok, sc, pc
     their capsules (carved meshes) and objects inside their packed shapes (meshes as
     their boxes): ``sc[n, link, object]`` where the capsule comes within ``margin`` of the
     object, ``pc[n, pair]`` likewise for self pairs; ``ok[n]`` within the limits."""
-    A = np.empty((7, 3))
-    B = np.empty((7, 3))
-    stack = np.empty(128, np.int64)
-    gstack = np.empty(128)
-    al = np.empty(3)
-    bl = np.empty(3)
-    brk = np.empty(8)
+    A, B, stack, gstack, al, bl, brk = _scratch()
     for n in range(Q.shape[0]):
         ok[n] = _code(Q[n], arm_f) < 0
         if not ok[n]:

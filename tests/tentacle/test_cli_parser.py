@@ -1,6 +1,7 @@
 """The command line registers only the sub-command it runs (start-up), and all of them for
 help and unknown commands."""
 
+import json
 import subprocess
 import sys
 
@@ -26,11 +27,11 @@ def test_a_single_command_parser_parses_like_the_full_one():
 
 def test_planning_does_not_import_the_other_commands():
     code = ("import sys\nfrom tentacle.cli import main\nmain(['plan', '--help'])\n"
-            "print(sorted(m for m in sys.modules if m.startswith(('benchmarks', "
-            "'tentacle.commands.'))))")
+            "import json\nprint(json.dumps(sorted(m for m in sys.modules if m.startswith("
+            "('benchmarks', 'tentacle.commands.')))))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.strip().splitlines()[-1]
-    loaded = eval(out)  # a printed list of module names
+    loaded = json.loads(out)
     assert not any(m.startswith("benchmarks") for m in loaded)
     assert "tentacle.commands.plan" in loaded
     assert "tentacle.commands.bench" not in loaded and len(COMMANDS) > 5
