@@ -57,7 +57,7 @@ def part_mesh(n_sections: int = 160):
 
 def with_mesh(scene):
     """``scene`` plus the part mesh placed in the arm's workspace."""
-    import env
+    from tentacle import env
 
     m = part_mesh()
     T = scene.T_world_base
@@ -81,7 +81,7 @@ def _inputs(rng, arm, checker, n_states: int, n_edges: int, edge_rad: float):
 
 def measure(scene, arm, model: str, args, rng) -> list[dict]:
     """Rows for one scene and model, both backends on the same inputs."""
-    import env
+    from tentacle import env
 
     chk = {b: env.CollisionChecker(scene, arm, model=model, backend=b) for b in ("compiled", "fcl")}
     if model == "capsules":  # the certified edges' previous rule, one element per state
@@ -129,8 +129,8 @@ def measure(scene, arm, model: str, args, rng) -> list[dict]:
 
 
 def main(argv=None) -> int:
-    import env
-    from ik import Arm
+    from tentacle import env
+    from tentacle.ik import Arm
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.collision_speed")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])

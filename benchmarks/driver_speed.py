@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from driver import (
+from tentacle.driver import (
     ExecuteSettings,
     JointLimits,
     ServoBus,
@@ -28,8 +28,8 @@ from driver import (
     execute,
     time_parameterize,
 )
-from driver.timing import segment_optimum_times_s
-from ik.arm import Arm
+from tentacle.driver.timing import segment_optimum_times_s
+from tentacle.ik.arm import Arm
 
 SPACES = ("joint", "motor")  # the old per-joint share first: the baseline
 MODES = ("exact", "blended")
@@ -94,8 +94,8 @@ def bench_timing(n_paths: int, n_segments: int, rng, limits) -> list[dict]:
 def bench_plans(per_family: int, time_limit_s: float, limits, arm) -> list[dict]:
     """Real plans: the planner's simplified paths in scenes of every family, re-checked by
     the scene's collision checker in blended mode."""
-    import env
-    import planner
+    from tentacle import env
+    from tentacle import planner
 
     rows = []
     for family in env.FAMILIES:
@@ -177,9 +177,9 @@ def _stream_once(sim, protocol, rate, rep, P, limits, space) -> dict:
 def bench_tracking(seconds: float, seeds: int, rate_hz: float = 200.0) -> list[dict]:
     """The handheld tracking loop in simulated time, online ruckig in each space (issue 8's
     scene and hand motions)."""
-    import env
-    from benchmarks.tracking_speed import MOTIONS, SCENE, TARGET, free_copy
-    from driver import TrackSettings, synthetic_hand_motion, track
+    from tentacle import env
+    from tentacle.benchmarks.tracking_speed import MOTIONS, SCENE, TARGET, free_copy
+    from tentacle.driver import TrackSettings, synthetic_hand_motion, track
 
     base = env.Scene.load(SCENE)
     rows = []

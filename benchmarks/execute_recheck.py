@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
-import driver
-import env
-import ik
-import planner
+from tentacle import driver
+from tentacle import env
+from tentacle import ik
+from tentacle import planner
 
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
 REPEATS = 3

@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-import ik
-from ik import kernel
-from ik.degrade import METHODS
-from ik.numeric import solve_numeric
-from ik.selfcollision import planar_self_collision_free
-from ik.solve import kernel_params
+from tentacle import ik
+from tentacle.ik import kernel
+from tentacle.ik.degrade import METHODS
+from tentacle.ik.numeric import solve_numeric
+from tentacle.ik.selfcollision import planar_self_collision_free
+from tentacle.ik.solve import kernel_params
 
 ARM = ik.Arm()
 ROOT = Path(__file__).resolve().parent.parent
@@ -81,7 +81,7 @@ def coverage(res, numeric_solutions, p, d) -> float:
 
 def startup_times() -> dict:
     """Cold (empty numba cache: compile) and warm (cached) start-up of a first solve."""
-    code = ("import time; t=time.perf_counter(); import ik; "
+    code = ("import time; t=time.perf_counter(); from tentacle import ik; "
             "ik.solve(ik.Arm(), [0.12, 0.1, 0.08], [0, 0, 1]); "
             "ik.solve(ik.Arm(), [0.0, 0.0, 0.5], [1, 0, 0]); "
             "print(time.perf_counter() - t)")
@@ -98,7 +98,7 @@ def startup_times() -> dict:
 _FIRST_CALLS = """
 import json, sys, time
 t0 = time.perf_counter()
-import ik
+from tentacle import ik
 t1 = time.perf_counter()
 arm = ik.Arm()
 ik.solve(arm, [0.12, 0.1, 0.08], [0, 0, 1])

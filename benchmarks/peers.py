@@ -33,7 +33,7 @@ from typing import Any, Iterable, Iterator
 
 import numpy as np
 
-from benchmarks.peers_model import tool_pose
+from tentacle.benchmarks.peers_model import tool_pose
 
 COLUMNS = ["family", "seed", "target", "planner", "variant", "backend", "time_limit_s",
            "range_rad",
@@ -76,7 +76,7 @@ class Problem:
 
 def goal_hint(arm, checker, p_base, d_base, start) -> np.ndarray | None:
     """Our collision-free IK solution (6,) of a base-frame pose nearest ``start``, or None."""
-    from env.families import ik_candidates
+    from tentacle.env.families import ik_candidates
 
     Q = ik_candidates(arm, p_base, d_base)
     Q = Q[checker.is_valid_many(Q)] if len(Q) else Q
@@ -87,7 +87,7 @@ def goal_hint(arm, checker, p_base, d_base, start) -> np.ndarray | None:
 
 def problems(families: Iterable[str], seeds: Iterable[int], arm) -> Iterator[tuple]:
     """Yield ``(Problem, checker)`` for every target of every family scene."""
-    import env
+    from tentacle import env
 
     for family in families:
         for seed in seeds:
@@ -105,8 +105,8 @@ def problems(families: Iterable[str], seeds: Iterable[int], arm) -> Iterator[tup
 
 def tentacle_range_rad(arm) -> float:
     """RRTConnect's ``range`` in tentacle's joint space, as OMPL sets it (radians)."""
-    from planner import ompl_setup as om
-    from planner.settings import PlanSettings
+    from tentacle.planner import ompl_setup as om
+    from tentacle.planner.settings import PlanSettings
 
     with om.ompl_log():
         problem = om.joint_problem(arm.limits_array, lambda q: True, lambda a, b, r: None,
@@ -130,8 +130,8 @@ def verify_path(path, problem: Problem, arm, checker,
     Valid: starts at the start, within the limits and collision-free at every state of
     ``planner.densify(path, PlanSettings().dense_resolution_rad)``.
     """
-    from planner import path_is_valid
-    from planner.settings import PlanSettings
+    from tentacle.planner import path_is_valid
+    from tentacle.planner.settings import PlanSettings
 
     path = np.asarray(path, dtype=float).reshape(-1, 6)
     if len(path) == 0:
@@ -160,7 +160,7 @@ def run_tentacle(problem: Problem, arm, checker, time_limit_s: float, range_rad:
                  verifier=None) -> dict:
     """One tentacle trial (RRTConnect + all-ranges, simplification off) with ``checker``;
     its path is re-checked by ``verifier`` (default ``checker``)."""
-    import planner
+    from tentacle import planner
 
     r = planner.plan(problem.scene, problem.target, planner="RRTConnect",
                      strategy="all-ranges", time_limit_s=time_limit_s,
@@ -190,7 +190,7 @@ def run_mplib(problem: Problem, mscene, variant, arm, checker, time_limit_s: flo
 
 def variants(range_rad: float) -> list:
     """mplib as shipped, and tuned with tentacle's range and no simplifier."""
-    from benchmarks.peers_mplib import MplibVariant
+    from tentacle.benchmarks.peers_mplib import MplibVariant
 
     return [MplibVariant("shipped"),
             MplibVariant("tuned", rrt_range=range_rad, simplify=False)]
@@ -203,9 +203,9 @@ def run(families, seeds, time_limit_s: float, backends=(DEFAULT_BACKEND,),
     ``backends``: tentacle's checker backends to plan with (``env.CollisionChecker``'s
     ``backend``); every path is verified by the default backend's checker.
     """
-    import env
-    import ik
-    from benchmarks.peers_mplib import MplibScene
+    from tentacle import env
+    from tentacle import ik
+    from tentacle.benchmarks.peers_mplib import MplibScene
 
     arm = ik.Arm()
     range_rad = tentacle_range_rad(arm)
@@ -277,7 +277,7 @@ def print_table(summary) -> None:
 
 
 def main(argv=None) -> int:
-    import env
+    from tentacle import env
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.peers")
     ap.add_argument("--families", nargs="+", default=list(env.FAMILIES))

@@ -13,9 +13,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from env.links import N_LINKS, SELF_PAIRS, LinkGeometry
-from ik.arm import Arm
-from ik.urdf import urdf_from_arm
+from tentacle.env.links import N_LINKS, SELF_PAIRS, LinkGeometry
+from tentacle.ik.arm import Arm
+from tentacle.ik.urdf import urdf_from_arm
 
 #: The URDF link carrying each checker link l0..l6 (l0, the base link, hangs off joint 1's frame).
 URDF_LINKS = ("base_link",) + tuple(f"link{k}" for k in range(1, N_LINKS))

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.peers_model import TOOL_LINK, srdf_adjacent, urdf_with_capsules
-from env.scene import Box, Capsule, Cylinder, Mesh, Sphere
+from tentacle.benchmarks.peers_model import TOOL_LINK, srdf_adjacent, urdf_with_capsules
+from tentacle.env.scene import Box, Capsule, Cylinder, Mesh, Sphere
 
 #: mplib's own defaults (``Planner.plan_pose`` / ``Planner.IK`` of mplib 0.2).
 SHIPPED_RANGE = 0.1

@@ -34,9 +34,9 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
     """Yield one row dict per query."""
     import os
 
-    import env
-    import planner
-    from ik import Arm
+    from tentacle import env
+    from tentacle import planner
+    from tentacle.ik import Arm
 
     arm = Arm()
     settings = planner.PlanSettings(simplify=False, recheck=recheck)
@@ -75,7 +75,7 @@ BACKENDS = ("compiled", "compiled-certify-only", "fcl")
 
 def make_checker(scene, arm, backend: str):
     """The collision checker a backend name of :data:`BACKENDS` stands for."""
-    import env
+    from tentacle import env
 
     if backend == "compiled-certify-only":
         return env.CollisionChecker(scene, arm, backend="compiled", precheck_rad=0.0)
@@ -157,7 +157,7 @@ def profile(families, seeds, strategies, planner_name, time_limit_s) -> None:
 
 
 def main(argv=None) -> int:
-    import env
+    from tentacle import env
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.planning_speed")
     ap.add_argument("--families", nargs="+", default=list(env.FAMILIES))

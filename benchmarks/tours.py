@@ -40,14 +40,14 @@ DEFAULT_OUT = Path("benchmarks/results/tours.csv")
 
 def ruckig_duration_s(result, limits) -> float:
     """Sum of the legs' exact-mode ruckig durations (the executor's timing, no dwell)."""
-    from driver import time_parameterize
+    from tentacle.driver import time_parameterize
 
     return float(sum(time_parameterize(leg.path, limits, mode="exact").duration_s
                      for leg in result.legs))
 
 
 def scene_for(family: str, seed: int, n_targets: int, arm):
-    import env
+    from tentacle import env
 
     return env.generate(family, seed, arm=arm, targets=n_targets, certify=False)
 
@@ -55,11 +55,11 @@ def scene_for(family: str, seed: int, n_targets: int, arm):
 def run(families, seeds, n_targets: int, time_limit_s: float, planner: str,
         backends=("compiled",), variants=tuple(VARIANTS), progress=True):
     """Yield one row dict per (scene, variant)."""
-    import env
-    from driver import JointLimits
-    from driver.ruckig_input import TimingSpace
-    from ik import Arm
-    from planner import MoveTimeModel, plan_tour
+    from tentacle import env
+    from tentacle.driver import JointLimits
+    from tentacle.driver.ruckig_input import TimingSpace
+    from tentacle.ik import Arm
+    from tentacle.planner import MoveTimeModel, plan_tour
 
     arm = Arm()
     limits = JointLimits.from_servos(arm)
@@ -157,7 +157,7 @@ def markdown(summary) -> str:
 
 
 def _write(rows, path: Path) -> None:
-    from core.files import atomic_open
+    from tentacle.core.files import atomic_open
 
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_open(path, "w") as f:
@@ -167,7 +167,7 @@ def _write(rows, path: Path) -> None:
 
 
 def main(argv=None) -> int:
-    import env
+    from tentacle import env
 
     ap = argparse.ArgumentParser(prog="python -m benchmarks.tours", description=__doc__.split("\n")[0])
     ap.add_argument("--families", nargs="+", default=list(env.FAMILIES), choices=env.FAMILIES)

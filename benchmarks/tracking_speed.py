@@ -25,9 +25,9 @@ from pathlib import Path
 
 import numpy as np
 
-import env
-import ik
-from driver import HandMotionSettings, JointLimits, TrackSettings, synthetic_hand_motion, track
+from tentacle import env
+from tentacle import ik
+from tentacle.driver import HandMotionSettings, JointLimits, TrackSettings, synthetic_hand_motion, track
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENE = ROOT / "examples" / "scenes" / "cavity-01.yaml"
@@ -88,7 +88,7 @@ def baseline_cycles(commit: str, args) -> list:
                               check=True).stdout
         subprocess.run(["tar", "-x", "-C", str(tree)], input=data, check=True)
         env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(Path(tmp) / "cache"))
-        subprocess.run([sys.executable, "-m", "benchmarks.tracking_speed", "--out",
+        subprocess.run([sys.executable, "-m", "tentacle.benchmarks.tracking_speed", "--out",
                         str(Path(tmp) / "out"), "--seeds", str(args.seeds), "--duration",
                         str(args.duration), "--rate", str(args.rate)],
                        cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)

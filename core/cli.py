@@ -14,7 +14,7 @@ import sys
 import traceback
 from typing import Callable
 
-from core.errors import TentacleError
+from tentacle.core.errors import TentacleError
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_ACHIEVED, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 

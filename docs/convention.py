@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import ik  # noqa: E402
+from tentacle import ik  # noqa: E402
 
 arm = ik.Arm()
 q = np.radians([35.0, -60.0, 50.0, 40.0, -50.0, 45.0])

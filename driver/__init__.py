@@ -1,8 +1,8 @@
 """driver: from a planned joint path to six Dynamixel MX-64 servos (paper II-A.1, II-B)."""
 
-from driver.calibration import Calibration, calibrate, default_calibration_path
-from driver.errors import DriverError, DriverInputError
-from driver.execute import (
+from tentacle.driver.calibration import Calibration, calibrate, default_calibration_path
+from tentacle.driver.errors import DriverError, DriverInputError
+from tentacle.driver.execute import (
     ExecuteSettings,
     ExecutionProgress,
     ExecutionResult,
@@ -12,14 +12,14 @@ from driver.execute import (
     execute,
     joint_positions,
 )
-from driver.limits import JointLimits, MotorLimits
-from driver.timing import Trajectory, time_parameterize
-from driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
-from driver.dynamixel import ServoBus, ServoBusConfig
-from driver.simbus import SimulatedBus, SimulatedBusConfig, power_up_calibration, ticks_at_pose
-from driver.handmotion import BaseMotion, HandMotionSettings, load_base_motion, synthetic_hand_motion
-from driver.guidance import Guidance, GuidanceSettings, guidance_search
-from driver.tracking import RECORD_DTYPE, TrackSettings, TrackingResult, TrackingSummary, branch_of, track
+from tentacle.driver.limits import JointLimits, MotorLimits
+from tentacle.driver.timing import Trajectory, time_parameterize
+from tentacle.driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
+from tentacle.driver.dynamixel import ServoBus, ServoBusConfig
+from tentacle.driver.simbus import SimulatedBus, SimulatedBusConfig, power_up_calibration, ticks_at_pose
+from tentacle.driver.handmotion import BaseMotion, HandMotionSettings, load_base_motion, synthetic_hand_motion
+from tentacle.driver.guidance import Guidance, GuidanceSettings, guidance_search
+from tentacle.driver.tracking import RECORD_DTYPE, TrackSettings, TrackingResult, TrackingSummary, branch_of, track
 
 __all__ = [
     "BaseMotion",

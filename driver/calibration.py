@@ -17,9 +17,9 @@ from pathlib import Path
 
 import numpy as np
 
-from core.files import write_text_atomic
-from driver.errors import DriverError, DriverInputError
-from driver.transmission import Transmission, angle_from_ticks
+from tentacle.core.files import write_text_atomic
+from tentacle.driver.errors import DriverError, DriverInputError
+from tentacle.driver.transmission import Transmission, angle_from_ticks
 
 log = logging.getLogger(__name__)
 

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import dynamixel_sdk as sdk
 import numpy as np
 
-from driver import protocol as P
-from driver.control_table import (
+from tentacle.driver import protocol as P
+from tentacle.driver.control_table import (
     OPERATING_MODE_EXTENDED,
     OPERATING_MODE_POSITION,
     ControlTable,
@@ -34,7 +34,7 @@ from driver.control_table import (
     to_signed,
     to_unsigned,
 )
-from driver.errors import DriverError, DriverInputError
+from tentacle.driver.errors import DriverError, DriverInputError
 
 log = logging.getLogger(__name__)
 

@@ -6,7 +6,7 @@ Bad arguments (wrong shapes, unknown names, out-of-range settings) raise a
 
 from __future__ import annotations
 
-from core.errors import TentacleError
+from tentacle.core.errors import TentacleError
 
 
 class DriverError(TentacleError):

@@ -19,13 +19,13 @@ from typing import Callable, Protocol
 import numpy as np
 import ruckig
 
-from driver.calibration import Calibration
-from driver.errors import DriverError, DriverInputError
-from driver.limits import LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples, check_motor_samples
-from driver.ruckig_input import OK as RUCKIG_OK
-from driver.ruckig_input import TimingSpace, ruckig_input_in
-from driver.timing import Trajectory, time_parameterize
-from driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
+from tentacle.driver.calibration import Calibration
+from tentacle.driver.errors import DriverError, DriverInputError
+from tentacle.driver.limits import LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples, check_motor_samples
+from tentacle.driver.ruckig_input import OK as RUCKIG_OK
+from tentacle.driver.ruckig_input import TimingSpace, ruckig_input_in
+from tentacle.driver.timing import Trajectory, time_parameterize
+from tentacle.driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
 
 log = logging.getLogger(__name__)
 

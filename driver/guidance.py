@@ -23,8 +23,8 @@ from typing import Iterator
 
 import numpy as np
 
-import ik
-from driver.errors import DriverInputError
+from tentacle import ik
+from tentacle.driver.errors import DriverInputError
 
 log = logging.getLogger(__name__)
 

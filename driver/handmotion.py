@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from driver.errors import DriverError, DriverInputError
+from tentacle.driver.errors import DriverError, DriverInputError
 
 log = logging.getLogger(__name__)
 

@@ -37,10 +37,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.errors import six_positive
+from tentacle.core.errors import six_positive
 
-from driver.errors import DriverError
-from driver.transmission import Transmission
+from tentacle.driver.errors import DriverError
+from tentacle.driver.transmission import Transmission
 
 MX64_NO_LOAD_RPM_12V = 63.0
 SPEED_DERATING = 0.5

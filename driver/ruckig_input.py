@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import ruckig
 
-from driver.limits import JointLimits
+from tentacle.driver.limits import JointLimits
 
 SPACES = ("motor", "joint")
 #: Target velocities are kept this fraction inside the velocity limit: ruckig rejects a

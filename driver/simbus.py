@@ -23,8 +23,8 @@ from dataclasses import asdict, dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-from driver import protocol as P
-from driver.control_table import (
+from tentacle.driver import protocol as P
+from tentacle.driver.control_table import (
     OPERATING_MODE_EXTENDED,
     OPERATING_MODE_POSITION,
     ControlTable,
@@ -43,10 +43,13 @@ NO_LOAD_RPM = 63.0
 POSITION_GAIN_PER_S = 40.0
 _POLL_S = 0.002
 # The server process imports only this module and driver.protocol / driver.control_table:
-# an empty ``driver`` package stands in for driver/__init__.py (numpy, ruckig, the SDK).
+# empty ``tentacle`` and ``tentacle.driver`` packages stand in for their __init__.py
+# (numpy, ruckig, the SDK).
 _BOOTSTRAP = (
-    "import sys, types; pkg = types.ModuleType('driver'); pkg.__path__ = [sys.argv[1]]; "
-    "sys.modules['driver'] = pkg; from driver.simbus import _main; _main(sys.argv[2:])"
+    "import sys, types; top = types.ModuleType('tentacle'); top.__path__ = []; "
+    "pkg = types.ModuleType('tentacle.driver'); pkg.__path__ = [sys.argv[1]]; top.driver = pkg; "
+    "sys.modules.update({'tentacle': top, 'tentacle.driver': pkg}); "
+    "from tentacle.driver.simbus import _main; _main(sys.argv[2:])"
 )
 _START_TIMEOUT_S = 20.0
 
@@ -99,8 +102,8 @@ def ticks_at_pose(q, transmission=None, zero_ticks=DEFAULT_INITIAL_TICKS) -> tup
     """
     import numpy as np
 
-    from driver.errors import DriverInputError
-    from driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
+    from tentacle.driver.errors import DriverInputError
+    from tentacle.driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
 
     q = np.asarray(q, dtype=float)
     if q.shape != (6,) or not np.all(np.isfinite(q)):
@@ -117,8 +120,8 @@ def power_up_calibration(config: "SimulatedBusConfig", zero_ticks=DEFAULT_INITIA
     """
     import numpy as np
 
-    from driver.calibration import Calibration
-    from driver.transmission import angle_from_ticks
+    from tentacle.driver.calibration import Calibration
+    from tentacle.driver.transmission import angle_from_ticks
 
     return Calibration(offsets_rad=tuple(angle_from_ticks(np.asarray(zero_ticks))),
                        servo_ids=config.ids, protocol=config.protocol, created_utc="simulated")

@@ -25,10 +25,10 @@ from typing import Callable
 import numpy as np
 import ruckig
 
-from core.profiles import straight_line_time_s
-from driver.errors import DriverError
-from driver.limits import JointLimits
-from driver.ruckig_input import (OK, SPACES, VELOCITY_MARGIN, TimingSpace, _readonly,
+from tentacle.core.profiles import straight_line_time_s
+from tentacle.driver.errors import DriverError
+from tentacle.driver.limits import JointLimits
+from tentacle.driver.ruckig_input import (OK, SPACES, VELOCITY_MARGIN, TimingSpace, _readonly,
                                  ruckig_input)
 
 log = logging.getLogger(__name__)
@@ -614,7 +614,7 @@ def time_parameterize(
     """
     _check_arguments(mode, space, rate_hz, check_resolution_rad)
     if limits is None:
-        import ik
+        from tentacle import ik
 
         limits = JointLimits.from_servos(ik.Arm())
     prob = _Problem(_waypoints(path, limits), limits, space, rate_hz, discrete=mode == "exact")

@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from driver.timing import DEFAULT_RATE_HZ, Trajectory, time_parameterize
+from tentacle.driver.timing import DEFAULT_RATE_HZ, Trajectory, time_parameterize
 
 #: Consecutive legs must meet to within this (radians, per joint).
 CHAIN_TOL_RAD = 1e-9

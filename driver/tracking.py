@@ -21,16 +21,16 @@ from typing import Callable
 import numpy as np
 import ruckig
 
-import ik
-from core.frames import angle_between, horizontal, pose_base_from_world
-from driver.errors import DriverError
-from driver.guidance import GuidanceSettings, GuidanceTracker
-from driver.handmotion import BaseMotion
-from driver.limits import JointLimits
-from driver.ruckig_input import OK, TimingSpace, ruckig_input_in
-from driver.timing import DEFAULT_SPACE
-from driver.transmission import Transmission, ticks_from_angle
-from ik.branches import branch_of  # noqa: F401  (re-exported by driver)
+from tentacle import ik
+from tentacle.core.frames import angle_between, horizontal, pose_base_from_world
+from tentacle.driver.errors import DriverError
+from tentacle.driver.guidance import GuidanceSettings, GuidanceTracker
+from tentacle.driver.handmotion import BaseMotion
+from tentacle.driver.limits import JointLimits
+from tentacle.driver.ruckig_input import OK, TimingSpace, ruckig_input_in
+from tentacle.driver.timing import DEFAULT_SPACE
+from tentacle.driver.transmission import Transmission, ticks_from_angle
+from tentacle.ik.branches import branch_of  # noqa: F401  (re-exported by driver)
 
 log = logging.getLogger(__name__)
 
@@ -495,7 +495,7 @@ def _moved_checker(scene, arm, settings: TrackSettings, checker):
     if not settings.check_collisions:
         return None
     if checker is None:
-        import env
+        from tentacle import env
 
         checker = env.CollisionChecker(scene, arm)
     return _MovedBaseChecker(checker)
@@ -503,7 +503,7 @@ def _moved_checker(scene, arm, settings: TrackSettings, checker):
 
 def _connect(bus, calibration, tr: Transmission):
     """Calibrated transmission and the arm's configuration read from the servos."""
-    from driver.execute import joint_positions
+    from tentacle.driver.execute import joint_positions
 
     if calibration is None:
         raise DriverError("tracking on servos needs a calibration", fault="not_calibrated")

@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from driver.errors import DriverInputError
+from tentacle.driver.errors import DriverInputError
 
 TICKS_PER_REV = 4096
 TICK_ZERO = 2048

@@ -1,14 +1,14 @@
 """env: inspection scenes, the arm's collision geometry and compiled collision checking."""
 
-from env.carving import CarvedLink, CarvedLinks, carve_links, load_carved_links
-from env.collision import CheckerStats, CollisionChecker, NaiveChecker, motion_fractions
-from env.errors import SceneError
-from env.families import FAMILIES, READY_START, generate, verify_scene
-from env.family_params import GenerationError
-from env.links import LINK_NAMES, SELF_PAIRS, link_transforms
-from env.render import render_scene
-from env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere, Target
-from env.witness import check_witnesses, find_witness
+from tentacle.env.carving import CarvedLink, CarvedLinks, carve_links, load_carved_links
+from tentacle.env.collision import CheckerStats, CollisionChecker, NaiveChecker, motion_fractions
+from tentacle.env.errors import SceneError
+from tentacle.env.families import FAMILIES, READY_START, generate, verify_scene
+from tentacle.env.family_params import GenerationError
+from tentacle.env.links import LINK_NAMES, SELF_PAIRS, link_transforms
+from tentacle.env.render import render_scene
+from tentacle.env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere, Target
+from tentacle.env.witness import check_witnesses, find_witness
 
 __all__ = [
     "FAMILIES", "LINK_NAMES", "READY_START", "GenerationError", "SELF_PAIRS", "Box", "Capsule", "CarvedLink", "CarvedLinks",

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from env.narrowphase import seg_seg_dist
-from env.scene import Capsule, Cylinder, Sphere
-from env.tolerances import PREFILTER_MARGIN_M
+from tentacle.env.narrowphase import seg_seg_dist
+from tentacle.env.scene import Capsule, Cylinder, Sphere
+from tentacle.env.tolerances import PREFILTER_MARGIN_M
 
 
 @dataclass(frozen=True)

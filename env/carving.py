@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from core.frames import apply_transform
-from env.links import LINK_NAMES, N_LINKS, relative_link_transform
+from tentacle.core.frames import apply_transform
+from tentacle.env.links import LINK_NAMES, N_LINKS, relative_link_transform
 
 log = logging.getLogger(__name__)
 
@@ -182,8 +182,8 @@ def write_carved_links(links, out_dir) -> list[str]:
 
 def load_carved_links(folder) -> list[tuple[np.ndarray, np.ndarray]]:
     """Read ``l0.stl`` .. ``l6.stl`` from ``folder`` as (vertices, faces) pairs, link frames."""
-    from env.errors import SceneError
-    from env.scene import load_mesh_file
+    from tentacle.env.errors import SceneError
+    from tentacle.env.scene import load_mesh_file
 
     folder = Path(folder)
     out = []

@@ -28,15 +28,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.motion import motion_fractions  # the one edge-sampling rule (re-exported)
-from env.broadphase import ObjectBounds, scene_candidates, self_candidates
-from env.geometry import (
+from tentacle.core.motion import motion_fractions  # the one edge-sampling rule (re-exported)
+from tentacle.env.broadphase import ObjectBounds, scene_candidates, self_candidates
+from tentacle.env.geometry import (
     point_segment_distance,
     segment_box_distance,
     segment_cylinder_distance,
     segment_segment_distance,
 )
-from env.links import (
+from tentacle.env.links import (
     DEFAULT_RADIUS_M,
     N_LINKS,
     SELF_PAIRS,
@@ -45,8 +45,8 @@ from env.links import (
     link_transforms,
     mesh_geometry,
 )
-from env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
-from env.tolerances import (CA_FLOOR_M, CA_MAX_EVALUATIONS, EDGE_PRECHECK_RAD,
+from tentacle.env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from tentacle.env.tolerances import (CA_FLOOR_M, CA_MAX_EVALUATIONS, EDGE_PRECHECK_RAD,
                             PREFILTER_MARGIN_M)
 
 log = logging.getLogger(__name__)
@@ -126,11 +126,11 @@ class _CheckerBase(abc.ABC):
             self.links: LinkGeometry = capsule_geometry(arm, radius_m)
         else:
             if link_meshes is None:
-                from env.carving import default_carved_meshes
+                from tentacle.env.carving import default_carved_meshes
 
                 link_meshes = default_carved_meshes(arm)
             elif isinstance(link_meshes, (str, bytes)) or hasattr(link_meshes, "__fspath__"):
-                from env.carving import load_carved_links
+                from tentacle.env.carving import load_carved_links
 
                 link_meshes = load_carved_links(link_meshes)
             self.links = mesh_geometry(link_meshes)
@@ -436,7 +436,7 @@ class CollisionChecker(_CheckerBase):
 
     # -- compiled set-up --------------------------------------------------------------------
     def _compile(self) -> None:
-        from env import fastcheck as fc
+        from tentacle.env import fastcheck as fc
 
         objs = self.scene.objects
         meshes = [i for i, o in enumerate(objs) if isinstance(o, Mesh)]

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from ik.errors import TentacleError
+from tentacle.ik.errors import TentacleError
 
 
 class SceneError(TentacleError, ValueError):

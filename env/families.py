@@ -15,10 +15,10 @@ from dataclasses import replace
 
 import numpy as np
 
-from env.errors import SceneError
-from env.family_params import GenerationError, check_params
-from env.geometry import rotation_from_rpy, rpy_from_rotation, transform_from_pose
-from env.scene import Box, Cylinder, Scene, Sphere, Target
+from tentacle.env.errors import SceneError
+from tentacle.env.family_params import GenerationError, check_params
+from tentacle.env.geometry import rotation_from_rpy, rpy_from_rotation, transform_from_pose
+from tentacle.env.scene import Box, Cylinder, Scene, Sphere, Target
 
 log = logging.getLogger(__name__)
 
@@ -55,7 +55,7 @@ _GOALS = 4
 
 def ik_candidates(arm, p_base, d_base) -> np.ndarray:
     """(n, 6) IK configurations of a base-frame pose (empty unless it is 5-DoF reachable)."""
-    from ik import solve
+    from tentacle.ik import solve
 
     res = solve(arm, p_base, d_base, degrade_to=5)
     if res.level != 5:
@@ -111,8 +111,8 @@ def margin_goals(checker, scene: Scene, name: str, clearance_m: float = CLEARANC
 
 def inflated_checker(scene: Scene, arm, clearance_m: float):
     """A checker whose link capsules are ``clearance_m`` thicker (see :func:`margin_goals`)."""
-    from env.collision import CollisionChecker
-    from env.links import DEFAULT_RADIUS_M
+    from tentacle.env.collision import CollisionChecker
+    from tentacle.env.links import DEFAULT_RADIUS_M
 
     return CollisionChecker(scene, arm, radius_m=DEFAULT_RADIUS_M + clearance_m)
 
@@ -138,7 +138,7 @@ def verify_scene(scene: Scene, arm) -> dict:
 
     Raises SceneError when the start configuration is not valid.
     """
-    from env.collision import CollisionChecker
+    from tentacle.env.collision import CollisionChecker
 
     checker = CollisionChecker(scene, arm)
     if not checker.is_valid(scene.start_array):
@@ -187,7 +187,7 @@ def _clear_of(obj, arm, Q, clearance_m: float = 0.0) -> bool:
 
     Conservative: the object is inflated by ``clearance_m`` and must then touch nothing.
     """
-    from env.collision import CollisionChecker
+    from tentacle.env.collision import CollisionChecker
 
     if clearance_m > 0.0:
         obj = _inflated(obj, clearance_m)
@@ -337,7 +337,7 @@ def _occluded(rng, arm, plate_m=(0.08, 0.07), gap_m=0.11, want=1, **_):
 def _clutter(rng, arm, n_objects=20, size_range_m=(0.01, 0.04),
              workspace_m=((-0.05, 0.33), (-0.3, 0.3), (-0.25, 0.3)), want=3,
              clearance_m=CLEARANCE_M, limit_margin_rad=math.radians(LIMIT_MARGIN_DEG), **_):
-    from env.collision import CollisionChecker
+    from tentacle.env.collision import CollisionChecker
 
     empty = CollisionChecker(Scene("empty"), arm)
     start = np.array(READY_START)
@@ -442,7 +442,7 @@ def generate(family: str, seed: int, arm=None, n_targets: int | None = None,
     -------
     Scene, with :data:`READY_START` as its start
     """
-    from ik import Arm
+    from tentacle.ik import Arm
 
     if family not in _BUILDERS:
         raise GenerationError(f"unknown scene family {family!r}; expected one of {FAMILIES}")
@@ -479,7 +479,7 @@ def generate(family: str, seed: int, arm=None, n_targets: int | None = None,
 
 def _layout(family, seed, rng, arm, p, opts) -> Scene | None:
     """One drawn layout in the world, or None when its start lacks the margins."""
-    from env.collision import CollisionChecker
+    from tentacle.env.collision import CollisionChecker
 
     yaw = rng.uniform(-opts["base_yaw_range"], opts["base_yaw_range"])
     T = transform_from_pose(opts["base_position"], (0.0, 0.0, yaw))
@@ -498,8 +498,8 @@ def _layout(family, seed, rng, arm, p, opts) -> Scene | None:
 
 def _pick_targets(scene: Scene, arm, opts, witness_rng) -> list | None:
     """The first ``targets`` candidates that keep their margins (certified first), or None."""
-    from env.collision import CollisionChecker
-    from env.witness import find_witness
+    from tentacle.env.collision import CollisionChecker
+    from tentacle.env.witness import find_witness
 
     checker = CollisionChecker(scene, arm)
     inflated = inflated_checker(scene, arm, opts["clearance_m"]) if opts["clearance_m"] > 0 else None

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from env.errors import SceneError
+from tentacle.env.errors import SceneError
 
 
 class GenerationError(SceneError):

@@ -31,7 +31,7 @@ import math
 import numba
 import numpy as np
 
-from env.narrowphase import object_distance, seg_point_dist, seg_seg_dist
+from tentacle.env.narrowphase import object_distance, seg_point_dist, seg_seg_dist
 
 N_LINKS = 7
 N_PAIRS = 15  # links at least two apart
@@ -677,7 +677,7 @@ def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, margin, ok, sc, pc
 
 def _bounding_radius(kind, p) -> float:
     """Radius of a sphere about the object's origin that contains it."""
-    from env.narrowphase import BOX, CAPSULE, CYLINDER
+    from tentacle.env.narrowphase import BOX, CAPSULE, CYLINDER
 
     p = np.asarray(p, float)
     if kind == BOX:
@@ -698,9 +698,9 @@ def pack_objects(objects, indices, meshes_as_boxes: bool = False):
     Meshes are packed as their bounding boxes (``meshes_as_boxes``, for candidate searches
     only) or rejected.
     """
-    from env.bvh import build_hierarchy
-    from env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE
-    from env.scene import Box, Capsule, Cylinder, Mesh, Sphere
+    from tentacle.env.bvh import build_hierarchy
+    from tentacle.env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE
+    from tentacle.env.scene import Box, Capsule, Cylinder, Mesh, Sphere
 
     J = len(indices)
     obj_f = np.zeros((J, 16))

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.frames import apply_transform  # noqa: F401  (the one point transform, re-exported)
-from env.tolerances import PARALLEL_EPS
+from tentacle.core.frames import apply_transform  # noqa: F401  (the one point transform, re-exported)
+from tentacle.env.tolerances import PARALLEL_EPS
 
 
 def _vec3(x, what: str) -> np.ndarray:

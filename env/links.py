@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.arm import Arm, as_configurations
+from tentacle.ik.arm import Arm, as_configurations
 
 N_LINKS = 7
 LINK_NAMES = tuple(f"l{k}" for k in range(N_LINKS))

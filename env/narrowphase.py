@@ -15,7 +15,7 @@ import math
 import numba
 import numpy as np
 
-from env.tolerances import PARALLEL_EPS
+from tentacle.env.tolerances import PARALLEL_EPS
 
 #: Object type codes of the compiled scene (``env.fastcheck``).
 BOX, SPHERE, CYLINDER, CAPSULE = 0, 1, 2, 3

@@ -6,8 +6,8 @@ import logging
 
 import numpy as np
 
-from core.frames import apply_transform
-from env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from tentacle.core.frames import apply_transform
+from tentacle.env.scene import Box, Capsule, Cylinder, Mesh, Scene, Sphere
 
 log = logging.getLogger(__name__)
 
@@ -62,7 +62,7 @@ def render_scene(scene: Scene, path, arm=None, configurations=(), title=None,
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from ik import Arm
+    from tentacle.ik import Arm
 
     arm = arm or Arm()
     fig = plt.figure(figsize=(6.4, 5.6), dpi=110)

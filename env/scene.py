@@ -18,9 +18,9 @@ from typing import Any, Union
 import numpy as np
 import yaml
 
-from env.errors import SceneError
-from env.geometry import rotation_from_rpy, transform_from_pose
-from env.tolerances import MIN_DIRECTION_NORM, MIN_MESH_AREA_M2
+from tentacle.env.errors import SceneError
+from tentacle.env.geometry import rotation_from_rpy, transform_from_pose
+from tentacle.env.tolerances import MIN_DIRECTION_NORM, MIN_MESH_AREA_M2
 
 log = logging.getLogger(__name__)
 
@@ -267,7 +267,7 @@ class Scene:
             raise SceneError(f"{path}: malformed YAML: {exc}") from exc
         scene = cls.from_dict(data, source=str(path), base_dir=path.parent)
         if check_witnesses:
-            from env.witness import check_witnesses as _check
+            from tentacle.env.witness import check_witnesses as _check
 
             _check(scene, arm, source=str(path))
         return scene

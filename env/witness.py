@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from env.tolerances import WITNESS_POSE_TOL, WITNESS_RESOLUTION_RAD, WITNESS_START_TOL_RAD
+from tentacle.env.tolerances import WITNESS_POSE_TOL, WITNESS_RESOLUTION_RAD, WITNESS_START_TOL_RAD
 
 log = logging.getLogger(__name__)
 
@@ -213,14 +213,14 @@ def witness_error(checker, scene, target_name: str, path) -> str | None:
 
 def check_witnesses(scene, arm=None, source: str = "") -> None:
     """Raise SceneError naming the target and the first bad state of any invalid witness."""
-    from env.collision import CollisionChecker
-    from env.errors import SceneError
+    from tentacle.env.collision import CollisionChecker
+    from tentacle.env.errors import SceneError
 
     with_w = [t for t in scene.targets if t.witness is not None]
     if not with_w:
         return
     if arm is None:
-        from ik import Arm
+        from tentacle.ik import Arm
 
         arm = Arm()
     checker = CollisionChecker(scene, arm)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ik.errors import IKInputError
+from tentacle.ik.errors import IKInputError
 
 DEFAULT_LENGTHS_M = (0.05,) * 7
 DEFAULT_LIMITS_DEG = (135.0, 150.0, 135.0, 125.0, 150.0, 150.0)

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from core.frames import horizontal
+from tentacle.core.frames import horizontal
 
 
 def l3_sign(q, h) -> int:

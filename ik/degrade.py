@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik import degrade_search, kernel
+from tentacle.ik import degrade_search, kernel
 
 SCAN_STEP_RAD = math.radians(0.5)
 BOUNDARY_TOL_RAD = 1e-10

@@ -21,9 +21,9 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.kernel import MAX_SOLUTIONS, RANGE_FIELDS, base_ranges, solve_pose, tip_frame
-from ik.planar import MAX_RANGES, planar_ranges
-from ik.sweep import MAX_ARCS, base_arcs, nearest_on_arcs, nearest_on_arcs_within, tip_arcs
+from tentacle.ik.kernel import MAX_SOLUTIONS, RANGE_FIELDS, base_ranges, solve_pose, tip_frame
+from tentacle.ik.planar import MAX_RANGES, planar_ranges
+from tentacle.ik.sweep import MAX_ARCS, base_arcs, nearest_on_arcs, nearest_on_arcs_within, tip_arcs
 
 HALF_PI_INSIDE = 0.5 * math.pi - 1e-9  # exactly vertical, a direction would lose its yaw
 INSETS = (1e-10, 1e-8, 1e-6, 1e-5)  # how far an answer is moved into its arcs

@@ -1,6 +1,6 @@
 """The ik package's errors: the toolkit's root error (it lives in ``core.errors``) and bad IK input."""
 
-from core.errors import TentacleError
+from tentacle.core.errors import TentacleError
 
 
 class IKInputError(TentacleError, ValueError):

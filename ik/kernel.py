@@ -19,7 +19,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.planar import MAX_RANGES, TOL_POINT, config, planar_ranges, valid_at, wrap_angle
+from tentacle.ik.planar import MAX_RANGES, TOL_POINT, config, planar_ranges, valid_at, wrap_angle
 
 MAX_SOLUTIONS = 64  # far above the 24 the paper bounds; the kernel never writes past it
 RANGE_FIELDS = 5  # l3_sign, base_elbow, tip_elbow, s_min, s_max

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import least_squares
 
-from ik.arm import Arm
-from ik.errors import IKInputError
-from ik.selfcollision import planar_self_collision_free
+from tentacle.ik.arm import Arm
+from tentacle.ik.errors import IKInputError
+from tentacle.ik.selfcollision import planar_self_collision_free
 
 
 @dataclass(frozen=True)

@@ -27,7 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.poly import real_roots
+from tentacle.ik.poly import real_roots
 
 MAX_EVENTS = 64
 MAX_RANGES = 32

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ik import kernel
-from ik.errors import IKInputError
+from tentacle.ik import kernel
+from tentacle.ik.errors import IKInputError
 
 
 @dataclass(frozen=True, eq=False)

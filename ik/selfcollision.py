@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ik.arm import Arm
+from tentacle.ik.arm import Arm
 
 PLANAR_PAIRS = ((0, 2), (0, 3), (1, 3), (6, 4), (6, 3), (5, 3))
 CONTACT_M = 1e-12

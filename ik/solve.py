@@ -14,11 +14,11 @@ import math
 
 import numpy as np
 
-from core.frames import angle_between
-from ik import degrade, kernel
-from ik.arm import Arm
-from ik.errors import IKInputError
-from ik.result import IKResult
+from tentacle.core.frames import angle_between
+from tentacle.ik import degrade, kernel
+from tentacle.ik.arm import Arm
+from tentacle.ik.errors import IKInputError
+from tentacle.ik.result import IKResult
 
 # Largest |coordinate| of a target (metres): far beyond any reach, small enough that squared
 # distances stay finite (a 1e300 m target would overflow to inf and then NaN).

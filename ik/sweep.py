@@ -25,8 +25,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ik.planar import TOL_POINT, _mul2, _mul42, sort_events, valid_both, wrap_angle
-from ik.poly import real_roots
+from tentacle.ik.planar import TOL_POINT, _mul2, _mul42, sort_events, valid_both, wrap_angle
+from tentacle.ik.poly import real_roots
 
 MAX_ROT_EVENTS = 96
 MAX_ARCS = 32

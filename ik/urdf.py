@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from xml.sax.saxutils import escape
 
-from ik.arm import Arm
+from tentacle.ik.arm import Arm
 
 
 def urdf_from_arm(arm: Arm, name: str = "tentacle", radius_m: float = 0.008) -> str:

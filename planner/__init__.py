@@ -1,14 +1,14 @@
 """planner: collision-free joint paths to inspection poses, every IK branch as a goal (OMPL)."""
 
-from planner.goals import STRATEGIES, GoalCandidate, GoalSelection, RangeGoalSampler
-from planner.ompl_setup import PLANNERS, planner_names
-from planner.plan import PlanResult, PlanStatistics, PlanStatus, densify, path_is_valid, plan
-from planner.planfile import SCHEMA, PlanFile, PlanFileError, plan_to_dict, read_plan, write_plan
-from planner.settings import PlanSettings
-from planner.tour import (
+from tentacle.planner.goals import STRATEGIES, GoalCandidate, GoalSelection, RangeGoalSampler
+from tentacle.planner.ompl_setup import PLANNERS, planner_names
+from tentacle.planner.plan import PlanResult, PlanStatistics, PlanStatus, densify, path_is_valid, plan
+from tentacle.planner.planfile import SCHEMA, PlanFile, PlanFileError, plan_to_dict, read_plan, write_plan
+from tentacle.planner.settings import PlanSettings
+from tentacle.planner.tour import (
     DEFAULT_TIME_MODEL, MoveTimeModel, SkippedTarget, TourError, TourLeg, TourResult, plan_tour,
 )
-from planner.tourfile import TOUR_SCHEMA, TourFile, TourFileLeg, read_tour, write_tour
+from tentacle.planner.tourfile import TOUR_SCHEMA, TourFile, TourFileLeg, read_tour, write_tour
 
 __all__ = [
     "PLANNERS", "SCHEMA", "STRATEGIES", "GoalCandidate", "GoalSelection", "PlanFile",

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from core.errors import TentacleError
+from tentacle.core.errors import TentacleError
 
 
 class PlannerInputError(TentacleError, ValueError):

@@ -18,8 +18,8 @@ from typing import Callable
 
 import numpy as np
 
-from planner.errors import PlannerInputError
-from planner.settings import DIRECTION_TOLERANCE, POSE_TOLERANCE_M, PlanSettings
+from tentacle.planner.errors import PlannerInputError
+from tentacle.planner.settings import DIRECTION_TOLERANCE, POSE_TOLERANCE_M, PlanSettings
 
 log = logging.getLogger(__name__)
 
@@ -232,7 +232,7 @@ def numeric(ik_result, start, arm, checker, settings: PlanSettings,
     ``settings.numeric_attempts`` restarts. Converged but colliding solutions are listed
     as candidates.
     """
-    from ik.numeric import converged_solutions
+    from tentacle.ik.numeric import converged_solutions
 
     t0 = time.perf_counter()
     p_star = np.asarray(ik_result.position, dtype=float)

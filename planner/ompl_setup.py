@@ -31,11 +31,11 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from planner.errors import PlannerInputError
-from planner.settings import GOAL_THRESHOLD_RAD
+from tentacle.planner.errors import PlannerInputError
+from tentacle.planner.settings import GOAL_THRESHOLD_RAD
 
 log = logging.getLogger(__name__)
-_ompl_log = logging.getLogger("planner.ompl")
+_ompl_log = logging.getLogger("tentacle.planner.ompl")
 
 DOF = 6
 

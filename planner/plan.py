@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from core.frames import pose_base_from_world, rotate, world_from_base
-from core.motion import densify  # noqa: F401  (the one edge-sampling rule; planner exports it)
-from planner import goals as goals_mod
-from planner.errors import PlannerInputError
-from planner.settings import (
+from tentacle.core.frames import pose_base_from_world, rotate, world_from_base
+from tentacle.core.motion import densify  # noqa: F401  (the one edge-sampling rule; planner exports it)
+from tentacle.planner import goals as goals_mod
+from tentacle.planner.errors import PlannerInputError
+from tentacle.planner.settings import (
     DIRECTION_TOLERANCE,
     LIMIT_SLACK_RAD,
     POSE_TOLERANCE_M,
@@ -361,9 +361,9 @@ class _Query:
 def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, checker, model,
            settings, planner_params, backend="compiled") -> _Query:
     """Check the inputs of ``plan()`` and fill in the defaults (one ValueError per fault)."""
-    import ik
+    from tentacle import ik
 
-    from planner import ompl_setup as om
+    from tentacle.planner import ompl_setup as om
 
     settings = settings or PlanSettings()
     if planner_params is not None:
@@ -385,7 +385,7 @@ def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, chec
     start = _vec(scene.start if start is None else start, 6, "start")
     setup_time = 0.0
     if checker is None:
-        import env
+        from tentacle import env
 
         t0 = time.perf_counter()
         checker = env.CollisionChecker(scene, arm, model=model, backend=backend)
@@ -397,7 +397,7 @@ def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, chec
 
 def _solve_ik(q: _Query):
     """The IK of the target in the base frame, and the seconds it took."""
-    import ik
+    from tentacle import ik
 
     t0 = time.perf_counter()
     ikr = ik.solve(q.arm, *pose_base_from_world(q.T_world_base, q.p_world, q.d_world))
@@ -445,7 +445,7 @@ def _select_goals(q: _Query, run: _Run):
 def _search(q: _Query, selection, run: _Run):
     """OMPL: set up, solve within the time limit, simplify. Returns (exact, raw, path), the
     paths start first, or (False, None, None)."""
-    from planner import ompl_setup as om
+    from tentacle.planner import ompl_setup as om
 
     ompl_seed = int(q.rng.integers(1, 2**31 - 1))
     run.stats["ompl_seed"] = ompl_seed
@@ -473,7 +473,7 @@ def _search(q: _Query, selection, run: _Run):
 def _offer_goals(q: _Query, selection, problem, stats):
     """Give the problem its start and goal (a goal region, or fixed goal states; reversed
     for planners that need it). Returns (the OMPL goal, whether the query is reversed)."""
-    from planner import ompl_setup as om
+    from tentacle.planner import ompl_setup as om
 
     spec, start = q.spec, q.start
     region = selection.sampler is not None and spec.goal_region
@@ -505,7 +505,7 @@ def _offer_goals(q: _Query, selection, problem, stats):
 
 def _solve(q: _Query, problem, ompl_planner, stats) -> bool:
     """Run OMPL's solve within the time limit; whether it found an exact solution."""
-    from planner import ompl_setup as om
+    from tentacle.planner import ompl_setup as om
 
     t0 = time.perf_counter()
     if q.spec.optimizing and q.settings.stop_at_first_solution:
@@ -519,7 +519,7 @@ def _solve(q: _Query, problem, ompl_planner, stats) -> bool:
 
 def _simplified(q: _Query, problem, goal, stats) -> tuple[np.ndarray, np.ndarray]:
     """The solution path as found and after OMPL's simplifier (if enabled)."""
-    from planner import ompl_setup as om
+    from tentacle.planner import ompl_setup as om
 
     solution = problem.pdef.getSolutionPath()
     raw = om.path_array(solution)

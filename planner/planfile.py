@@ -49,10 +49,10 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import TentacleError
-from core.files import read_text, write_text_atomic
-from core.tolerances import PLAN_START_TOL_RAD
-from env.tolerances import MIN_DIRECTION_NORM
+from tentacle.core.errors import TentacleError
+from tentacle.core.files import read_text, write_text_atomic
+from tentacle.core.tolerances import PLAN_START_TOL_RAD
+from tentacle.env.tolerances import MIN_DIRECTION_NORM
 
 log = logging.getLogger(__name__)
 
@@ -158,7 +158,7 @@ def integer(value, key: str, path, *, optional: bool = False) -> int | None:
 
 def read_arm(data: dict, path):
     """The ``arm`` block as an ``ik.Arm``."""
-    from ik import Arm
+    from tentacle.ik import Arm
 
     b = block(data, "arm", ("lengths", "limits"), path)
     lengths = floats(b["lengths"], "arm.lengths", (7,), path)
@@ -182,7 +182,7 @@ def read_base(data: dict, path) -> tuple[np.ndarray, np.ndarray]:
 
 def base_dict(T_world_base) -> dict:
     """The ``base`` block of a (4, 4) base pose."""
-    from env.geometry import rpy_from_rotation
+    from tentacle.env.geometry import rpy_from_rotation
 
     T = np.asarray(T_world_base, dtype=float)
     return {"position": T[:3, 3].tolist(), "rpy": [float(v) for v in rpy_from_rotation(T[:3, :3])]}
@@ -314,7 +314,7 @@ class PlanFile:
     @property
     def T_world_base(self) -> np.ndarray:
         """(4, 4) float: the base pose in the world."""
-        from env.geometry import transform_from_pose
+        from tentacle.env.geometry import transform_from_pose
 
         return transform_from_pose(self.base_position, self.base_rpy)
 

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from planner.errors import PlannerInputError
+from tentacle.planner.errors import PlannerInputError
 
 #: Default largest step of any one joint (radians) between two consecutive configurations
 #: checked along an edge (env.CollisionChecker's ``resolution``). At 0.05 m links the

@@ -17,11 +17,11 @@ from typing import Any
 
 import numpy as np
 
-from core.errors import TentacleError, six_positive
-from planner.goals import GoalCandidate, GoalSelection
-from planner.plan import PlanResult, PlanStatus, path_is_valid, plan
-from planner.settings import LIMIT_SLACK_RAD, PlanSettings
-from planner import tour_search
+from tentacle.core.errors import TentacleError, six_positive
+from tentacle.planner.goals import GoalCandidate, GoalSelection
+from tentacle.planner.plan import PlanResult, PlanStatus, path_is_valid, plan
+from tentacle.planner.settings import LIMIT_SLACK_RAD, PlanSettings
+from tentacle.planner import tour_search
 
 log = logging.getLogger(__name__)
 
@@ -118,7 +118,7 @@ class MoveTimeModel:
 
     def segment_times(self, dQ) -> np.ndarray:
         """Durations (N,) seconds of the straight moves ``dQ`` (N, 6) radians."""
-        from core.profiles import straight_line_time_s
+        from tentacle.core.profiles import straight_line_time_s
 
         X = np.asarray(dQ, dtype=float).reshape(-1, 6) @ np.asarray(self.coupling).T
         return np.asarray(straight_line_time_s(X, self.velocity, self.acceleration, self.jerk),
@@ -307,7 +307,7 @@ class _Candidates:
 
 
 def _candidates(scene, name: str, arm, checker, strategy: str) -> _Candidates:
-    import ik
+    from tentacle import ik
 
     p, d = scene.target_in_base(name)
     ikr = ik.solve(arm, p, d)
@@ -335,7 +335,7 @@ def _candidates(scene, name: str, arm, checker, strategy: str) -> _Candidates:
 
 def _branch_of(arm, ikr, q: np.ndarray) -> tuple | None:
     """The IK branch of ``q`` for the pose ``ikr`` reached (None without ranges: pointing)."""
-    from ik.branches import branch_of
+    from tentacle.ik.branches import branch_of
 
     return branch_of(arm, q, ikr.position, ikr.direction)[0] if ikr.ranges else None
 
@@ -659,7 +659,7 @@ def _baseline_estimate(Q, mid_groups, cost, visited: list[int]) -> float:
 
 
 def _check_options(planner, strategy, order, time_limit_s, rng):
-    from planner import ompl_setup as om
+    from tentacle.planner import ompl_setup as om
 
     om.planner_spec(planner)
     if strategy not in TOUR_STRATEGIES:
@@ -739,14 +739,14 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
         Unknown planner.
     """
     t_total = time.perf_counter()
-    import ik
+    from tentacle import ik
 
     names = _target_names(scene, targets)
     _check_options(planner, strategy, order, time_limit_s, rng)
     rng = np.random.default_rng() if rng is None else rng
     arm = ik.Arm() if arm is None else arm
     if checker is None:
-        import env
+        from tentacle import env
 
         checker = env.CollisionChecker(scene, arm, model=model)
     time_model = DEFAULT_TIME_MODEL if time_model is None else time_model

@@ -37,9 +37,9 @@ from typing import Any
 
 import numpy as np
 
-from core.files import write_text_atomic
-from core.tolerances import PLAN_START_TOL_RAD
-from planner.planfile import (
+from tentacle.core.files import write_text_atomic
+from tentacle.core.tolerances import PLAN_START_TOL_RAD
+from tentacle.planner.planfile import (
     PlanFileError,
     arm_dict,
     base_dict,
@@ -153,7 +153,7 @@ class TourFile:
     def T_world_base(self) -> np.ndarray | None:
         if self.base_position is None:
             return None
-        from env.geometry import transform_from_pose
+        from tentacle.env.geometry import transform_from_pose
 
         return transform_from_pose(self.base_position, self.base_rpy)
 
@@ -248,7 +248,7 @@ def _leg_dict(leg: TourFileLeg) -> dict:
 # -- reading, key by key -------------------------------------------------------------
 
 def _parse(data: dict, path: Path) -> TourFile:
-    from ik import Arm
+    from tentacle.ik import Arm
 
     arm = read_arm(data, path) if "arm" in data else Arm()
     base = read_base(data, path) if "base" in data else (None, None)

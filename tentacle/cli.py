@@ -16,7 +16,7 @@ import importlib
 import re
 import sys
 
-from core.cli import ArgumentParser, run_command
+from tentacle.core.cli import ArgumentParser, run_command
 
 # Sub-command modules, in the order `tentacle --help` lists them.
 COMMANDS = ["ik", "urdf", "plan", "tour", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench"]

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from core.frames import apply_transform, pose_base_from_world, rotate, world_from_base
+from tentacle.core.frames import apply_transform, pose_base_from_world, rotate, world_from_base
 from tentacle.branches import branch_label
 from tentacle.ikview import IKView, ik_view
 from tentacle.meshes import capsule_links
@@ -68,7 +68,7 @@ class Content:
 
     def link_poses(self, q) -> np.ndarray:
         """(7, 4, 4) world poses of the link frames of ``q`` (see ``env.link_transforms``)."""
-        from env import link_transforms
+        from tentacle.env import link_transforms
 
         return self.T_world_base @ link_transforms(self.arm, np.asarray(q, float))
 
@@ -80,7 +80,7 @@ class Content:
 
 
 def _scene_from(path):
-    import env
+    from tentacle import env
 
     return env.Scene.load(path)
 
@@ -93,7 +93,7 @@ def read_plan(path) -> PlanView:
     planner.PlanFileError (a ValueError)
         Naming the file and the key.
     """
-    from planner.planfile import PlanFile
+    from tentacle.planner.planfile import PlanFile
 
     pf = PlanFile.read(path)
     return PlanView(pf, timed_path(pf) if pf.solved else None, goal_source(pf))
@@ -101,7 +101,7 @@ def read_plan(path) -> PlanView:
 
 def timed_path(planfile):
     """The plan's path timed as the executor would time it (exact mode, servo limits)."""
-    from driver import JointLimits, time_parameterize
+    from tentacle.driver import JointLimits, time_parameterize
 
     return time_parameterize(planfile.path, JointLimits.from_servos(planfile.arm), mode="exact")
 
@@ -213,7 +213,7 @@ def _tour_content(path, target, links, carved) -> Content:
 
 
 def _scene_content(path, scene, target, links, carved) -> Content:
-    import ik
+    from tentacle import ik
 
     arm, T = ik.Arm(), scene.T_world_base
     targets = _scene_targets(scene)
@@ -236,7 +236,7 @@ def _scene_targets(scene) -> list:
 
 def _branch(arm, q, view: IKView) -> tuple[int, int, int]:
     """The IK branch of ``q`` with respect to the pose the view's IK reached."""
-    from ik.branches import branch_of
+    from tentacle.ik.branches import branch_of
 
     return branch_of(arm, q, view.result.position, view.result.direction)[0]
 
@@ -248,7 +248,7 @@ def _want_carved(links, carved, model) -> bool:
 def _content(path, scene, arm, T, start, targets, tname, view, plan, want_carved, links) -> Content:
     meshes = None
     if want_carved:
-        from env.carving import default_carved_meshes, load_carved_links
+        from tentacle.env.carving import default_carved_meshes, load_carved_links
 
         meshes = tuple(load_carved_links(links)) if links else default_carved_meshes(arm)
     log.info("loaded %s: %d targets, IK of %s, plan %s", path, len(targets), tname,

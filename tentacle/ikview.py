@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.frames import apply_transform, horizontal, rotate
+from tentacle.core.frames import apply_transform, horizontal, rotate
 from tentacle.branches import branch_color, branch_label
 
 #: Sideways offset of the ranges drawn on L (figure 16 draws them beside L): first row,
@@ -107,7 +107,7 @@ def ik_view(arm, position_base, direction_base, T_world_base) -> IKView:
     direction_base : (3,) float, base frame (any non-zero length)
     T_world_base : (4, 4) float
     """
-    import ik
+    from tentacle import ik
 
     res = ik.solve(arm, np.asarray(position_base, float), np.asarray(direction_base, float))
     p, d = res.position, res.direction  # ranges belong to the achieved pose

@@ -12,8 +12,8 @@ import logging
 
 import numpy as np
 
-from core.files import atomic_path
-from core.frames import apply_transform
+from tentacle.core.files import atomic_path
+from tentacle.core.frames import apply_transform
 from tentacle.branches import branch_color, branch_label
 from tentacle.content import Content
 from tentacle.ikview import LEVEL_TEXT
@@ -63,7 +63,7 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from env.render import fit_axes
+    from tentacle.env.render import fit_axes
 
     fig = plt.figure(figsize=(w / _DPI, h / _DPI), dpi=_DPI)
     try:
@@ -97,7 +97,7 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
 def render_plan(result, scene, path, title: str | None = None) -> tuple[int, int]:
     """Write the PNG of a ``planner.PlanResult`` planned in ``scene`` (``tentacle plan --png``):
     the same picture as ``tentacle render`` of its plan file."""
-    from planner.planfile import PlanFile
+    from tentacle.planner.planfile import PlanFile
     from tentacle.content import from_plan
 
     return render(from_plan(PlanFile.from_result(result), scene), path, title=title)
@@ -106,7 +106,7 @@ def render_plan(result, scene, path, title: str | None = None) -> tuple[int, int
 def _draw_obstacles(ax, content: Content, pts: list) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    from env.render import object_mesh
+    from tentacle.env.render import object_mesh
 
     scene = content.scene
     for o in (scene.objects if scene is not None else ()):

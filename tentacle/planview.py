@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.frames import apply_transform
+from tentacle.core.frames import apply_transform
 from tentacle.branches import branch_label
 
 #: A goal within this distance (radians, per joint) of a fixed candidate came from it.

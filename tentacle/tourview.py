@@ -65,7 +65,7 @@ class TourView(PlanView):
 def read_tour_view(path) -> TourView:
     """Read a ``tentacle.tour/1`` file and time it as the executor would (exact mode,
     servo limits). Raises ``planner.PlanFileError`` naming the file and the key."""
-    from planner.tourfile import TourFile
+    from tentacle.planner.tourfile import TourFile
     from tentacle.content import timed_path
 
     tf = TourFile.read(path)

@@ -112,7 +112,7 @@ class Viewer:
 
     # -- scene ---------------------------------------------------------------------------
     def _add_scene(self) -> None:
-        from env.render import object_mesh
+        from tentacle.env.render import object_mesh
 
         c, sc = self.content, self.server.scene
         if c.scene is not None:
@@ -327,7 +327,7 @@ class TrackView:
         self._last = t
         c = self.viewer.content
         T = self._motion.pose(t)
-        from env import link_transforms
+        from tentacle.env import link_transforms
 
         poses = T @ link_transforms(c.arm, np.asarray(record["q"], float))
         for h, Tk in zip(self._arm.handles, poses):

@@ -20,15 +20,41 @@ ALLOWED = {
 }
 
 
+def _package_of(module: str) -> str:
+    """The layer a dotted module name belongs to: ``tentacle.env.scene`` -> ``env``."""
+    parts = module.split(".")
+    if parts[0] != "tentacle":
+        return parts[0]
+    return parts[1] if len(parts) > 1 and parts[1] in ALLOWED else "tentacle"
+
+
 def _imports(path: Path) -> set[str]:
-    """Top-level project packages imported anywhere in a module (also inside functions)."""
+    """Project layers imported anywhere in a module (also inside functions)."""
     out = set()
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
-            out |= {a.name.split(".")[0] for a in node.names}
+            out |= {_package_of(a.name) for a in node.names}
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            out.add(node.module.split(".")[0])
+            if node.module == "tentacle":  # from tentacle import env, ik
+                out |= {a.name if a.name in ALLOWED else "tentacle" for a in node.names}
+            else:
+                out.add(_package_of(node.module))
     return out & set(ALLOWED)
+
+
+def test_only_tentacle_is_imported_at_the_top_level():
+    """One import name: no module imports the subpackages by their folder names."""
+    bad = []
+    for f in sorted(ROOT.glob("*/**/*.py")):
+        if f.relative_to(ROOT).parts[0] not in set(ALLOWED) | {"tests", "docs"}:
+            continue
+        for node in ast.walk(ast.parse(f.read_text(), str(f))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.level == 0
+                     and node.module else [])
+            bad += [f"{f.relative_to(ROOT)}: {n}" for n in names
+                    if n.split(".")[0] in set(ALLOWED) - {"tentacle"}]
+    assert not bad, bad
 
 
 @pytest.mark.parametrize("package", sorted(ALLOWED))

@@ -1,8 +1,8 @@
 """Batch planning benchmarks: strategies x planners x scenes, in OMPL's log format (issue 6)."""
 
-from benchmarks.batch.config import BenchConfig, ConfigError, load_config, parse_config
-from benchmarks.batch.runner import BatchOutcome, RunStore, Sandbox, expand, run_batch
-from benchmarks.batch.trial import COLUMNS, STATUSES, Run
+from tentacle.benchmarks.batch.config import BenchConfig, ConfigError, load_config, parse_config
+from tentacle.benchmarks.batch.runner import BatchOutcome, RunStore, Sandbox, expand, run_batch
+from tentacle.benchmarks.batch.trial import COLUMNS, STATUSES, Run
 
 __all__ = [
     "COLUMNS", "STATUSES", "BatchOutcome", "BenchConfig", "ConfigError", "Run", "RunStore",

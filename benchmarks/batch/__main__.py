@@ -2,7 +2,7 @@
 
 import sys
 
-from benchmarks.batch.command import main
+from tentacle.benchmarks.batch.command import main
 
 if __name__ == "__main__":
     sys.exit(main())

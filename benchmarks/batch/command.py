@@ -42,7 +42,7 @@ def _check_arguments(args) -> None:
     import math
     from pathlib import Path
 
-    from benchmarks.batch.config import MAX_REPEATS, ConfigError
+    from tentacle.benchmarks.batch.config import MAX_REPEATS, ConfigError
 
     if args.time_limit is not None and not (math.isfinite(args.time_limit) and 0 < args.time_limit <= MAX_TIME_LIMIT_S):
         raise ConfigError(f"--time-limit must be in (0, {MAX_TIME_LIMIT_S:g}] s, got {args.time_limit}")
@@ -79,13 +79,13 @@ def _overridden(config, args):
 def run(args) -> int:
     from pathlib import Path
 
-    from benchmarks.batch import load_config, run_batch
+    from tentacle.benchmarks.batch import load_config, run_batch
 
     _check_arguments(args)
     config = _overridden(load_config(args.config), args)
     out = Path(args.out or config.output or f"bench-{config.name}")
     if args.report_only:
-        from benchmarks.batch.runner import RunStore, expand, scene_dicts
+        from tentacle.benchmarks.batch.runner import RunStore, expand, scene_dicts
 
         runs = expand(config, scene_dicts(config, out))
         done = RunStore(out).load()
@@ -123,7 +123,7 @@ def run(args) -> int:
         print(f"tentacle bench: ran {outcome.executed} runs in {wall:.0f} s "
               f"({solved} solved, {outcome.failed} failed: error/crash/killed); "
               f"{outcome.skipped} resumed", file=sys.stderr)
-    from benchmarks.batch.report import write_reports
+    from tentacle.benchmarks.batch.report import write_reports
 
     files = write_reports(config, rows, out, database=not args.no_db)
     for f in files:
@@ -133,7 +133,7 @@ def run(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m benchmarks.batch``: the same command line and exit codes as ``tentacle bench``."""
-    from core.cli import ArgumentParser, run_command
+    from tentacle.core.cli import ArgumentParser, run_command
 
     p = ArgumentParser(prog="python -m benchmarks.batch", description=DESCRIPTION)
     p.add_argument("-v", "--verbose", action="store_true", help="log at INFO level")

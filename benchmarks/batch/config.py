@@ -36,7 +36,7 @@ from typing import Any
 
 import yaml
 
-from ik.errors import TentacleError
+from tentacle.ik.errors import TentacleError
 
 
 class ConfigError(TentacleError, ValueError):
@@ -155,7 +155,7 @@ def load_config(path) -> BenchConfig:
     ConfigError
         Naming the key at fault; also for a missing file or malformed YAML.
     """
-    from core.files import read_yaml
+    from tentacle.core.files import read_yaml
 
     path = Path(path)
     text, data = read_yaml(path, ConfigError, "the config")
@@ -164,7 +164,7 @@ def load_config(path) -> BenchConfig:
 
 def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = None) -> BenchConfig:
     """Check a config mapping (as ``yaml.safe_load`` gives it) and build a ``BenchConfig``."""
-    import env
+    from tentacle import env
 
     def err(key: str, msg: str) -> ConfigError:
         return ConfigError(f"{source}: {key}: {msg}")
@@ -241,7 +241,7 @@ def _planners(raw, err) -> tuple:
 
 
 def _planner(p, key: str, err) -> PlannerEntry:
-    import planner
+    from tentacle import planner
 
     if isinstance(p, str):
         p = {"name": p}
@@ -263,7 +263,7 @@ def _planner(p, key: str, err) -> PlannerEntry:
 
 
 def _strategies(strategies, err) -> tuple:
-    import planner
+    from tentacle import planner
 
     if strategies == "all":
         strategies = list(planner.STRATEGIES)
@@ -279,7 +279,7 @@ def _strategies(strategies, err) -> tuple:
 
 def _settings(settings, err) -> dict:
     """``planner.PlanSettings`` fields (not the time limit, not OMPL parameters)."""
-    import planner
+    from tentacle import planner
 
     if not isinstance(settings, dict):
         raise err("settings", f"must be a mapping of planner.PlanSettings fields, got {settings!r}")

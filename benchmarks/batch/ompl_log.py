@@ -14,7 +14,7 @@ import platform
 import socket
 from pathlib import Path
 
-from benchmarks.batch.trial import STATUSES
+from tentacle.benchmarks.batch.trial import STATUSES
 
 #: (property name as OMPL writes it, SQL type, row column). OMPL's own names first
 #: ("time", "solved", "simplification time", "solution length", ...), so Planner Arena

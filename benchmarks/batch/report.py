@@ -8,8 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from benchmarks.batch import ompl_log, summary
-from benchmarks.batch.config import BenchConfig
+from tentacle.benchmarks.batch import ompl_log, summary
+from tentacle.benchmarks.batch.config import BenchConfig
 
 log = logging.getLogger(__name__)
 
@@ -123,8 +123,8 @@ def certified_problems(config: BenchConfig, out: Path) -> set[tuple[str, str]]:
     Scenes are read from the batch's scene cache (``out/scenes``) or their own files; a
     scene that cannot be read counts as uncertified (with a warning).
     """
-    import env
-    from benchmarks.batch.runner import SCENES_DIR
+    from tentacle import env
+    from tentacle.benchmarks.batch.runner import SCENES_DIR
 
     found = set()
     for spec in config.scenes:

@@ -24,15 +24,15 @@ from typing import Callable
 
 import numpy as np
 
-from benchmarks.batch.config import BenchConfig, SceneSpec
-from benchmarks.batch.trial import (
+from tentacle.benchmarks.batch.config import BenchConfig, SceneSpec
+from tentacle.benchmarks.batch.trial import (
     STATUS_CRASH,
     STATUS_ERROR,
     STATUS_KILLED,
     Run,
     failure_row,
 )
-from benchmarks.batch.worker import read_message, write_message
+from tentacle.benchmarks.batch.worker import read_message, write_message
 
 log = logging.getLogger(__name__)
 
@@ -53,8 +53,8 @@ def scene_dicts(config: BenchConfig, out_dir) -> dict[str, dict]:
     Generated scenes are cached in ``out_dir/scenes/`` so a resumed batch (and anyone
     reading the results) sees exactly the scenes that were planned in.
     """
-    import env
-    import ik
+    from tentacle import env
+    from tentacle import ik
 
     cache = Path(out_dir) / SCENES_DIR
     cache.mkdir(parents=True, exist_ok=True)
@@ -205,7 +205,7 @@ class Sandbox:
         env = dict(os.environ)
         env.setdefault("OMP_NUM_THREADS", "1")  # one run per core; no nested BLAS threads
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "benchmarks.batch.worker"], stdin=subprocess.PIPE,
+            [sys.executable, "-m", "tentacle.benchmarks.batch.worker"], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, stderr=self._stderr, env=env,
             start_new_session=True)  # Ctrl-C in the terminal reaches the parent only
         msg = self._receive(WORKER_START_TIMEOUT_S)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.batch.trial import COLUMNS
+from tentacle.benchmarks.batch.trial import COLUMNS
 
 
 def write_csv(rows: list[dict], path) -> Path:

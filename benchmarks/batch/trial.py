@@ -123,11 +123,11 @@ class _Context:
         self.scenes: dict = {}
 
     def scene_and_checker(self, scene_key: str, scene_dict: dict, model: str):
-        import env
-        import ik
+        from tentacle import env
+        from tentacle import ik
 
         if self.arm is None:
-            import driver
+            from tentacle import driver
 
             self.arm = ik.Arm()
             self.limits = driver.JointLimits.from_servos(self.arm)
@@ -150,7 +150,7 @@ def path_clearance(checker, path: np.ndarray, resolution_rad: float, samples: in
     One clearance costs FCL distance queries to every obstacle (about 50 ms in the pipes
     and clutter scenes), so the dense path is subsampled rather than measured at every state.
     """
-    from core.motion import densify
+    from tentacle.core.motion import densify
 
     if samples <= 0 or len(path) == 0:
         return float("nan")
@@ -170,8 +170,8 @@ def execute(run: Run, scene_dict: dict, worker: str = "") -> dict:
     worker : str
         Who ran it (host:pid), recorded in the row.
     """
-    import driver
-    import planner
+    from tentacle import driver
+    from tentacle import planner
 
     t0 = time.perf_counter()
     try:

@@ -57,7 +57,7 @@ def main() -> None:
     os.dup2(2, 1)  # anything printed (Python or C) lands on stderr, not in the protocol
     sys.stdout = sys.stderr
     logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
-    from benchmarks.batch.trial import execute
+    from tentacle.benchmarks.batch.trial import execute
 
     worker = f"{socket.gethostname()}:{os.getpid()}"
     inp = sys.stdin.buffer

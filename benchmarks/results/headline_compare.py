@@ -13,13 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.batch.summary import wilson_interval
+from tentacle.benchmarks.batch.summary import wilson_interval
 
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
 
 
 def _rows(out: Path) -> list[dict]:
-    import env
+    from tentacle import env
 
     rows = list(csv.DictReader(open(out / "runs.csv")))
     cert = set()

@@ -13,7 +13,7 @@ import math
 import re
 from pathlib import Path
 
-from core.errors import TentacleError
+from tentacle.core.errors import TentacleError
 
 # Sane upper bounds of the CLI's sizes: far above any real use, low enough that a typo
 # (1e7 for 10) is refused instead of allocating gigabytes or running for days.

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 
 def register(sub) -> None:
-    from benchmarks.batch.command import DESCRIPTION, add_arguments
+    from tentacle.benchmarks.batch.command import DESCRIPTION, add_arguments
 
     p = sub.add_parser("bench", help="run a batch planning benchmark from a YAML config",
                        description=DESCRIPTION)
@@ -13,6 +13,6 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from benchmarks.batch.command import run
+    from tentacle.benchmarks.batch.command import run
 
     return run(args)

@@ -20,7 +20,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from driver import calibrate, default_calibration_path
+    from tentacle.driver import calibrate, default_calibration_path
 
     out = args.output or default_calibration_path()
     with open_bus(args) as (bus, _sim):

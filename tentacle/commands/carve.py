@@ -29,7 +29,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    import env
+    from tentacle import env
     from tentacle.commands.ik import arm_from_args
 
     arm = arm_from_args(args)
@@ -56,7 +56,7 @@ def _written(carved, out_dir):
     import tempfile
     from pathlib import Path
 
-    from env.carving import write_carved_links
+    from tentacle.env.carving import write_carved_links
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import sys
 
-from core.tolerances import PLAN_START_TOL_RAD
+from tentacle.core.tolerances import PLAN_START_TOL_RAD
 from tentacle.commands.args import CommandInputError, joint_vector, number, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
@@ -53,7 +53,7 @@ def register(subparsers) -> None:
 
 def _load_scene(plan, no_scene_check: bool):
     """``(scene, None)``, or ``(None, why)`` when there is no loadable scene and --no-scene-check."""
-    import env
+    from tentacle import env
 
     problem = None
     if plan.scene_path is None:
@@ -91,7 +91,7 @@ def _check_plan_matches(plan, scene) -> None:
 def _scene_checker(plan, args):
     """The plan scene's collision checker for the plan's arm and model, or None (--no-scene-check,
     after every other argument was found good: the warning is the last word before the work)."""
-    import env
+    from tentacle import env
 
     scene, problem = _load_scene(plan, args.no_scene_check)
     if scene is None:
@@ -108,8 +108,8 @@ def _scene_checker(plan, args):
 def _read_motion(path, args):
     """The plan (``PlanFile``) or tour (``TourFile``) to execute, by the file's schema; a tour's
     legs chain and keep the joint limits (checked by its reader) before anything moves."""
-    from planner.planfile import PlanFile
-    from planner.tourfile import TOUR_SCHEMA, TourFile
+    from tentacle.planner.planfile import PlanFile
+    from tentacle.planner.tourfile import TOUR_SCHEMA, TourFile
     from tentacle.content import schema_of
 
     if schema_of(path) == TOUR_SCHEMA:
@@ -120,7 +120,7 @@ def _read_motion(path, args):
 
 
 def _timed_tour(tour, limits, args, checker):
-    from driver.tour_timing import time_tour
+    from tentacle.driver.tour_timing import time_tour
 
     dwell = DWELL_S if args.dwell is None else args.dwell
     paths = [leg.path for leg in tour.legs]
@@ -132,8 +132,8 @@ def _timed_tour(tour, limits, args, checker):
 
 
 def _timed(plan, limits, args, checker):
-    from driver import time_parameterize
-    from planner.tourfile import TourFile
+    from tentacle.driver import time_parameterize
+    from tentacle.planner.tourfile import TourFile
 
     if isinstance(plan, TourFile):
         return _timed_tour(plan, limits, args, checker)
@@ -149,7 +149,7 @@ def _timed(plan, limits, args, checker):
 
 def _calibration(args):
     """The calibration file's offsets, or None (the simulated arm's own, or --uncalibrated)."""
-    from driver import Calibration, default_calibration_path
+    from tentacle.driver import Calibration, default_calibration_path
 
     if args.calibration or (args.port != "sim" and not args.uncalibrated):
         return Calibration.load(args.calibration or default_calibration_path(), port=args.port)
@@ -159,8 +159,8 @@ def _calibration(args):
 def _dry_run(traj, calibration, checker, args, settings) -> int:
     import numpy as np
 
-    from driver import Transmission, check_collisions, check_trajectory
-    from driver.control_table import control_table
+    from tentacle.driver import Transmission, check_collisions, check_trajectory
+    from tentacle.driver.control_table import control_table
 
     if checker is not None:  # what driver.execute re-checks before moving: the same verdict
         check_collisions(traj, checker, settings.check_resolution_rad)
@@ -198,7 +198,7 @@ class _Progress:
 
 
 def _on_bus(traj, plan, calibration, checker, args, settings) -> int:
-    from driver import DriverError, execute, power_up_calibration
+    from tentacle.driver import DriverError, execute, power_up_calibration
 
     q_sim = args.sim_start if args.sim_start is not None else plan.start
     with open_bus(args, sim_start=q_sim) as (bus, sim):
@@ -240,7 +240,7 @@ def _report(result, args) -> int:
 
 
 def run(args) -> int:
-    from driver import ExecuteSettings, JointLimits, Transmission
+    from tentacle.driver import ExecuteSettings, JointLimits, Transmission
 
     if args.sim_start is not None and args.port != "sim":
         raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")

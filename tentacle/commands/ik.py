@@ -22,8 +22,8 @@ def add_arm_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def arm_from_args(args):
-    import ik
-    from ik.arm import DEFAULT_LENGTHS_M, DEFAULT_LIMITS_DEG
+    from tentacle import ik
+    from tentacle.ik.arm import DEFAULT_LENGTHS_M, DEFAULT_LIMITS_DEG
 
     return ik.Arm.from_degrees(args.lengths or DEFAULT_LENGTHS_M,
                                args.limits_deg or DEFAULT_LIMITS_DEG)
@@ -52,7 +52,7 @@ LEVEL_TEXT = {
 
 
 def run(args) -> int:
-    import ik
+    from tentacle import ik
 
     arm = arm_from_args(args)
     res = ik.solve(arm, [args.x, args.y, args.z], [args.dx, args.dy, args.dz])

@@ -72,7 +72,7 @@ def _params(pairs) -> dict:
 
 def _check_names(args) -> None:
     """The planner and strategy exist (before the scene is loaded or anything is planned)."""
-    import planner
+    from tentacle import planner
 
     if args.planner not in planner.PLANNERS:
         raise CommandInputError(f"--planner: unknown planner {args.planner!r}; choose one of "
@@ -86,8 +86,8 @@ def _write(result, scene, out, png, args) -> None:
     """The plan file and its picture, both or neither (atomic writes, committed together)."""
     import contextlib
 
-    import planner
-    from core.files import atomic_path
+    from tentacle import planner
+    from tentacle.core.files import atomic_path
     from tentacle.pictures import render_plan
 
     with contextlib.ExitStack() as stack:
@@ -100,8 +100,8 @@ def _write(result, scene, out, png, args) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    import env
-    import planner
+    from tentacle import env
+    from tentacle import planner
     from tentacle.commands.ik import arm_from_args
 
     _check_names(args)

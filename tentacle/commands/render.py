@@ -26,7 +26,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from core.files import atomic_path
+    from tentacle.core.files import atomic_path
     from tentacle.commands.view import load_content
     from tentacle.pictures import render
 

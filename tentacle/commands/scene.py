@@ -16,7 +16,7 @@ def _params(pairs) -> dict:
 
     The values are checked by ``env.generate`` (GenerationError names the parameter).
     """
-    from env.family_params import GenerationError
+    from tentacle.env.family_params import GenerationError
 
     out = {}
     for item in pairs or []:
@@ -66,8 +66,8 @@ def register(sub) -> None:
 
 
 def _generate(args, arm) -> int:
-    import env
-    from core.files import atomic_path
+    from tentacle import env
+    from tentacle.core.files import atomic_path
 
     if args.family not in env.FAMILIES:
         raise CommandInputError(f"family: unknown scene family {args.family!r}; choose one of {list(env.FAMILIES)}")
@@ -93,8 +93,8 @@ def _generate(args, arm) -> int:
 
 
 def _show(args, scene, arm) -> int:
-    import env
-    from core.files import atomic_path
+    from tentacle import env
+    from tentacle.core.files import atomic_path
 
     qs = []
     if not args.no_solutions and _start_problem(scene, arm) is None:
@@ -109,7 +109,7 @@ def _start_problem(scene, arm) -> str | None:
     """Why the scene's start configuration is not valid (limits or collision), or None."""
     import numpy as np
 
-    import env
+    from tentacle import env
 
     q, lim = scene.start_array, arm.limits_array
     out = np.flatnonzero(np.abs(q) > lim)
@@ -123,7 +123,7 @@ def _start_problem(scene, arm) -> str | None:
 
 
 def _check(scene, arm) -> int:
-    import env
+    from tentacle import env
 
     problem = _start_problem(scene, arm)
     if problem is not None:
@@ -139,7 +139,7 @@ def _check(scene, arm) -> int:
 
 
 def run(args) -> int:
-    import env
+    from tentacle import env
     from tentacle.commands.ik import arm_from_args
 
     arm = arm_from_args(args)

@@ -23,7 +23,7 @@ def open_bus(args, sim_start=None):
 
     ``sim_start`` (6 joint angles, radians) is where a simulated arm starts (default: its zero pose).
     """
-    from driver import ServoBus, ServoBusConfig, SimulatedBus, SimulatedBusConfig, ticks_at_pose
+    from tentacle.driver import ServoBus, ServoBusConfig, SimulatedBus, SimulatedBusConfig, ticks_at_pose
 
     ids = args.ids
     sim = None
@@ -54,7 +54,7 @@ def register(subparsers) -> None:
 def run(args) -> int:
     import numpy as np
 
-    from driver import angle_from_ticks
+    from tentacle.driver import angle_from_ticks
 
     with open_bus(args) as (bus, _sim):
         if args.action == "release":
@@ -70,7 +70,7 @@ def run(args) -> int:
                 continue
             size = bus.table.present_position_size
             ticks = bus._read(i, bus.table.present_position, size, "present position")
-            from driver.control_table import to_signed
+            from tentacle.driver.control_table import to_signed
 
             t = to_signed(ticks, size)
             print(f"{i:>3} {model:>6} {t:>7} {float(np.degrees(angle_from_ticks(t))):>10.2f}")

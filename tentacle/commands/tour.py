@@ -59,7 +59,7 @@ def parse_targets(text: str | None) -> list[str] | None:
 
 def _check_choices(args) -> None:
     """The planner and strategy exist (before the scene is loaded or anything is planned)."""
-    import planner
+    from tentacle import planner
 
     if args.planner not in planner.PLANNERS:
         raise CommandInputError(f"--planner: unknown planner {args.planner!r}; choose one of "
@@ -71,9 +71,9 @@ def _check_choices(args) -> None:
 
 def time_model(arm):
     """The tour's cost model from the servos' limits, in the executor's timing space."""
-    from driver import JointLimits
-    from driver.ruckig_input import TimingSpace
-    from planner import MoveTimeModel
+    from tentacle.driver import JointLimits
+    from tentacle.driver.ruckig_input import TimingSpace
+    from tentacle.planner import MoveTimeModel
 
     return MoveTimeModel.of(TimingSpace.of(JointLimits.from_servos(arm), "motor"))
 
@@ -81,8 +81,8 @@ def time_model(arm):
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    import env
-    import planner
+    from tentacle import env
+    from tentacle import planner
     from tentacle.commands.ik import arm_from_args
 
     _check_choices(args)
@@ -105,8 +105,8 @@ def _write(result, args) -> None:
     """tour.json and its picture: both or neither (the picture is drawn from the file)."""
     import contextlib
 
-    import planner
-    from core.files import atomic_path
+    from tentacle import planner
+    from tentacle.core.files import atomic_path
 
     with contextlib.ExitStack() as stack:
         tmp = stack.enter_context(atomic_path(args.out))  # same folder: the scene path holds

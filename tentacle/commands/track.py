@@ -95,7 +95,7 @@ class _Guidance:
     def _changed(self, g) -> bool:
         import numpy as np
 
-        from core.frames import angle_between
+        from tentacle.core.frames import angle_between
 
         if self.shown is None:
             return True
@@ -136,7 +136,7 @@ def _motion(args, scene):
     """The base motion and the duration to track it for."""
     import numpy as np
 
-    from driver import load_base_motion, synthetic_hand_motion
+    from tentacle.driver import load_base_motion, synthetic_hand_motion
 
     if args.motion == "synthetic":
         duration = _bounded(SYNTHETIC_DURATION_S if args.duration is None else args.duration, args.rate)
@@ -184,7 +184,7 @@ def _track(args, scene, target, motion, kwargs):
     Returns None when a fault stopped it (said in one line); a port or calibration file that
     cannot be used is bad input and raised before the loop starts.
     """
-    from driver import Calibration, default_calibration_path, power_up_calibration, track
+    from tentacle.driver import Calibration, default_calibration_path, power_up_calibration, track
 
     if args.port is None:
         return _unless_stopped(track, scene, target, motion, **kwargs)
@@ -202,7 +202,7 @@ def _track(args, scene, target, motion, kwargs):
 
 
 def _unless_stopped(track, *args, **kwargs):
-    from driver import DriverError
+    from tentacle.driver import DriverError
 
     try:
         return track(*args, **kwargs)
@@ -237,7 +237,7 @@ def _write_outputs(result, args) -> None:
     """The CSV and the plot, both or neither (atomic writes, committed together)."""
     import contextlib
 
-    from core.files import atomic_path
+    from tentacle.core.files import atomic_path
 
     with contextlib.ExitStack() as stack:
         if args.png:
@@ -250,8 +250,8 @@ def _write_outputs(result, args) -> None:
 
 
 def run(args) -> int:
-    import env
-    from driver import TrackSettings
+    from tentacle import env
+    from tentacle.driver import TrackSettings
 
     scene = env.Scene.load(args.scene)
     target = _target(scene, args.target)

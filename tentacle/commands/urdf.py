@@ -17,7 +17,7 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from ik.urdf import urdf_from_arm
+    from tentacle.ik.urdf import urdf_from_arm
 
     sys.stdout.write(urdf_from_arm(arm_from_args(args), name=args.name))
     return 0

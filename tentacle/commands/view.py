@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from core.errors import TentacleError
+from tentacle.core.errors import TentacleError
 from tentacle.commands.args import CommandInputError, tcp_port
 
 

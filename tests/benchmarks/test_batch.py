@@ -9,8 +9,8 @@ import sqlite3
 import pytest
 import yaml
 
-from benchmarks.batch import ConfigError, load_config, parse_config, run_batch
-from benchmarks.batch.report import statistics_script, write_reports
+from tentacle.benchmarks.batch import ConfigError, load_config, parse_config, run_batch
+from tentacle.benchmarks.batch.report import statistics_script, write_reports
 
 TINY = {
     "name": "tiny",
@@ -69,7 +69,7 @@ def test_local_pool_runs_every_run_and_writes_every_output(local_batch):
 
 def test_runs_are_reproducible_from_their_seeds(local_batch, tmp_path):
     config, out, outcome, _ = local_batch
-    from benchmarks.batch.runner import expand, scene_dicts
+    from tentacle.benchmarks.batch.runner import expand, scene_dicts
 
     again = expand(config, scene_dicts(config, tmp_path))
     assert [r.run_id for r in again] == [r["run_id"] for r in outcome.rows]
@@ -265,7 +265,7 @@ def _row(scene, target, solved, planner="RRTConnect", strategy="nearest", family
 
 
 def test_wilson_interval_against_reference_values():
-    from benchmarks.batch.summary import wilson_interval
+    from tentacle.benchmarks.batch.summary import wilson_interval
 
     # Reference values (Wilson 1927; e.g. statsmodels proportion_confint(method="wilson")).
     lo, hi = wilson_interval(8, 10)
@@ -280,7 +280,7 @@ def test_wilson_interval_against_reference_values():
 def test_wilson_interval_covers_its_rate():
     from hypothesis import given, strategies as st
 
-    from benchmarks.batch.summary import wilson_interval
+    from tentacle.benchmarks.batch.summary import wilson_interval
 
     @given(st.integers(1, 5000), st.data())
     def check(n, data):
@@ -295,7 +295,7 @@ def test_wilson_interval_covers_its_rate():
 
 
 def test_summary_counts_certified_problems_only():
-    from benchmarks.batch.summary import markdown_summary
+    from tentacle.benchmarks.batch.summary import markdown_summary
 
     rows = ([_row("pipes-00", "a", True)] * 3 + [_row("pipes-00", "a", False)]
             + [_row("pipes-00", "b", False)] * 4)
@@ -324,7 +324,7 @@ def test_report_with_nothing_solved(local_batch, tmp_path):
 
 
 def test_time_plot_with_a_planner_that_solved_nothing(tmp_path):
-    from benchmarks.batch.summary import plot_times
+    from tentacle.benchmarks.batch.summary import plot_times
 
     rows = [_row("s", "t", True, "RRTConnect"), _row("s", "t", False, "PRM")]
     path = plot_times(rows, tmp_path / "t.png", ["RRTConnect", "PRM"], ["nearest"])

@@ -10,11 +10,11 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-import env
-import ik
-import planner
-from benchmarks import peers
-from benchmarks.peers_model import (
+from tentacle import env
+from tentacle import ik
+from tentacle import planner
+from tentacle.benchmarks import peers
+from tentacle.benchmarks.peers_model import (
     TOOL_LINK,
     URDF_LINKS,
     adjacent_pairs,
@@ -22,7 +22,7 @@ from benchmarks.peers_model import (
     tool_pose,
     urdf_with_capsules,
 )
-from env.links import SELF_PAIRS, capsule_geometry, link_transforms
+from tentacle.env.links import SELF_PAIRS, capsule_geometry, link_transforms
 
 # Unequal lengths and radii so that a swapped link or radius shows.
 ARM = ik.Arm(lengths=(0.04, 0.06, 0.045, 0.05, 0.07, 0.04, 0.03))
@@ -207,7 +207,7 @@ def test_summarise_counts_and_ratios_on_both_solved_only():
 
 def test_mplib_sees_the_same_collisions_away_from_contact():
     pytest.importorskip("mplib")
-    from benchmarks.peers_mplib import MplibScene
+    from tentacle.benchmarks.peers_mplib import MplibScene
 
     arm = ik.Arm()
     scene = env.generate("occluded", 0, arm=arm)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from core.cli import ArgumentParser, run_command
-from core.errors import TentacleError
+from tentacle.core.cli import ArgumentParser, run_command
+from tentacle.core.errors import TentacleError
 
 
 @pytest.mark.parametrize("exc, code", [(TentacleError("bad\nfile"), 1), (OSError("no disk"), 1),

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from core.files import atomic_open, atomic_path, write_bytes_atomic, write_text_atomic
+from tentacle.core.files import atomic_open, atomic_path, write_bytes_atomic, write_text_atomic
 
 
 def test_text_and_bytes(tmp_path):
@@ -83,7 +83,7 @@ class Bad(ValueError):
 
 
 def test_read_text_and_yaml_name_the_file(tmp_path):
-    from core.files import read_text, read_yaml
+    from tentacle.core.files import read_text, read_yaml
 
     f = tmp_path / "c.yaml"
     f.write_text("a: [1, 2]\n")

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core.frames import (
+from tentacle.core.frames import (
     angle_between,
     apply_transform,
     base_from_world,
@@ -79,7 +79,7 @@ def horizontal_reference(p, d):
 @settings(max_examples=200, deadline=None)
 @given(p=vec3, d=vec3, vertical=st.booleans(), on_axis=st.booleans())
 def test_horizontal_and_its_compiled_copy(p, d, vertical, on_axis):
-    from ik.kernel import horizontal as horizontal_compiled
+    from tentacle.ik.kernel import horizontal as horizontal_compiled
 
     d = np.array([0.0, 0.0, 1.0]) if vertical else unit(d)
     if on_axis:
@@ -95,7 +95,7 @@ def test_horizontal_and_its_compiled_copy(p, d, vertical, on_axis):
 @settings(max_examples=100, deadline=None)
 @given(a=vec3, b=vec3)
 def test_compiled_angle_copy_in_degrade_agrees(a, b):
-    from ik.degrade import _angle as angle_compiled
+    from tentacle.ik.degrade import _angle as angle_compiled
 
     a, b = unit(a), unit(b)
     # acos loses digits near 0 and pi; away from them the two forms agree closely

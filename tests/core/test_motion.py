@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from core.motion import densify, motion_fractions
+from tentacle.core.motion import densify, motion_fractions
 
 q6 = st.lists(st.floats(-3.0, 3.0, allow_nan=False), min_size=6, max_size=6).map(np.array)
 resolutions = st.floats(1e-3, 0.5)
@@ -72,6 +72,6 @@ def test_densify_short_paths_are_copied():
 
 
 def test_env_collision_reexports_the_one_rule():
-    import env.collision
+    import tentacle.env.collision as env_collision
 
-    assert env.collision.motion_fractions is motion_fractions
+    assert env_collision.motion_fractions is motion_fractions

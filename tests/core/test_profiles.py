@@ -3,7 +3,7 @@ import pytest
 import ruckig
 from hypothesis import given, settings, strategies as st
 
-from core.profiles import rest_to_rest_time_s, straight_line_time_s
+from tentacle.core.profiles import rest_to_rest_time_s, straight_line_time_s
 
 
 def ruckig_time(d, v, a, j) -> float:

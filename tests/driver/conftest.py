@@ -9,9 +9,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from driver import JointLimits, ServoBus, SimulatedBus
-from driver.simbus import DEFAULT_INITIAL_TICKS
-from ik import Arm
+from tentacle.driver import JointLimits, ServoBus, SimulatedBus
+from tentacle.driver.simbus import DEFAULT_INITIAL_TICKS
+from tentacle.ik import Arm
 
 DATA = Path(__file__).parent / "data"
 EXAMPLE_PLAN = DATA / "example_plan.json"
@@ -36,7 +36,7 @@ class StateChecker:
         return np.asarray(self._valid(np.asarray(Q, dtype=float)), dtype=bool)
 
     def check_motions(self, Q0, Q1, resolution=0.01):
-        from core.motion import motion_fractions
+        from tentacle.core.motion import motion_fractions
 
         Q0, Q1 = np.atleast_2d(Q0), np.atleast_2d(Q1)
         out = np.full(len(Q0), np.nan)

@@ -5,8 +5,8 @@ import time
 import numpy as np
 import pytest
 
-from driver import DriverError, ServoBus, SimulatedBus
-from driver.simbus import DEFAULT_INITIAL_TICKS
+from tentacle.driver import DriverError, ServoBus, SimulatedBus
+from tentacle.driver.simbus import DEFAULT_INITIAL_TICKS
 
 
 def test_connect_pings_and_reads(bus, sim):

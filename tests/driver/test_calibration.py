@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from driver import Calibration, DriverError
+from tentacle.driver import Calibration, DriverError
 
 
 def test_calibration_file_round_trip(tmp_path):

@@ -6,7 +6,7 @@ import threading
 import numpy as np
 import pytest
 
-from driver import (
+from tentacle.driver import (
     Calibration,
     DriverError,
     ExecuteSettings,

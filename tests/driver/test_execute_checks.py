@@ -10,7 +10,7 @@ import threading
 import numpy as np
 import pytest
 
-from driver import (
+from tentacle.driver import (
     DriverError,
     ExecuteSettings,
     Transmission,

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from driver import JointLimits, MotorLimits, Transmission
-from ik.arm import Arm
+from tentacle.driver import JointLimits, MotorLimits, Transmission
+from tentacle.ik.arm import Arm
 
 
 def test_mx64_derated_limits():
@@ -51,8 +51,8 @@ def test_servo_limits_remember_the_motors_and_the_routing():
 
 
 def test_samples_are_checked_at_the_motors_with_servo_limits():
-    from driver import DriverError
-    from driver.limits import check_joint_samples
+    from tentacle.driver import DriverError
+    from tentacle.driver.limits import check_joint_samples
 
     lim = JointLimits.from_servos(Arm())
     t = np.array([0.0, 0.01])

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from core.profiles import rest_to_rest_time_s
-from driver import DriverError, JointLimits, MotorLimits, Transmission, check_trajectory, time_parameterize
-from driver.limits import LIMIT_ATOL, LIMIT_RTOL, check_joint_samples
-from driver.ruckig_input import TimingSpace
-from driver.timing import segment_optimum_times_s
-from ik.arm import Arm
+from tentacle.core.profiles import rest_to_rest_time_s
+from tentacle.driver import DriverError, JointLimits, MotorLimits, Transmission, check_trajectory, time_parameterize
+from tentacle.driver.limits import LIMIT_ATOL, LIMIT_RTOL, check_joint_samples
+from tentacle.driver.ruckig_input import TimingSpace
+from tentacle.driver.timing import segment_optimum_times_s
+from tentacle.ik.arm import Arm
 
 ARM = Arm()
 LIMITS = JointLimits.from_servos(ARM)
@@ -186,8 +186,8 @@ def test_motor_timing_is_much_faster_on_plan_like_paths():
 
 @pytest.mark.parametrize("seed", [0, 1])
 def test_tracking_keeps_every_motor_within_its_limits_under_random_pulleys(seed):
-    import env
-    from driver import TrackSettings, synthetic_hand_motion, track
+    from tentacle import env
+    from tentacle.driver import TrackSettings, synthetic_hand_motion, track
 
     P_TARGET, D_TARGET = np.array([0.2405, -0.033, 0.022]), np.array([1.0, 0.0, 0.0])
     scene = env.Scene(name="free", targets=(env.Target("t", tuple(P_TARGET), tuple(D_TARGET)),))

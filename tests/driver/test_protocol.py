@@ -4,7 +4,7 @@ import dynamixel_sdk as sdk
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from driver import protocol as P
+from tentacle.driver import protocol as P
 
 
 class CapturePort:

@@ -5,9 +5,9 @@ import pytest
 import ruckig
 from hypothesis import given, settings, strategies as st
 
-from driver import JointLimits, Transmission
-from driver.ruckig_input import OK, TimingSpace, ruckig_input, ruckig_input_in
-from ik.arm import Arm
+from tentacle.driver import JointLimits, Transmission
+from tentacle.driver.ruckig_input import OK, TimingSpace, ruckig_input, ruckig_input_in
+from tentacle.ik.arm import Arm
 
 
 @st.composite

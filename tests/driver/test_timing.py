@@ -3,9 +3,9 @@ import pytest
 import ruckig
 from hypothesis import given, settings, strategies as st
 
-from driver import DriverError, JointLimits, time_parameterize
-from driver.limits import check_joint_samples
-from ik.arm import Arm
+from tentacle.driver import DriverError, JointLimits, time_parameterize
+from tentacle.driver.limits import check_joint_samples
+from tentacle.ik.arm import Arm
 
 LIMITS = JointLimits.from_servos(Arm())
 POS = np.array(LIMITS.position_rad)

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ik
-from driver import JointLimits, time_parameterize
-from driver.execute import check_trajectory
-from driver.tour_timing import time_tour
-from driver.transmission import Transmission
+from tentacle import ik
+from tentacle.driver import JointLimits, time_parameterize
+from tentacle.driver.execute import check_trajectory
+from tentacle.driver.tour_timing import time_tour
+from tentacle.driver.transmission import Transmission
 
 
 @pytest.fixture(scope="module")

@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import env
-import ik
-from driver import (
+from tentacle import env
+from tentacle import ik
+from tentacle.driver import (
     BaseMotion,
     DriverError,
     HandMotionSettings,
@@ -26,10 +26,10 @@ from driver import (
     synthetic_hand_motion,
     track,
 )
-from driver.handmotion import SYNTHETIC_RATE_HZ
-from driver.limits import LIMIT_ATOL, LIMIT_RTOL
-from driver.tracking import _MovedBaseChecker
-from env.geometry import transform_from_pose
+from tentacle.driver.handmotion import SYNTHETIC_RATE_HZ
+from tentacle.driver.limits import LIMIT_ATOL, LIMIT_RTOL
+from tentacle.driver.tracking import _MovedBaseChecker
+from tentacle.env.geometry import transform_from_pose
 
 CAVITY = Path(__file__).resolve().parents[2] / "examples" / "scenes" / "cavity-01.yaml"
 ARM = ik.Arm()

@@ -3,7 +3,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from driver.transmission import (
+from tentacle.driver.transmission import (
     Transmission,
     angle_from_ticks,
     coupling_from_pulleys,

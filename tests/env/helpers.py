@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from env.scene import Box, Capsule, Cylinder, Scene, Sphere
+from tentacle.env.scene import Box, Capsule, Cylinder, Scene, Sphere
 
 
 def random_scene(rng: np.random.Generator, n: int = 30, name: str = "random") -> Scene:

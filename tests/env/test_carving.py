@@ -1,10 +1,10 @@
 import numpy as np
 import pytest
 
-from env import carve_links, load_carved_links
-from env.carving import ABS_DENSITY_KG_M3
-from env.links import N_LINKS, relative_link_transform
-from ik import Arm
+from tentacle.env import carve_links, load_carved_links
+from tentacle.env.carving import ABS_DENSITY_KG_M3
+from tentacle.env.links import N_LINKS, relative_link_transform
+from tentacle.ik import Arm
 
 import fcl
 import manifold3d  # noqa: F401  (the boolean engine carving needs)
@@ -75,7 +75,7 @@ def test_cli_carve(tmp_path, capsys):
     assert main(["carve", "--out", str(tmp_path / "links"), "--step-deg", "15"]) == 0
     out = capsys.readouterr().out
     assert "total mass" in out and (tmp_path / "links" / "l6.stl").is_file()
-    from env import CollisionChecker, Scene
+    from tentacle.env import CollisionChecker, Scene
 
     chk = CollisionChecker(Scene("empty"), Arm(), model="carved", link_meshes=tmp_path / "links")
     assert chk.is_valid(np.zeros(6))

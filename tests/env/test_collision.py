@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from env import CollisionChecker, NaiveChecker, Scene, Sphere, Box
-from env.collision import motion_fractions
-from ik import Arm
+from tentacle.env import CollisionChecker, NaiveChecker, Scene, Sphere, Box
+from tentacle.env.collision import motion_fractions
+from tentacle.ik import Arm
 
 from tests.env.helpers import random_scene, random_states
 
@@ -39,7 +39,7 @@ def test_agrees_with_naive_on_near_contact_states(checkers, arm, scene):
     rng = np.random.default_rng(1)
     Q = random_states(rng, arm, 3000, overshoot=0.95)
     # Keep states within 3 mm of some object by their bounding-capsule distance.
-    from env.broadphase import scene_candidates
+    from tentacle.env.broadphase import scene_candidates
 
     A, B = fast._capsule_endpoints(Q)
     near = scene_candidates(A, B, fast.links.radii + 0.003, fast._bounds).any(axis=(1, 2))
@@ -66,7 +66,7 @@ def test_fcl_backend_motions_agree_with_naive(scene, arm):
 def test_certified_motions_against_dense_naive(checkers, arm):
     """Certified edges: free only if densely free; a collision no later than the naive one's;
     where it stops, the arm is within the floor of contact or at a joint limit."""
-    from env.tolerances import CA_FLOOR_M
+    from tentacle.env.tolerances import CA_FLOOR_M
 
     fast, naive = checkers
     rng = np.random.default_rng(2)
@@ -99,11 +99,11 @@ def test_carved_model_agrees_with_naive(scene, arm, carved_dir):
     assert np.array_equal(fast.check_motions(Q0, Q1, 0.03), naive.check_motions(Q0, Q1, 0.03),
                           equal_nan=True)
     # The pre-filter's bounding capsules contain every carved vertex.
-    from env.links import link_transforms
+    from tentacle.env.links import link_transforms
 
     T = scene.T_world_base @ link_transforms(arm, Q[0])
     A, B = fast._capsule_endpoints(Q[:1])
-    from env.geometry import point_segment_distance
+    from tentacle.env.geometry import point_segment_distance
 
     for k, (v, _) in enumerate(fast.links.meshes):
         vw = v @ T[k][:3, :3].T + T[k][:3, 3]
@@ -208,7 +208,7 @@ def test_stats_and_input_checks(arm, scene):
 
 
 def test_a_moved_base_per_call_agrees_with_a_checker_built_there(scene, arm):
-    from env.geometry import transform_from_pose
+    from tentacle.env.geometry import transform_from_pose
 
     rng = np.random.default_rng(9)
     checker = CollisionChecker(scene, arm)

@@ -3,14 +3,14 @@ import math
 import numpy as np
 import pytest
 
-import env
-from env import FAMILIES, SceneError, generate, verify_scene
-from env.families import READY_START
-from env.family_params import GenerationError
-from env.links import DEFAULT_RADIUS_M
-from env.scene import Box, Cylinder, Sphere
-from env.witness import check_witnesses
-from ik import Arm
+from tentacle import env
+from tentacle.env import FAMILIES, SceneError, generate, verify_scene
+from tentacle.env.families import READY_START
+from tentacle.env.family_params import GenerationError
+from tentacle.env.links import DEFAULT_RADIUS_M
+from tentacle.env.scene import Box, Cylinder, Sphere
+from tentacle.env.witness import check_witnesses
+from tentacle.ik import Arm
 
 SEEDS = (0, 1)
 #: Families whose certification is quick enough to run for several seeds in the tests.
@@ -173,7 +173,7 @@ def test_uncertified_targets_are_kept_and_said(caplog):
     # A budget far too short for any search beyond the straight motion.
     import logging
 
-    with caplog.at_level(logging.INFO, logger="env.families"):
+    with caplog.at_level(logging.INFO, logger="tentacle.env.families"):
         s = generate("cavity", 0, certify_time_s=0.01)
     missing = [t.name for t in s.targets if t.witness is None]
     text = caplog.text

@@ -6,12 +6,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from env import Box, CollisionChecker, Mesh, NaiveChecker, Scene, Sphere
-from env import fastcheck as fc
-from env.bvh import build_hierarchy
-from env.geometry import transform_from_pose
-from env.links import SELF_PAIRS, link_transforms
-from ik import Arm
+from tentacle.env import Box, CollisionChecker, Mesh, NaiveChecker, Scene, Sphere
+from tentacle.env import fastcheck as fc
+from tentacle.env.bvh import build_hierarchy
+from tentacle.env.geometry import transform_from_pose
+from tentacle.env.links import SELF_PAIRS, link_transforms
+from tentacle.ik import Arm
 
 from tests.env.helpers import random_scene, random_states
 
@@ -112,7 +112,7 @@ def _grazing_scene(kind: str):
         z = np.cross(axis, [0.0, 0.0, 1.0])  # the tip moves about the base z axis
         R = np.column_stack([axis, np.cross(z / np.linalg.norm(z), axis),
                              z / np.linalg.norm(z)])
-        from env.geometry import rpy_from_rotation
+        from tentacle.env.geometry import rpy_from_rotation
 
         obj = Box("plate", tuple(centre), tuple(rpy_from_rotation(R)), size=(0.02, 0.02, 0.0005))
     return Scene("graze", objects=(obj,)), q0, q1
@@ -135,7 +135,7 @@ def test_edge_whose_clearance_shrinks_below_the_floor_is_colliding():
     certified: the advancement's steps shrink towards the contact until the clearance at
     an evaluated state is below the floor. A motion ending at the floor itself is
     certified when the bound allows (it is free: the clearance stays positive)."""
-    from env.tolerances import CA_FLOOR_M
+    from tentacle.env.tolerances import CA_FLOOR_M
 
     q0 = np.zeros(6)
     tip = ARM.joint_points(q0)[7]

@@ -3,16 +3,16 @@
 import numpy as np
 import pytest
 
-from env import Box, Capsule, Cylinder, Mesh, Scene, Sphere
-from env.collision import CollisionChecker, _fcl_object_geometry
-from env.geometry import (
+from tentacle.env import Box, Capsule, Cylinder, Mesh, Scene, Sphere
+from tentacle.env.collision import CollisionChecker, _fcl_object_geometry
+from tentacle.env.geometry import (
     point_segment_distance,
     rotation_from_rpy,
     segment_box_distance,
     segment_cylinder_distance,
     segment_segment_distance,
 )
-from env.links import capsule_geometry
+from tentacle.env.links import capsule_geometry
 
 import fcl
 import trimesh
@@ -91,7 +91,7 @@ def test_libccd_collide_agrees_with_analytic(kind):
 @pytest.mark.parametrize("kind", ["box", "sphere", "cylinder", "capsule", "mesh"])
 def test_checker_clearance_agrees_with_analytic(kind):
     """The checker's clearance of a single-link-like configuration equals the analytic one."""
-    from ik import Arm
+    from tentacle.ik import Arm
 
     arm = Arm()
     geom = capsule_geometry(arm)

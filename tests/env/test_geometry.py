@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from env.geometry import (
+from tentacle.env.geometry import (
     invert_transform,
     point_box_distance,
     point_cylinder_distance,
@@ -104,8 +104,8 @@ def test_point_cylinder_distance_cases():
 def test_link_frames_follow_the_chain():
     from hypothesis import given, settings, strategies as st
 
-    import ik
-    from env.links import link_transforms
+    from tentacle import ik
+    from tentacle.env.links import link_transforms
 
     @settings(max_examples=40, deadline=None)
     @given(st.lists(st.floats(-3.0, 3.0), min_size=6, max_size=6),

@@ -11,14 +11,14 @@ import functools
 import numpy as np
 import pytest
 
-from env.geometry import (
+from tentacle.env.geometry import (
     point_segment_distance,
     rotation_from_rpy,
     segment_box_distance,
     segment_cylinder_distance,
     segment_segment_distance,
 )
-from env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE, object_distance_many
+from tentacle.env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE, object_distance_many
 
 fcl = pytest.importorskip("fcl")
 
@@ -95,7 +95,7 @@ def test_compiled_distance_equals_analytic(kind):
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_cutoff_gives_lower_bounds_above_it(kind):
     """With a cutoff the answer is exact up to it and a lower bound above it."""
-    from env.narrowphase import object_distance
+    from tentacle.env.narrowphase import object_distance
 
     A, B, P, _, _, _ = _pairs(kind, seed=20 + len(kind), n=3000)
     exact = _compiled(kind, A, B, P)

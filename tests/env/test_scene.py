@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 import yaml
 
-from env import Box, Capsule, Cylinder, Scene, SceneError, Sphere, Target
-from env.geometry import rotation_from_rpy
-from ik.errors import TentacleError
+from tentacle.env import Box, Capsule, Cylinder, Scene, SceneError, Sphere, Target
+from tentacle.env.geometry import rotation_from_rpy
+from tentacle.ik.errors import TentacleError
 
 import trimesh
 
@@ -160,7 +160,7 @@ def test_code_constructed_objects_normalise():
 # ---------------------------------------------------------------------------------------
 
 def _certified(tmp_path):
-    import env
+    from tentacle import env
 
     s = env.generate("occluded", 1)
     assert s.targets[0].witness is not None

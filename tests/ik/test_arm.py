@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ik
-from ik.urdf import urdf_from_arm
+from tentacle import ik
+from tentacle.ik.urdf import urdf_from_arm
 
 ARM = ik.Arm()
 

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-import ik
-from ik.degrade import direction_from, yaw_pitch
+from tentacle import ik
+from tentacle.ik.degrade import direction_from, yaw_pitch
 from tests.helpers import assert_pose_close
 
 ARM = ik.Arm()

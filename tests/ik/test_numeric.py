@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-import ik
-from ik.numeric import solve_numeric
-from ik.selfcollision import planar_self_collision_free
+from tentacle import ik
+from tentacle.ik.numeric import solve_numeric
+from tentacle.ik.selfcollision import planar_self_collision_free
 from tests.helpers import assert_pose_close
 from tests.ik import reference as ref
 

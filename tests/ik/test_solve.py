@@ -7,7 +7,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import ik
+from tentacle import ik
 from tests.helpers import assert_pose_close
 from tests.ik import reference as ref
 

@@ -9,9 +9,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import ik
-from ik import sweep
-from ik.solve import kernel_params
+from tentacle import ik
+from tentacle.ik import sweep
+from tentacle.ik.solve import kernel_params
 from tests.ik import reference as ref
 
 ARM = ik.Arm()

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import ik
+from tentacle import ik
 
 
 @pytest.fixture(scope="session")
@@ -16,7 +16,7 @@ def arm():
 @pytest.fixture(scope="session")
 def clutter(arm):
     """(scene, checker) of a clutter scene whose targets RRTConnect solves quickly."""
-    import env
+    from tentacle import env
 
     scene = env.generate("clutter", 0)
     return scene, env.CollisionChecker(scene, arm)

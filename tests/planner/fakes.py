@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from core.motion import motion_fractions
-from env.collision import CheckerStats
+from tentacle.core.motion import motion_fractions
+from tentacle.env.collision import CheckerStats
 
 
 @dataclass(frozen=True)

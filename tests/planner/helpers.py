@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planner import PlanStatus, densify
+from tentacle.planner import PlanStatus, densify
 
 #: The re-check is finer than the planner's own dense check (resolution / 4).
 RECHECK_FACTOR = 8
@@ -14,7 +14,7 @@ POSE_TOL = 1e-6
 def assert_valid_plan(result, checker, arm=None):
     """Solved; starts at the start; ends at a goal reaching the achieved pose; within the
     limits; collision-free when re-checked at resolution / RECHECK_FACTOR."""
-    from planner.settings import DEFAULT_RESOLUTION_RAD
+    from tentacle.planner.settings import DEFAULT_RESOLUTION_RAD
 
     arm = arm or result.arm
     assert result.status is PlanStatus.SOLVED, result.reason

@@ -9,10 +9,10 @@ generous so that a loaded machine does not fail the test).
 import numpy as np
 import pytest
 
-import env
-import planner
-from ik import Arm
-from planner.plan import densify
+from tentacle import env
+from tentacle import planner
+from tentacle.ik import Arm
+from tentacle.planner.plan import densify
 
 ARM = Arm()
 

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import ik
-from planner import STRATEGIES, PlanSettings, RangeGoalSampler
+from tentacle import ik
+from tentacle.planner import STRATEGIES, PlanSettings, RangeGoalSampler
 from tests.helpers import assert_pose_close
 from tests.planner.fakes import BoxChecker
 
@@ -122,7 +122,7 @@ def test_a_range_fully_in_collision_is_retired():
 
 
 def test_unknown_strategy_is_a_value_error():
-    from planner.goals import strategy
+    from tentacle.planner.goals import strategy
 
     with pytest.raises(ValueError, match="unknown strategy"):
         strategy("closest")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from planner import STRATEGIES, PlanSettings, PlanStatus, plan, planner_names
+from tentacle.planner import STRATEGIES, PlanSettings, PlanStatus, plan, planner_names
 from tests.planner.fakes import BoxChecker, FakeScene, FakeTarget
 from tests.planner.helpers import assert_valid_plan
 
@@ -42,7 +42,7 @@ def test_every_planner_by_name_solves_an_open_problem(arm, reachable_pose, plann
 
 @pytest.mark.parametrize("planner", ["RRTConnect", "RRTstar", "BITstar", "PRM", "FMT"])
 def test_ranges_serve_when_every_midpoint_collides(arm, reachable_pose, planner):
-    import ik
+    from tentacle import ik
 
     p, d, _ = reachable_pose
     ikr = ik.solve(arm, p, d)
@@ -64,7 +64,7 @@ def test_ranges_serve_when_every_midpoint_collides(arm, reachable_pose, planner)
 
 
 def test_nearest_takes_the_nearest_midpoint_even_if_it_collides(arm, reachable_pose):
-    import ik
+    from tentacle import ik
 
     p, d, _ = reachable_pose
     ikr = ik.solve(arm, p, d)
@@ -213,9 +213,9 @@ def test_the_time_limit_is_plans_argument_not_a_setting(arm, reachable_pose):
 
 def test_the_motions_recheck_passes_nothing_the_dense_states_recheck_rejects():
     """The default re-check (certified motions) is at least as strict as dense states."""
-    import env
-    import ik
-    from planner import path_is_valid
+    from tentacle import env
+    from tentacle import ik
+    from tentacle.planner import path_is_valid
 
     arm = ik.Arm()
     scene = env.Scene.load("examples/scenes/shelf-01.yaml")

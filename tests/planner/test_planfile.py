@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.errors import TentacleError
-from core.tolerances import PLAN_START_TOL_RAD
-from planner import SCHEMA, PlanFile, PlanFileError, PlanSettings, plan, read_plan, write_plan
+from tentacle.core.errors import TentacleError
+from tentacle.core.tolerances import PLAN_START_TOL_RAD
+from tentacle.planner import SCHEMA, PlanFile, PlanFileError, PlanSettings, plan, read_plan, write_plan
 
 KEYS = {"schema", "scene", "arm", "base", "model", "start", "target", "level", "achieved",
         "status", "reason", "planner", "strategy", "seed", "goal", "path", "path_raw",

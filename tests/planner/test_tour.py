@@ -8,13 +8,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import env
-import ik
-from core.motion import densify
-from core.profiles import rest_to_rest_time_s
-from planner import DEFAULT_TIME_MODEL, MoveTimeModel, TourError, plan_tour
-from planner.settings import DEFAULT_RESOLUTION_RAD
-from planner.tour import RANGE_FRACTIONS
+from tentacle import env
+from tentacle import ik
+from tentacle.core.motion import densify
+from tentacle.core.profiles import rest_to_rest_time_s
+from tentacle.planner import DEFAULT_TIME_MODEL, MoveTimeModel, TourError, plan_tour
+from tentacle.planner.settings import DEFAULT_RESOLUTION_RAD
+from tentacle.planner.tour import RANGE_FRACTIONS
 
 RECHECK_RESOLUTION_RAD = DEFAULT_RESOLUTION_RAD / 8
 POSE_TOL = 1e-6
@@ -158,8 +158,8 @@ def test_bad_options_raise_value_errors(scene5, kwargs):
 # -- the cost model ---------------------------------------------------------------------
 
 def test_default_model_is_the_servos_through_equal_pulleys():
-    from driver import JointLimits
-    from driver.ruckig_input import TimingSpace
+    from tentacle.driver import JointLimits
+    from tentacle.driver.ruckig_input import TimingSpace
 
     sp = TimingSpace.of(JointLimits.from_servos(ik.Arm()), "motor")
     np.testing.assert_allclose(np.array(DEFAULT_TIME_MODEL.coupling), sp.matrix, rtol=1e-15)
@@ -172,9 +172,9 @@ def test_default_model_is_the_servos_through_equal_pulleys():
 def test_path_time_is_the_executors_exact_timing(space):
     """Equal to the driver's closed-form optimum per segment, and to ruckig's exact-mode
     duration up to rounding each segment to whole control periods."""
-    from driver import JointLimits, time_parameterize
-    from driver.ruckig_input import TimingSpace
-    from driver.timing import segment_optimum_times_s
+    from tentacle.driver import JointLimits, time_parameterize
+    from tentacle.driver.ruckig_input import TimingSpace
+    from tentacle.driver.timing import segment_optimum_times_s
 
     arm = ik.Arm()
     limits = JointLimits.from_servos(arm)
@@ -217,7 +217,7 @@ def test_range_fractions_include_the_midpoint():
 def test_out_of_budget_the_rest_is_planned_in_turn(scene5, arm, monkeypatch):
     """With no leg budget the search is skipped: the targets are planned one after the
     other (from the start, in the given order), and the legs are as valid as ever."""
-    from planner import tour as tour_mod
+    from tentacle.planner import tour as tour_mod
 
     scene, checker = scene5
     monkeypatch.setattr(tour_mod, "LEG_PLANS_PER_TARGET", 0)

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from planner import tour_search
-from planner.tour_search import TourGraph, layered_shortest_path, search
+from tentacle.planner import tour_search
+from tentacle.planner.tour_search import TourGraph, layered_shortest_path, search
 
 
 def _brute_force_layers(costs):

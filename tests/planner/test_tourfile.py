@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-import env
-from planner import PlanFileError, TOUR_SCHEMA, TourFile, plan_tour, read_tour, write_tour
+from tentacle import env
+from tentacle.planner import PlanFileError, TOUR_SCHEMA, TourFile, plan_tour, read_tour, write_tour
 
 
 @pytest.fixture(scope="module")

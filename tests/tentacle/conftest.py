@@ -20,9 +20,9 @@ def make_plan(scene_path: Path, plan_path: Path, target: str | None = None) -> d
 
     Stands in for the planner's output so these tests do not depend on OMPL.
     """
-    import env
-    import ik
-    from env.geometry import rpy_from_rotation
+    from tentacle import env
+    from tentacle import ik
+    from tentacle.env.geometry import rpy_from_rotation
 
     scene = env.Scene.load(scene_path)
     arm = ik.Arm()

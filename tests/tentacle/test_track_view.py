@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-import env
-from driver import synthetic_hand_motion
-from driver.tracking import RECORD_DTYPE
+from tentacle import env
+from tentacle.driver import synthetic_hand_motion
+from tentacle.driver.tracking import RECORD_DTYPE
 from tentacle import content as content_mod
 from tentacle.cli import main
 from tentacle.viewer import TrackView

@@ -80,13 +80,14 @@ def installed(tmp_path_factory):
     _run([py, "-m", "pip", "install", "-q", "--no-deps", src], cwd=tmp)
     work = tmp / "elsewhere"
     work.mkdir()
-    where = json.loads(_run([py, "-c", "import json, benchmarks.batch, tentacle, core; print(json.dumps("
-                             "[benchmarks.batch.__file__, tentacle.__file__, core.__file__]))"],
+    where = json.loads(_run([py, "-c", "import json, tentacle.benchmarks.batch, tentacle, tentacle.core; "
+                             "print(json.dumps([tentacle.benchmarks.batch.__file__, tentacle.__file__, "
+                             "tentacle.core.__file__]))"],
                             cwd=work).stdout)
     for f in where:  # the installed copy, not the checkout nor an editable finder
         assert Path(f).is_relative_to(purelib), where
     # first IK call of a fresh install compiles the kernels (numba caches them on disk)
-    _run([py, "-c", "import ik; a = ik.Arm(); ik.solve(a, [0.12, 0.10, 0.08], [0, 0, 1]); "
+    _run([py, "-c", "from tentacle import ik; a = ik.Arm(); ik.solve(a, [0.12, 0.10, 0.08], [0, 0, 1]); "
           "ik.solve(a, [0.5, 0.5, 0.5], [0, 0, 1])"], cwd=work)
     cfg = work / "small.yaml"
     cfg.write_text(yaml.safe_dump(CONFIG))
@@ -116,7 +117,7 @@ def test_bench_from_a_plain_install_outside_the_checkout(installed):
     _assert_every_run_ran(out, 4)
     # the module form runs the same command, without the CLI
     out2 = work / "module"
-    _run([py, "-m", "benchmarks.batch", cfg, "-o", out2, "--no-progress", "-j", "1", "--no-db"],
+    _run([py, "-m", "tentacle.benchmarks.batch", cfg, "-o", out2, "--no-progress", "-j", "1", "--no-db"],
          cwd=work)
     _assert_every_run_ran(out2, 4)
 

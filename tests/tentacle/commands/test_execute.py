@@ -41,7 +41,7 @@ def test_execute_dry_run(capsys):
 
 
 def test_execute_refuses_without_calibration(tmp_path, monkeypatch):
-    from driver import DriverError
+    from tentacle.driver import DriverError
 
     monkeypatch.setenv("TENTACLE_CALIBRATION", str(tmp_path / "missing.json"))
     with pytest.raises(DriverError, match="tentacle calibrate --port /dev/ttyUSB9"):

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import io
 
-from driver import ExecutionProgress
+from tentacle.driver import ExecutionProgress
 from tentacle.commands.execute import PROGRESS_PERIOD_S, _Progress
 
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-import env
-import planner
-from planner.planfile import PlanFile
+from tentacle import env
+from tentacle import planner
+from tentacle.planner.planfile import PlanFile
 from tentacle.cli import main
 
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")

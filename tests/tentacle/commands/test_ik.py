@@ -6,7 +6,7 @@ import json
 
 import numpy as np
 
-import ik
+from tentacle import ik
 from tentacle.cli import main
 
 

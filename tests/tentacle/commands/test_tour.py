@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-import env
-from planner import read_tour
+from tentacle import env
+from tentacle.planner import read_tour
 from tentacle.cli import main
 
 

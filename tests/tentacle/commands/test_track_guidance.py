@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from driver import RECORD_DTYPE
+from tentacle.driver import RECORD_DTYPE
 from tentacle.commands.track import GUIDANCE_CHANGE_DEG, GUIDANCE_CHANGE_M, _Guidance
 
 
