@@ -55,6 +55,7 @@ RECORD_DTYPE = np.dtype([
     ("cycle_cpu_s", "f8"),  # CPU time of the cycle (this thread), seconds: immune to contention
     ("guidance_m", "f8", (3,)),  # base move to get back to level 5, world frame, metres
     ("base_position_m", "f8", (3,)),  # base origin in the world
+    ("approach", "?"),  # part of the move from the start configuration to the first target
 ])
 
 
@@ -108,12 +109,19 @@ class TrackingSummary:
 
     Attributes
     ----------
-    duration_s : float, seconds tracked
+    duration_s : float, seconds tracked: each cycle holds for one period, the last one up to
+        the end of the run (so a period longer than the run still reports the run's duration)
     n_cycles : int
     time_at_level_s : dict int -> float, seconds at each IK level (5, 4, 3, 2, 0)
+    approach_s : float, seconds of the approach: the move from where the arm started to the
+        first target, as ruckig timed it at the first cycle (0 when the arm started on the
+        target, as it does in simulated time without ``q0``)
+    n_approach_cycles : int, cycles in the approach
     position_error_m, direction_error_rad : dict str -> float
-        Percentiles ("p50", "p90", "p99", "max") of the commanded tool's error, all cycles.
-    position_error_level5_m : dict str -> float, the same at level 5 only (NaN if none)
+        Percentiles ("p50", "p90", "p99", "max") of the commanded tool's error over the
+        cycles after the approach (the tracking error; NaN if the run was all approach).
+    approach_position_error_m : dict str -> float, the same over the approach cycles
+    position_error_level5_m : dict str -> float, the tracking error at level 5 only (NaN if none)
     branch_switches : int, branch changes between consecutive cycles that both had ranges
     unforced_branch_switches : int, those made while the old branch was still available
         (only when its candidates collided)
@@ -129,7 +137,10 @@ class TrackingSummary:
     duration_s: float
     n_cycles: int
     time_at_level_s: dict
+    approach_s: float
+    n_approach_cycles: int
     position_error_m: dict
+    approach_position_error_m: dict
     direction_error_rad: dict
     position_error_level5_m: dict
     branch_switches: int
@@ -150,22 +161,41 @@ def _percentiles(x) -> dict:
     return {"p50": float(p[0]), "p90": float(p[1]), "p99": float(p[2]), "max": float(x.max())}
 
 
-def summarize(records: np.ndarray, rate_hz: float, n_late: int = 0) -> TrackingSummary:
-    """The :class:`TrackingSummary` of a structured array of ``RECORD_DTYPE`` records."""
-    dt = 1.0 / rate_hz
+def cycle_durations_s(n_cycles: int, rate_hz: float, duration_s: float | None = None) -> np.ndarray:
+    """(n_cycles,) seconds each cycle's command holds: one period, the last one cut at
+    ``duration_s`` (None: a full period, e.g. a run interrupted between cycles)."""
+    w = np.full(n_cycles, 1.0 / rate_hz)
+    if n_cycles and duration_s is not None:
+        w[-1] = min(w[-1], max(0.0, duration_s - (n_cycles - 1) / rate_hz))
+    return w
+
+
+def summarize(records: np.ndarray, rate_hz: float, n_late: int = 0,
+              duration_s: float | None = None) -> TrackingSummary:
+    """The :class:`TrackingSummary` of a structured array of ``RECORD_DTYPE`` records.
+
+    ``duration_s`` is the run's length (cycles at ``t0 + k / rate_hz`` up to it); without
+    it every cycle counts one full period.
+    """
+    w = cycle_durations_s(len(records), rate_hz, duration_s)
     lev = records["level"]
     br = records["branch"]
     ranged = np.any(br != 0, axis=1)
     both = ranged[1:] & ranged[:-1]
     changed = np.any(br[1:] != br[:-1], axis=1) & both
     unforced = changed & records["branch_kept"][1:]
+    app = records["approach"]
+    err, tracking = records["position_error_m"], ~app
     return TrackingSummary(
-        duration_s=len(records) * dt,
+        duration_s=float(w.sum()),
         n_cycles=len(records),
-        time_at_level_s={L: float(np.sum(lev == L) * dt) for L in LEVELS},
-        position_error_m=_percentiles(records["position_error_m"]),
-        direction_error_rad=_percentiles(records["direction_error_rad"]),
-        position_error_level5_m=_percentiles(records["position_error_m"][lev == 5]),
+        time_at_level_s={L: float(w[lev == L].sum()) for L in LEVELS},
+        approach_s=float(w[app].sum()),
+        n_approach_cycles=int(app.sum()),
+        position_error_m=_percentiles(err[tracking]),
+        approach_position_error_m=_percentiles(err[app]),
+        direction_error_rad=_percentiles(records["direction_error_rad"][tracking]),
+        position_error_level5_m=_percentiles(err[tracking & (lev == 5)]),
         branch_switches=int(changed.sum()),
         unforced_branch_switches=int(unforced.sum()),
         cycle_compute_s=_percentiles(records["cycle_compute_s"]),
@@ -312,6 +342,7 @@ class _Loop:
         self.space = TimingSpace.of(limits, space)
         self.otg = ruckig.Ruckig(6, self.dt)
         self.inp = None  # built at the first cycle, from where the arm starts
+        self.approach_end_s = None  # when ruckig's first move (start -> first target) ends
         self.out = ruckig.OutputParameter(6)
         self.qmax = np.array(limits.position_rad)
 
@@ -389,6 +420,8 @@ class _Loop:
         elif held:
             self.ff[:] = 0.0
         q_cmd, qd, qdd = self._ruckig_step(q_t, t)
+        if self.approach_end_s is None:
+            self.approach_end_s = t + self.out.trajectory.duration
         pointing = result.requested_position - result.position if level == 2 else None
         guidance = self.guide.update(level, pointing, p, d, T) if level else np.zeros(3)
         p_cmd, d_cmd = self.arm.fk(q_cmd)
@@ -405,6 +438,8 @@ class _Loop:
         rec["held"] = held
         rec["guidance_m"] = guidance
         rec["base_position_m"] = b
+        # the command of this cycle is the state one period on: still on the way there?
+        rec["approach"] = t + self.dt < self.approach_end_s - 1e-9
         self.q_prev = q_t
         if branch != (0, 0, 0):
             self.branch_prev = branch
@@ -471,7 +506,7 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
         tr, q0 = _connect(bus, calibration, tr)
     loop = _Loop(arm, target, base_motion, rate_hz, limits, settings, moved, q0, space)
     records, status, n_late = _run_cycles(loop, base_motion.start_s, duration_s, rate_hz, bus, tr, on_cycle)
-    summary = summarize(records, rate_hz, n_late)
+    summary = summarize(records, rate_hz, n_late, duration_s if status == "completed" else None)
     log.info("tracked %.2f s: %.2f s at level 5, p99 cycle %.2f ms", summary.duration_s,
              summary.time_at_level_s[5], 1e3 * summary.cycle_compute_s["p99"])
     return TrackingResult(status, records, summary, float(rate_hz), bus is not None)

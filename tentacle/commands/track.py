@@ -146,7 +146,11 @@ def _motion(args, scene):
 
 
 def _bounded(duration: float, rate: float) -> float:
-    """The duration, if its cycles fit in memory (checked before the hand motion is made)."""
+    """The duration, if it holds at least one control period and its cycles fit in memory
+    (checked before the hand motion is made)."""
+    if duration * rate < 1.0:
+        raise CommandInputError(f"--rate {rate:g} Hz is one cycle every {1.0 / rate:g} s, longer than "
+                                f"the {duration:g} s to track (--duration): raise --rate")
     if duration * rate > MAX_CYCLES:
         raise CommandInputError(f"--duration {duration:g} s at --rate {rate:g} Hz is "
                                 f"{duration * rate:.0f} cycles; at most {MAX_CYCLES} are kept")
@@ -218,19 +222,34 @@ def _summary(result) -> None:
           + (f", {s.n_late_cycles} late" if result.realtime else "") + ")")
     print("time at level:  " + "  ".join(f"{L}: {s.time_at_level_s[L]:.2f} s" for L in (5, 4, 3, 2, 0)
                                           if s.time_at_level_s[L] > 0 or L == 5))
-    pe, p5, de = s.position_error_m, s.position_error_level5_m, s.direction_error_rad
-    print(f"tool position error (mm), all cycles: p50 {1e3 * pe['p50']:.2f}  p90 {1e3 * pe['p90']:.2f}  "
-          f"p99 {1e3 * pe['p99']:.2f}  max {1e3 * pe['max']:.2f}")
-    if not math.isnan(p5["p50"]):
-        print(f"tool position error (mm), level 5:    p50 {1e3 * p5['p50']:.2f}  p90 {1e3 * p5['p90']:.2f}  "
-              f"p99 {1e3 * p5['p99']:.2f}  max {1e3 * p5['max']:.2f}")
-    print(f"tool direction error (deg): p50 {math.degrees(de['p50']):.2f}  p90 {math.degrees(de['p90']):.2f}  "
-          f"p99 {math.degrees(de['p99']):.2f}  max {math.degrees(de['max']):.2f}")
+    _errors(s)
     print(f"branch switches: {s.branch_switches} ({s.unforced_branch_switches} while the branch was "
           f"still available); held cycles: {s.n_held}; colliding candidates rejected: {s.n_collision_rejected}")
     c, u = s.cycle_compute_s, s.cycle_cpu_s
     print(f"cycle compute (ms): p50 {1e3 * c['p50']:.2f}  p90 {1e3 * c['p90']:.2f}  p99 {1e3 * c['p99']:.2f}  "
           f"max {1e3 * c['max']:.2f}  (CPU p99 {1e3 * u['p99']:.2f})")
+
+
+def _mm(e: dict) -> str:
+    return "  ".join(f"{k} {1e3 * e[k]:.2f}" for k in ("p50", "p90", "p99", "max"))
+
+
+def _errors(s) -> None:
+    """The approach from the start pose apart, then the tracking error after it."""
+    if s.n_approach_cycles:
+        a = s.approach_position_error_m
+        print(f"approach from the start pose: {s.approach_s:.2f} s ({s.n_approach_cycles} cycles), "
+              f"tool position error max {1e3 * a['max']:.2f} mm (not counted below)")
+    if s.n_approach_cycles == s.n_cycles:
+        print("tracking: none (the run ended during the approach; raise --duration)")
+        return
+    after = "after the approach" if s.n_approach_cycles else "all cycles"
+    print(f"tool position error (mm), {after}: {_mm(s.position_error_m)}")
+    if not math.isnan(s.position_error_level5_m["p50"]):
+        print(f"tool position error (mm), level 5: {_mm(s.position_error_level5_m)}")
+    de = s.direction_error_rad
+    print("tool direction error (deg): " + "  ".join(f"{k} {math.degrees(de[k]):.2f}"
+                                                    for k in ("p50", "p90", "p99", "max")))
 
 
 def _write_outputs(result, args) -> None:
