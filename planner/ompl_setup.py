@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import re
 import tempfile
@@ -135,6 +136,41 @@ _PER_PLANNER_SETTERS = {
 }
 
 
+#: Allowed values of OMPL's numeric parameters: (low, high, low excluded). OMPL's setters
+#: take almost anything: a negative range silently means "automatic", a goal bias of 2 is a
+#: probability above 1. Parameters not listed (the 0/1 switches) are checked by type alone.
+PARAM_BOUNDS: dict[str, tuple[float, float, bool]] = {
+    "range": (0.0, math.inf, False),  # 0: OMPL picks it from the space's extent
+    "goal_bias": (0.0, 1.0, False),
+    "prune_threshold": (0.0, 1.0, False),
+    "prune_threshold_as_fractional_cost_change": (0.0, 1.0, False),
+    "border_fraction": (0.0, 1.0, True),
+    "failed_expansion_score_factor": (0.0, 1.0, True),
+    "min_valid_path_fraction": (0.0, 1.0, True),
+    "rewire_factor": (0.0, math.inf, True),
+    "radius_multiplier": (0.0, math.inf, True),
+    "number_sampling_attempts": (1, math.inf, False),
+    "ordering_batch_size": (1, math.inf, False),
+    "samples_per_batch": (1, math.inf, False),
+    "num_samples": (1, math.inf, False),
+    "max_nearest_neighbors": (0, math.inf, False),
+}
+
+
+def _check_bounds(name: str, key: str, value) -> None:
+    """PlannerInputError unless a numeric ``value`` (or numeric text) is in ``key``'s domain."""
+    if key not in PARAM_BOUNDS or isinstance(value, bool):
+        return
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        return  # not a number: the setter's type check names it
+    lo, hi, lo_open = PARAM_BOUNDS[key]
+    if not (math.isfinite(v) and (v > lo if lo_open else v >= lo) and v <= hi):
+        span = f"{'(' if lo_open else '['}{lo:g}, {hi:g}" + ("]" if math.isfinite(hi) else ")")
+        raise PlannerInputError(f"planner {name}: {key} must be a finite number in {span}, got {value!r}")
+
+
 def planner_names() -> list[str]:
     """Names of every selectable planner, in registry order."""
     return list(PLANNERS)
@@ -176,6 +212,7 @@ def set_planner_parameters(planner, name: str, params: Mapping[str, Any]) -> Non
             settable = sorted(k for k in declared if hasattr(planner, _setter_name(k, name)))
             raise PlannerInputError(f"planner {name} has no settable parameter {key!r}; it has {settable}")
         current = declared[key]
+        _check_bounds(name, key, value)
         try:
             if isinstance(value, str):
                 value = float(value) if re.fullmatch(r"[-+0-9.eE]+", value) else value
@@ -189,7 +226,7 @@ def set_planner_parameters(planner, name: str, params: Mapping[str, Any]) -> Non
                 setter(value)
             except TypeError:
                 setter(int(value) if float(value).is_integer() else float(value))
-        except (TypeError, ValueError) as exc:
+        except (TypeError, ValueError, RuntimeError) as exc:  # RuntimeError: OMPL's own check
             raise PlannerInputError(f"planner {name}: bad value {value!r} for {key!r}: {exc}") from None
         log.debug("%s: %s = %r", name, key, value)
 
