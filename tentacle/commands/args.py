@@ -122,6 +122,18 @@ def joint_vector(text: str):
     return q
 
 
+def check_within_limits(option: str, q, limits_rad) -> None:
+    """Raise :class:`CommandInputError` naming every joint of ``q`` (6,) rad outside
+    ``|q_i| <= limits_rad[i]``, in one line."""
+    import numpy as np
+
+    q, lim = np.asarray(q, dtype=float), np.asarray(limits_rad, dtype=float)
+    bad = np.flatnonzero(np.abs(q) > lim)
+    if len(bad):
+        joints = ", ".join(f"joint {j + 1} at {q[j]:g} rad (limit +-{lim[j]:.3f})" for j in bad)
+        raise CommandInputError(f"{option}: {len(bad)} of 6 joints outside their limits: {joints}")
+
+
 def servo_ids(text: str) -> tuple[int, ...]:
     """A ``type=`` for the six servo ids of joints 1-6: distinct integers in 0..252."""
     try:

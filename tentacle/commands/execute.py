@@ -12,7 +12,7 @@ import math
 import sys
 
 from tentacle.core.tolerances import PLAN_START_TOL_RAD
-from tentacle.commands.args import CommandInputError, joint_vector, number, rate_hz
+from tentacle.commands.args import CommandInputError, check_within_limits, joint_vector, number, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
 # The plan's start counts as its scene's start within this joint distance (radians), and its
@@ -245,6 +245,8 @@ def run(args) -> int:
     if args.sim_start is not None and args.port != "sim":
         raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")
     plan = _read_motion(args.plan, args)
+    if args.sim_start is not None:
+        check_within_limits("--sim-start", args.sim_start, plan.arm.limits)
     settings = ExecuteSettings(
         read_rate_hz=min(args.read_rate, args.rate),
         at_end=args.at_end,

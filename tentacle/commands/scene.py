@@ -8,7 +8,9 @@ import math
 
 from tentacle.commands.args import CommandInputError, number, output_file, seed
 
-MAX_TARGETS = 1000
+# env.family_params' limit of the ``targets`` parameter (not imported here: the parser is
+# built at every start, before any command needs env); a test keeps the two equal.
+MAX_TARGETS = 64
 
 
 def _params(pairs) -> dict:

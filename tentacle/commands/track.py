@@ -164,7 +164,11 @@ def _live_view(args, motion, show):
     from tentacle import content as content_mod
     from tentacle.viewer import TrackView
 
+    from tentacle.commands.view import check_port, refuse_taken_port
+
+    refuse_taken_port(args.host, args.view, option="--view")
     live = TrackView(content_mod.load(args.scene, target=args.target), motion, host=args.host, port=args.view)
+    check_port(live.viewer.server.get_port(), args.host, args.view, live.close, option="--view")
     print(f"live view at {live.url}", flush=True)
     wall0 = [None]
 

@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import socket
+import sys
+
 from tentacle.core.errors import TentacleError
 from tentacle.commands.args import CommandInputError, tcp_port
+
+#: The viewer's port when --port is not given; if it is taken, the next free one is used (said).
+DEFAULT_PORT = 8080
 
 
 def add_content_arguments(p) -> None:
@@ -41,10 +47,46 @@ def register(sub) -> None:
                        "base and tip planes and a slider per range, and a plan's animated "
                        "motion. Works offline; stop with Ctrl-C.")
     add_content_arguments(p)
-    p.add_argument("--port", type=tcp_port, default=8080, help="TCP port, 1..65535 (default 8080)")
+    p.add_argument("--port", type=tcp_port, default=None,
+                   help=f"TCP port, 1..65535, refused if taken (default {DEFAULT_PORT}, or the next "
+                   "free one)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1: this machine only)")
     p.set_defaults(func=run)
+
+
+def port_taken(host: str, port: int) -> bool:
+    """Whether a server could not bind ``host:port`` now (probed as servers bind: SO_REUSEADDR).
+    A host that does not resolve counts as free: the server then says what is wrong."""
+    try:
+        family, kind, proto, _, addr = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM)[0]
+    except (OSError, UnicodeError):
+        return False
+    with socket.socket(family, kind, proto) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            s.bind(addr)
+        except OSError:
+            return True
+    return False
+
+
+def refuse_taken_port(host: str, asked: int | None, option: str = "--port") -> None:
+    """An explicit port that is taken is bad input (viser would move on to the next one)."""
+    if asked is not None and port_taken(host, asked):
+        raise CommandInputError(f"{option}: port {asked} on {host} is taken; choose another port")
+
+
+def check_port(served: int, host: str, asked: int | None, close, option: str = "--port") -> None:
+    """After the server started: an explicit port it did not get (taken since the probe) is
+    refused, the server closed with ``close()``; the default port moving on is said on stderr."""
+    wanted = DEFAULT_PORT if asked is None else asked
+    if served == wanted:
+        return
+    if asked is not None:
+        close()
+        raise CommandInputError(f"{option}: port {asked} on {host} is taken; choose another port")
+    print(f"port {wanted} on {host} is taken: serving on {served} instead", file=sys.stderr, flush=True)
 
 
 def run(args) -> int:
@@ -53,10 +95,13 @@ def run(args) -> int:
     content = load_content(args)
     from tentacle.viewer import Viewer
 
+    port = DEFAULT_PORT if args.port is None else args.port
+    refuse_taken_port(args.host, args.port)
     try:
-        viewer = Viewer(content, host=args.host, port=args.port)
+        viewer = Viewer(content, host=args.host, port=port)
     except OSError as exc:
-        raise OSError(f"cannot serve on {args.host}:{args.port}: {exc.strerror or exc}") from exc
+        raise OSError(f"cannot serve on {args.host}:{port}: {exc.strerror or exc}") from exc
+    check_port(viewer.server.get_port(), args.host, args.port, viewer.close)
     what = f"target {content.target_name}" if content.target_name else "no target"
     if content.ik is not None:
         what += f" (IK level {content.ik.level}, {len(content.ik.ghosts)} solutions)"
