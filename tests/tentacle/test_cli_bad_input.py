@@ -144,3 +144,40 @@ def test_bad_input_gets_one_line_and_exit_1(argv, words, tmp_path, monkeypatch, 
     assert len(lines) == 1, err
     assert words in lines[0]
     assert list(work.rglob("*")) == [], "a failed command left a file"
+
+
+# Papercuts of issue 22 item 8: each was accepted (or named one joint on stdout) before.
+PAPERCUTS = [
+    (["track", SCENE, "--target", TARGET, "--rate", "1e-6", "--duration", "2"],
+     "--rate 1e-06 Hz is one cycle every 1e+06 s, longer than the 2 s to track"),
+    (["plan", SCENE, "--target", TARGET, "--param", "range=-1", "--out", "p.json"],
+     "planner RRTConnect: range must be a finite number in [0, inf), got -1"),
+    (["plan", SCENE, "--target", TARGET, "--planner", "RRT", "--param", "goal_bias=nan", "--out", "p.json"],
+     "goal_bias must be a finite number in [0, 1]"),
+    (["execute", PLAN, *SIM, "--sim-start", "9,9,9,9,9,9"],
+     "--sim-start: 6 of 6 joints outside their limits: joint 1 at 9 rad (limit +-2.356), joint 2 at 9 rad"),
+    (["execute", PLAN, *SIM, "--sim-start=0,0,2.5,0,-2.7,0"],
+     "--sim-start: 2 of 6 joints outside their limits: joint 3 at 2.5 rad (limit +-2.356), "
+     "joint 5 at -2.7 rad (limit +-2.618)"),
+    (["scene", "generate", "shelf", "-o", "s.yaml", "--targets", "65"], "must be an integer in [1, 64]"),
+]
+
+
+@pytest.mark.parametrize("argv, words", PAPERCUTS, ids=[_id(c) for c in PAPERCUTS])
+def test_papercuts_are_refused_on_stderr(argv, words, tmp_path, monkeypatch, capsys):
+    test_bad_input_gets_one_line_and_exit_1(argv, words, tmp_path, monkeypatch, capsys)
+
+
+def test_sim_start_is_refused_before_the_bus_opens(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["execute", PLAN, *SIM, "--sim-start", "9,9,9,9,9,9"]) == 1
+    assert capsys.readouterr().out == ""  # no "simulated bus on ...", no "stopped: ... joint 4"
+
+
+def test_targets_help_states_the_generators_limit(capsys):
+    from tentacle.commands.scene import MAX_TARGETS
+    from tentacle.env.family_params import COMMON
+
+    assert MAX_TARGETS == COMMON["targets"].hi
+    assert main(["scene", "generate", "--help"]) == 0
+    assert f"1..{MAX_TARGETS}" in " ".join(capsys.readouterr().out.split())
