@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from tentacle.driver.limits import JointLimits
 from tentacle.env.links import N_LINKS, SELF_PAIRS, LinkGeometry
 from tentacle.ik.arm import Arm
 from tentacle.ik.urdf import urdf_from_arm
@@ -53,7 +54,9 @@ def urdf_with_capsules(arm: Arm, links: LinkGeometry, name: str = "tentacle") ->
     """
     if links.model != "capsules":
         raise ValueError(f"only the capsule model has a URDF equivalent, got {links.model!r}")
-    root = ET.fromstring(urdf_from_arm(arm, name=name, radius_m=float(np.max(links.radii))))
+    velocity = JointLimits.from_servos(arm).velocity_rad_s
+    root = ET.fromstring(urdf_from_arm(arm, name=name, radius_m=float(np.max(links.radii)),
+                                       velocity_rad_s=velocity))
     by_name = {el.get("name"): el for el in root.findall("link")}
     for k, lname in enumerate(URDF_LINKS):
         # env's l0 frame sits at B0 = (-a0, 0, 0) of base_link; l1..l6 share their URDF origin.

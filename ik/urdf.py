@@ -13,11 +13,35 @@ from xml.sax.saxutils import escape
 from tentacle.ik.arm import Arm
 
 
-def urdf_from_arm(arm: Arm, name: str = "tentacle", radius_m: float = 0.008) -> str:
-    """URDF text of the arm (metres, radians)."""
+#: The MX-64T's stall torque (N m) at 12 V, written as each joint's ``effort``.
+STALL_TORQUE_NM = 6.0
+
+
+def urdf_from_arm(arm: Arm, name: str = "tentacle", radius_m: float = 0.008, *,
+                  velocity_rad_s, comment: str = "") -> str:
+    """URDF text of the arm (metres, radians).
+
+    Parameters
+    ----------
+    arm : Arm
+    name : str, the robot name
+    radius_m : float, the links' cylinder radius (metres)
+    velocity_rad_s : 6 floats, each joint's ``<limit velocity>`` (rad/s). The arm model has no
+        rate limits: they come from the servos and the transmission (the CLI passes
+        ``driver.JointLimits.from_servos(arm).velocity_rad_s``).
+    comment : str, written as an XML comment at the top of the robot (e.g. where the limits
+        come from)
+    """
     a = arm.lengths
     m = arm.limits
+    v = [float(x) for x in velocity_rad_s]
+    if len(v) != 6 or not all(x > 0.0 and x < float("inf") for x in v):
+        raise ValueError(f"velocity_rad_s must be 6 positive finite values, got {velocity_rad_s!r}")
+    if "--" in comment:
+        raise ValueError("comment must not contain '--' (XML comments cannot)")
     parts = [f'<?xml version="1.0"?>\n<robot name="{escape(name)}">']
+    if comment:
+        parts.append(f"  <!-- {comment} -->")
 
     def link(lname, length, offset_x=0.0):
         parts.append(
@@ -39,7 +63,7 @@ def urdf_from_arm(arm: Arm, name: str = "tentacle", radius_m: float = 0.008) -> 
             f'  <joint name="joint{i + 1}" type="revolute">\n'
             f'    <parent link="{parent}"/><child link="{child}"/>\n'
             f'    <origin xyz="{offset:.12g} 0 0" rpy="0 0 0"/><axis xyz="{axes[i]}"/>\n'
-            f'    <limit lower="{-m[i]:.12g}" upper="{m[i]:.12g}" effort="6.0" velocity="6.6"/>\n'
+            f'    <limit lower="{-m[i]:.12g}" upper="{m[i]:.12g}" effort="{STALL_TORQUE_NM:g}" velocity="{v[i]:.6g}"/>\n'
             f'  </joint>'
         )
         parent = child

@@ -91,7 +91,7 @@ def test_urdf_agrees_with_fk(tmp_path):
     yourdfpy = pytest.importorskip("yourdfpy")
     arm = ik.Arm(lengths=(0.04, 0.06, 0.045, 0.05, 0.07, 0.04, 0.03))
     path = tmp_path / "arm.urdf"
-    path.write_text(urdf_from_arm(arm))
+    path.write_text(urdf_from_arm(arm, velocity_rad_s=[0.5] * 6))
     robot = yourdfpy.URDF.load(str(path))
     rng = np.random.default_rng(5)
     for _ in range(25):
