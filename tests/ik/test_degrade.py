@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import example, given, settings
+from hypothesis import assume, event, example, given, settings
 from hypothesis import strategies as st
 
 from tentacle import ik
@@ -255,9 +255,15 @@ unit = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array).filt
     lambda v: np.linalg.norm(v) > 0.1).map(lambda v: v / np.linalg.norm(v))
 
 
+# Degraded (level 4 and 3) poses are most common from a half to 0.85 of the arm's reach:
+# nearer the base most poses are reachable (level 5), farther most are only pointed at
+# (level 2), and this test has nothing to check at either (test_level2_* covers level 2).
+degradable = st.tuples(unit, st.floats(0.5 * ARM.reach_m, 0.85 * ARM.reach_m)).map(
+    lambda ur: ur[0] * ur[1])
+
+
 @settings(max_examples=30, deadline=None)
-@given(p=st.lists(st.floats(-0.28, 0.28), min_size=3, max_size=3).map(np.array), d=unit,
-       seed=st.integers(0, 2**31))
+@given(p=degradable, d=unit, seed=st.integers(0, 2**31))
 # singular poses the level-5 solver misses while the directions around them are reachable
 @example(p=np.array([0.09375, 0.0, 0.0]), d=np.array([0.0, 1.0, 0.0]), seed=0)
 @example(p=np.array([0.0625, 0.0, 0.0]), d=np.array([1.0, 0.0, 0.0]), seed=0)
@@ -267,8 +273,8 @@ def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
     sampled at random is nearer the request than the optimum (0.5 degree slack at level 3,
     the pitch or yaw change at level 4)."""
     res = ik.solve(ARM, p, d)
-    if res.level in (5, 2):
-        return
+    event(f"level {res.level}")
+    assume(res.level in (4, 3))  # a reachable pose, or one pointed at, is not degraded
     assert res.position_error <= 1e-12  # (p / scale * scale rounds)
     assert_pose_close(ARM, res.solutions, p, res.direction)
     rng = np.random.default_rng(seed)
