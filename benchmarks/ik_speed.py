@@ -17,10 +17,12 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from tentacle.benchmarks import baseline
 from tentacle import ik
 from tentacle.ik import kernel
 from tentacle.ik.degrade import METHODS
@@ -98,13 +100,13 @@ def startup_times() -> dict:
 _FIRST_CALLS = """
 import json, sys, time
 t0 = time.perf_counter()
-from tentacle import ik
+{import_ik}
 t1 = time.perf_counter()
 arm = ik.Arm()
 ik.solve(arm, [0.12, 0.1, 0.08], [0, 0, 1])
 t2 = time.perf_counter()
 poses = json.loads(sys.argv[1])
-out = {"import_s": t1 - t0, "first_level5_s": t2 - t1}
+out = {{"import_s": t1 - t0, "first_level5_s": t2 - t1}}
 for name, (p, d) in poses.items():
     t = time.perf_counter()
     ik.solve(arm, p, d)
@@ -115,24 +117,18 @@ print(json.dumps(out))
 
 def first_call_times(tree: Path, poses: dict, repeats: int = 3) -> dict:
     """Median over fresh processes (numba cache warm, in a private directory) of the import
-    and the first solve at each level, running the ``ik`` package of ``tree``."""
+    and the first solve at each level, running the ``ik`` package of ``tree`` (the child runs
+    in ``tree``, see :mod:`benchmarks.baseline`)."""
+    code = _FIRST_CALLS.format(import_ik=baseline.ik_import(tree))
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache, PYTHONPATH=str(tree))
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
         runs = []
         for k in range(repeats + 1):  # the first run fills the cache (compiles)
-            r = subprocess.run([sys.executable, "-c", _FIRST_CALLS, json.dumps(poses)],
+            r = subprocess.run([sys.executable, "-c", code, json.dumps(poses)],
                                env=env, cwd=tree, capture_output=True, text=True, check=True)
             if k:
                 runs.append(json.loads(r.stdout.strip().splitlines()[-1]))
     return {key: float(np.median([r[key] for r in runs])) for key in runs[0]}
-
-
-def baseline_tree(commit: str, dest: Path) -> Path:
-    """The ik and core packages of ``commit``, unpacked into dest (git archive)."""
-    data = subprocess.run(["git", "-C", str(ROOT), "archive", commit, "ik", "core"],
-                          capture_output=True, check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(dest)], input=data, check=True)
-    return dest
 
 
 def degraded_rows(deg: dict) -> list[dict]:
@@ -169,7 +165,24 @@ def _latency_row(method: str, lat_s, cpu_s=None) -> dict:
                 success_rate=1.0, coverage=np.nan)
 
 
-def main(argv=None) -> int:
+@dataclass(frozen=True)
+class Sizes:
+    """How many poses each part of the benchmark uses (``--quick``: a smoke run)."""
+
+    batch: int
+    single: int
+    degraded: int  # per level
+    numeric: int
+    count: int  # poses whose number of ranges is counted
+
+    @classmethod
+    def of(cls, args) -> "Sizes":
+        if args.quick:
+            return cls(batch=2000, single=300, degraded=5, numeric=10, count=5000)
+        return cls(batch=50000, single=3000, degraded=args.n_degraded, numeric=100, count=100000)
+
+
+def _parse(argv):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small sizes (a smoke run)")
     ap.add_argument("--seed", type=int, default=0)
@@ -177,93 +190,86 @@ def main(argv=None) -> int:
     ap.add_argument("--n-degraded", type=int, default=200, help="poses per degraded level")
     ap.add_argument("--baseline-commit", default=BASELINE_COMMIT,
                     help="commit whose ik package the first-call times are compared with")
-    args = ap.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
-    n_batch = 2000 if args.quick else 50000
-    n_single = 300 if args.quick else 3000
-    n_deg = 5 if args.quick else args.n_degraded
-    n_num = 10 if args.quick else 100
-    n_count = 5000 if args.quick else 100000
-    rows = []
+    return ap.parse_args(argv)
 
+
+def _row(method: str, n: int, total_s: float, success: float, coverage_: float, lat_us=None) -> dict:
+    """One flat row; latency percentiles only for per-pose timings (``lat_us``)."""
+    pct = (dict(median_us=np.median(lat_us), p90_us=np.percentile(lat_us, 90),
+                p99_us=np.percentile(lat_us, 99)) if lat_us is not None
+           else dict(median_us=np.nan, p90_us=np.nan, p99_us=np.nan))
+    return dict(method=method, n_poses=n, time_total_s=total_s, poses_per_s=n / total_s, **pct,
+                cpu_median_us=np.nan, cpu_p99_us=np.nan, success_rate=success, coverage=coverage_)
+
+
+def _kernel_out(n: int):
+    """The kernel's output buffers for ``n`` poses."""
+    return (np.empty((n, kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS)),
+            np.empty((n, kernel.MAX_SOLUTIONS, 6)), np.empty(n, dtype=np.int64))
+
+
+def batch_rows(P, D) -> tuple[list[dict], list]:
+    """The compiled kernel alone, and solve_many with its result objects (and those results)."""
     L, M, scale = kernel_params(ARM)
-    P, D = reachable_poses(n_batch, rng)
     ik.solve_many(ARM, P[:10], D[:10])  # compile / load the cache outside the timing
-
-    # batched: the compiled kernel alone, and solve_many with its result objects
-    Pn = np.ascontiguousarray(P / scale)
-    Dc = np.ascontiguousarray(D)
-    out = np.empty((len(P), kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
-    qout = np.empty((len(P), kernel.MAX_SOLUTIONS, 6))
-    counts = np.empty(len(P), dtype=np.int64)
-    dt, _ = timeit(kernel.solve_batch, L, M, Pn, Dc, out, qout, counts)
-    rows.append(dict(method="analytic kernel (batch)", n_poses=len(P), time_total_s=dt,
-                     poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan, p99_us=np.nan,
-                     cpu_median_us=np.nan, cpu_p99_us=np.nan,
-                     success_rate=float(np.mean(counts > 0)), coverage=1.0))
+    out, qout, counts = _kernel_out(len(P))
+    dt, _ = timeit(kernel.solve_batch, L, M, np.ascontiguousarray(P / scale), np.ascontiguousarray(D),
+                   out, qout, counts)
+    rows = [_row("analytic kernel (batch)", len(P), dt, float(np.mean(counts > 0)), 1.0)]
     dt, res_many = timeit(ik.solve_many, ARM, P, D)
-    rows.append(dict(method="analytic solve_many", n_poses=len(P), time_total_s=dt,
-                     poses_per_s=len(P) / dt, median_us=np.nan, p90_us=np.nan, p99_us=np.nan,
-                     cpu_median_us=np.nan, cpu_p99_us=np.nan,
-                     success_rate=float(np.mean([r.level == 5 for r in res_many])),
-                     coverage=1.0))
+    rows.append(_row("analytic solve_many", len(P), dt,
+                     float(np.mean([r.level == 5 for r in res_many])), 1.0))
+    return rows, res_many
 
-    # single calls
+
+def single_row(P, D, n: int) -> dict:
     lat = []
-    for i in range(n_single):
+    for i in range(n):
         t = time.perf_counter()
         ik.solve(ARM, P[i], D[i])
         lat.append(time.perf_counter() - t)
     lat = np.array(lat) * 1e6
-    rows.append(dict(method="analytic solve (single)", n_poses=n_single,
-                     time_total_s=lat.sum() / 1e6, poses_per_s=n_single / (lat.sum() / 1e6),
-                     median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                     p99_us=np.percentile(lat, 99), cpu_median_us=np.nan, cpu_p99_us=np.nan,
-                     success_rate=1.0, coverage=1.0))
+    return _row("analytic solve (single)", n, lat.sum() / 1e6, 1.0, 1.0, lat)
 
-    # degraded solves, per level, both methods on the same poses
-    deg = degraded_poses(n_deg, rng)
-    for p, d in deg[3][:3]:  # load both methods' cached kernels outside the timing
-        for m in METHODS:
-            ik.solve(ARM, p, d, degrade_method=m)
-    rows += degraded_rows(deg)
 
-    # numeric baseline on the same reachable poses
+def numeric_rows(P, D, res_many, n: int, seed: int) -> list[dict]:
+    """The numeric least-squares baseline on the same reachable poses, 1, 8 and 32 starts."""
+    rows = []
     for starts in (1, 8, 32):
         lat, ok, cov = [], [], []
-        nrng = np.random.default_rng(args.seed + starts)
-        for i in range(n_num if starts < 32 else max(3, n_num // 4)):
+        nrng = np.random.default_rng(seed + starts)
+        for i in range(n if starts < 32 else max(3, n // 4)):
             t = time.perf_counter()
             num = solve_numeric(ARM, P[i], D[i], rng=nrng, starts=starts)
             lat.append(time.perf_counter() - t)
             ok.append(num.solutions.shape[0] > 0)
             cov.append(coverage(res_many[i], num.solutions, P[i], D[i]))
         lat = np.array(lat) * 1e6
-        rows.append(dict(method=f"numeric least_squares K={starts}", n_poses=len(lat),
-                         time_total_s=lat.sum() / 1e6, poses_per_s=len(lat) / (lat.sum() / 1e6),
-                         median_us=np.median(lat), p90_us=np.percentile(lat, 90),
-                         p99_us=np.percentile(lat, 99), cpu_median_us=np.nan,
-                         cpu_p99_us=np.nan, success_rate=float(np.mean(ok)),
-                         coverage=float(np.nanmean(cov))))
+        rows.append(_row(f"numeric least_squares K={starts}", len(lat), lat.sum() / 1e6,
+                         float(np.mean(ok)), float(np.nanmean(cov)), lat))
+    return rows
 
-    # the largest number of ranges of one pose
-    Pc, Dc2 = reachable_poses(n_count, rng)
-    Pcn = np.ascontiguousarray(Pc / scale)
-    out = np.empty((len(Pc), kernel.MAX_SOLUTIONS, kernel.RANGE_FIELDS))
-    qout = np.empty((len(Pc), kernel.MAX_SOLUTIONS, 6))
-    counts = np.empty(len(Pc), dtype=np.int64)
-    kernel.solve_batch(L, M, Pcn, np.ascontiguousarray(Dc2), out, qout, counts)
-    hist = np.bincount(counts)
 
-    st = startup_times()
-    first_poses = {f"level{lvl}": (deg[lvl][0][0].tolist(), deg[lvl][0][1].tolist())
-                   for lvl in (4, 3, 2)}
+def range_counts(n: int, rng) -> np.ndarray:
+    """(n,) the number of ranges of each of ``n`` random reachable poses."""
+    L, M, scale = kernel_params(ARM)
+    P, D = reachable_poses(n, rng)
+    out, qout, counts = _kernel_out(len(P))
+    kernel.solve_batch(L, M, np.ascontiguousarray(P / scale), np.ascontiguousarray(D), out, qout, counts)
+    return counts
+
+
+def first_calls(deg: dict, commit: str) -> dict:
+    """First-call times of this tree and of ``commit``'s, on one degraded pose per level."""
+    poses = {f"level{lvl}": (deg[lvl][0][0].tolist(), deg[lvl][0][1].tolist()) for lvl in (4, 3, 2)}
     with tempfile.TemporaryDirectory() as tmp:
-        first = {"this tree": first_call_times(ROOT, first_poses),
-                 f"baseline {args.baseline_commit}":
-                 first_call_times(baseline_tree(args.baseline_commit, Path(tmp)), first_poses)}
+        old = baseline.unpack(commit, Path(tmp), paths=("ik", "core", "tentacle"))
+        return {"this tree": first_call_times(ROOT, poses),
+                f"baseline {commit}": first_call_times(old, poses)}
 
-    path = Path(args.out)
+
+def write_rows(rows: list[dict], path: Path) -> None:
+    """The rows as CSV, written whole or not at all."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     with tmp.open("w", newline="") as f:
@@ -272,6 +278,8 @@ def main(argv=None) -> int:
         w.writerows(rows)
     tmp.replace(path)
 
+
+def print_table(rows: list[dict]) -> None:
     print(f"{'method':42s} {'poses':>7s} {'poses/s':>10s} {'median us':>10s} {'p90 us':>10s}"
           f" {'p99 us':>10s} {'cpu p50':>8s} {'cpu p99':>8s} {'success':>8s} {'coverage':>8s}")
     for r in rows:
@@ -279,6 +287,10 @@ def main(argv=None) -> int:
               f"{r['median_us']:10.1f} {r['p90_us']:10.1f} {r['p99_us']:10.1f} "
               f"{r['cpu_median_us']:8.1f} {r['cpu_p99_us']:8.1f} "
               f"{r['success_rate']:8.3f} {r['coverage']:8.3f}")
+
+
+def print_ratios(rows: list[dict]) -> None:
+    """The scan against the events search, per level."""
     by = {r["method"]: r for r in rows}
     for lvl in (4, 3, 2):
         ev, sc = (by[f"analytic degraded level {lvl} ({m})"] for m in ("events", "scan"))
@@ -290,14 +302,39 @@ def main(argv=None) -> int:
     for lvl in (4, 3):
         new = by[f"analytic degraded level {lvl} (events)"]["median_us"]
         print(f"scan level 3 / events level {lvl} median: {old3 / new:.1f}x")
+
+
+def print_start(first: dict, counts: np.ndarray, st: dict) -> None:
     for tree, t in first.items():
         print(f"first calls, fresh process, warm cache ({tree}): "
               + ", ".join(f"{k} {v:.3f} s" for k, v in t.items()))
-    print(f"largest number of ranges over {len(Pc)} reachable poses: {int(counts.max())}; "
-          f"histogram {hist.tolist()}")
+    print(f"largest number of ranges over {len(counts)} reachable poses: {int(counts.max())}; "
+          f"histogram {np.bincount(counts).tolist()}")
     print(f"start-up incl. first level-5 and level-2 solve: cold (compile) {st['cold']:.1f} s, "
           f"warm (cache) {st['warm']:.2f} s")
-    print(f"wrote {path}")
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    rng = np.random.default_rng(args.seed)
+    n = Sizes.of(args)
+    P, D = reachable_poses(n.batch, rng)
+    rows, res_many = batch_rows(P, D)
+    rows.append(single_row(P, D, n.single))
+    deg = degraded_poses(n.degraded, rng)
+    for p, d in deg[3][:3]:  # load both methods' cached kernels outside the timing
+        for m in METHODS:
+            ik.solve(ARM, p, d, degrade_method=m)
+    rows += degraded_rows(deg)
+    rows += numeric_rows(P, D, res_many, n.numeric, args.seed)
+    counts = range_counts(n.count, rng)
+    st = startup_times()
+    first = first_calls(deg, args.baseline_commit)
+    write_rows(rows, Path(args.out))
+    print_table(rows)
+    print_ratios(rows)
+    print_start(first, counts, st)
+    print(f"wrote {args.out}")
     return 0
 
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from tentacle import env
 from tentacle import ik
+from tentacle.benchmarks import baseline
 from tentacle.driver import HandMotionSettings, JointLimits, TrackSettings, synthetic_hand_motion, track
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -80,15 +81,15 @@ def level_rows(code: str, cycles) -> list[dict]:
 
 
 def baseline_cycles(commit: str, args) -> list:
-    """Run ``commit``'s own tracking benchmark (same trials) and return its cycle rows."""
+    """Run ``commit``'s own tracking benchmark (same trials) and return its cycle rows.
+
+    The child runs in the unpacked tree (see :mod:`benchmarks.baseline`), so it imports that
+    commit's packages, whichever layout it has.
+    """
     with tempfile.TemporaryDirectory() as tmp:
-        tree = Path(tmp) / "tree"
-        tree.mkdir()
-        data = subprocess.run(["git", "-C", str(ROOT), "archive", commit], capture_output=True,
-                              check=True).stdout
-        subprocess.run(["tar", "-x", "-C", str(tree)], input=data, check=True)
-        env = dict(os.environ, PYTHONPATH=str(tree), NUMBA_CACHE_DIR=str(Path(tmp) / "cache"))
-        subprocess.run([sys.executable, "-m", "tentacle.benchmarks.tracking_speed", "--out",
+        tree = baseline.unpack(commit, Path(tmp) / "tree")
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "cache"))
+        subprocess.run([sys.executable, "-m", "benchmarks.tracking_speed", "--out",
                         str(Path(tmp) / "out"), "--seeds", str(args.seeds), "--duration",
                         str(args.duration), "--rate", str(args.rate)],
                        cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL)
@@ -106,7 +107,7 @@ def print_levels(rows: list[dict]) -> None:
               f"{r['wall_p99_ms']:9.2f} {r['wall_over_5ms_pct']:8.2f}%")
 
 
-def main(argv=None) -> int:
+def _parse(argv):
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "results"))
     ap.add_argument("--seeds", type=int, default=3)
@@ -116,24 +117,63 @@ def main(argv=None) -> int:
                     help="degradation methods to run, comma-separated (events, scan)")
     ap.add_argument("--baseline-commit", default=None,
                     help="also run this commit's own code on the same trials (e.g. 6577968)")
-    args = ap.parse_args(argv)
-    methods = args.methods.split(",")
-    logging.basicConfig(level=logging.WARNING)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    base_scene = env.Scene.load(SCENE)
-    scenes = {"cavity-01": base_scene, "cavity-01-free": free_copy(base_scene)}
-    arm = ik.Arm()
-    limits = JointLimits.from_servos(arm)
-    # warm the compiled kernels (first calls load numba's cache)
-    track(base_scene, TARGET, synthetic_hand_motion(base_scene.T_world_base, 0.5,
-                                                    np.random.default_rng(99), MOTIONS["restless"]))
-    for m in methods[1:]:  # the first call of each method loads its cached kernels
-        track(base_scene, TARGET, synthetic_hand_motion(
-            base_scene.T_world_base, 0.5, np.random.default_rng(99), MOTIONS["restless"]),
-            settings=TrackSettings(degrade_method=m))
-    rows = []
-    pooled: dict[str, list] = {}
+    return ap.parse_args(argv)
+
+
+def warm_up(scene: env.Scene, methods: list[str]) -> None:
+    """Load each method's compiled kernels (numba's cache) outside the timed trials."""
+    for m in methods:
+        track(scene, TARGET, synthetic_hand_motion(scene.T_world_base, 0.5, np.random.default_rng(99),
+                                                   MOTIONS["restless"]),
+              settings=TrackSettings(degrade_method=m))
+
+
+def trial_row(r, wall_s: float, limits: JointLimits, key: dict, rate_hz: float) -> tuple[dict, np.ndarray]:
+    """One flat row of a tracking run, and its (level, wall ms, CPU ms) cycle rows."""
+    rec = r.records[1:]  # the first cycle includes one-off set-up (ranges, checker)
+    lev = rec["level"]
+    c = rec["cycle_compute_s"] * 1e3
+    u = rec["cycle_cpu_s"] * 1e3
+    e5 = rec["position_error_m"][lev == 5] * 1e3
+    d5 = np.degrees(rec["direction_error_rad"][lev == 5])
+    s = r.summary
+    row = {
+        **key, "rate_hz": rate_hz, "duration_s": s.duration_s, "n_cycles": s.n_cycles,
+        "wall_s": round(wall_s, 3),
+        **{f"time_level{L}_s": s.time_at_level_s[L] for L in (5, 4, 3, 2, 0)},
+        "cycle_p50_ms": _pct(c, 50), "cycle_p99_ms": _pct(c, 99), "cycle_max_ms": float(c.max()),
+        "cycle_cpu_p50_ms": _pct(u, 50), "cycle_cpu_p99_ms": _pct(u, 99),
+        "cycle_degraded_p50_ms": _pct(c[lev != 5], 50),
+        "cycle_degraded_p99_ms": _pct(c[lev != 5], 99),
+        "cycle_degraded_cpu_p99_ms": _pct(u[lev != 5], 99),
+        "n_degraded_cycles": int(np.sum(lev != 5)),
+        "pos_err_l5_p50_mm": _pct(e5, 50), "pos_err_l5_p90_mm": _pct(e5, 90),
+        "pos_err_l5_p99_mm": _pct(e5, 99),
+        "dir_err_l5_p50_deg": _pct(d5, 50), "dir_err_l5_p99_deg": _pct(d5, 99),
+        "branch_switches": s.branch_switches,
+        "unforced_branch_switches": s.unforced_branch_switches,
+        "n_collision_rejected": s.n_collision_rejected, "n_held": s.n_held,
+        "qd_max_rad_s": float(np.abs(rec["qd"]).max()),
+        "qd_at_limit_fraction": float(np.mean(np.any(
+            np.abs(rec["qd"]) > 0.99 * np.array(limits.velocity_rad_s), axis=1))),
+    }
+    return row, np.stack([lev, c, u], axis=1)
+
+
+def print_trial(row: dict) -> None:
+    print(f"{row['method']:6s} {row['scene']:15s} {row['motion']:8s} seed {row['seed']}: "
+          f"L5 {row['time_level5_s']:5.2f} s, "
+          f"cycle p50 {row['cycle_p50_ms']:.2f} p99 {row['cycle_p99_ms']:.2f} ms "
+          f"(cpu p99 {row['cycle_cpu_p99_ms']:.2f}), degraded p99 {row['cycle_degraded_p99_ms']:.2f} ms "
+          f"(n {row['n_degraded_cycles']}), err L5 p50 {row['pos_err_l5_p50_mm']:.2f} "
+          f"p99 {row['pos_err_l5_p99_mm']:.2f} mm", flush=True)
+
+
+def run_trials(scenes: dict, methods: list[str], args) -> tuple[list[dict], dict]:
+    """Every (scene, motion, seed, method), methods interleaved: the rows and, per
+    (method, motion), the cycle arrays."""
+    limits = JointLimits.from_servos(ik.Arm())
+    rows, pooled = [], {}
     trials = [(sn, sc, mn, hs, seed, m) for sn, sc in scenes.items() for mn, hs in MOTIONS.items()
               for seed in range(args.seeds) for m in methods]
     for scene_name, scene, motion_name, hs, seed, method in trials:
@@ -142,62 +182,42 @@ def main(argv=None) -> int:
         t0 = time.perf_counter()
         r = track(scene, TARGET, motion, rate_hz=args.rate,
                   settings=TrackSettings(degrade_method=method))
-        wall = time.perf_counter() - t0
-        rec = r.records[1:]  # the first cycle includes one-off set-up (ranges, checker)
-        lev = rec["level"]
-        c = rec["cycle_compute_s"] * 1e3
-        u = rec["cycle_cpu_s"] * 1e3
-        e5 = rec["position_error_m"][lev == 5] * 1e3
-        d5 = np.degrees(rec["direction_error_rad"][lev == 5])
-        pooled.setdefault((method, motion_name), []).append(np.stack([lev, c, u], axis=1))
-        s = r.summary
-        rows.append({
-            "method": method, "scene": scene_name, "motion": motion_name, "seed": seed,
-            "rate_hz": args.rate, "duration_s": s.duration_s, "n_cycles": s.n_cycles,
-            "wall_s": round(wall, 3),
-            **{f"time_level{L}_s": s.time_at_level_s[L] for L in (5, 4, 3, 2, 0)},
-            "cycle_p50_ms": _pct(c, 50), "cycle_p99_ms": _pct(c, 99), "cycle_max_ms": float(c.max()),
-            "cycle_cpu_p50_ms": _pct(u, 50), "cycle_cpu_p99_ms": _pct(u, 99),
-            "cycle_degraded_p50_ms": _pct(c[lev != 5], 50),
-            "cycle_degraded_p99_ms": _pct(c[lev != 5], 99),
-            "cycle_degraded_cpu_p99_ms": _pct(u[lev != 5], 99),
-            "n_degraded_cycles": int(np.sum(lev != 5)),
-            "pos_err_l5_p50_mm": _pct(e5, 50), "pos_err_l5_p90_mm": _pct(e5, 90),
-            "pos_err_l5_p99_mm": _pct(e5, 99),
-            "dir_err_l5_p50_deg": _pct(d5, 50), "dir_err_l5_p99_deg": _pct(d5, 99),
-            "branch_switches": s.branch_switches,
-            "unforced_branch_switches": s.unforced_branch_switches,
-            "n_collision_rejected": s.n_collision_rejected, "n_held": s.n_held,
-            "qd_max_rad_s": float(np.abs(rec["qd"]).max()),
-            "qd_at_limit_fraction": float(np.mean(np.any(
-                np.abs(rec["qd"]) > 0.99 * np.array(limits.velocity_rad_s), axis=1))),
-        })
-        row = rows[-1]
-        print(f"{method:6s} {scene_name:15s} {motion_name:8s} seed {seed}: "
-              f"L5 {row['time_level5_s']:5.2f} s, "
-              f"cycle p50 {row['cycle_p50_ms']:.2f} p99 {row['cycle_p99_ms']:.2f} ms "
-              f"(cpu p99 {row['cycle_cpu_p99_ms']:.2f}), degraded p99 {row['cycle_degraded_p99_ms']:.2f} ms "
-              f"(n {row['n_degraded_cycles']}), err L5 p50 {row['pos_err_l5_p50_mm']:.2f} "
-              f"p99 {row['pos_err_l5_p99_mm']:.2f} mm", flush=True)
-    path = out / "tracking_speed.csv"
+        key = {"method": method, "scene": scene_name, "motion": motion_name, "seed": seed}
+        row, cycles = trial_row(r, time.perf_counter() - t0, limits, key, args.rate)
+        rows.append(row)
+        pooled.setdefault((method, motion_name), []).append(cycles)
+        print_trial(row)
+    return rows, pooled
+
+
+def _write_csv(path: Path, rows: list[dict]) -> None:
     with path.open("w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    cyc = out / "tracking_cycles.csv"
-    with cyc.open("w", newline="") as f:
+
+
+def write_cycles(path: Path, pooled: dict) -> None:
+    with path.open("w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["method", "motion", "level", "cycle_compute_ms", "cycle_cpu_ms"])
         for (method, name), arrs in pooled.items():
             for a in arrs:
                 for lev, c, u in a.tolist():
                     w.writerow([method, name, int(lev), f"{c:.4f}", f"{u:.4f}"])
+
+
+def print_pooled(pooled: dict) -> None:
     for (method, name), arrs in pooled.items():
         a = np.vstack(arrs)
         deg = a[a[:, 0] != 5]
         print(f"pooled {method:6s} {name:8s}: cycle p50 {_pct(a[:, 1], 50):.2f} p99 "
               f"{_pct(a[:, 1], 99):.2f} ms, cpu p99 {_pct(a[:, 2], 99):.2f} ms; degraded cycles "
               f"{len(deg)}: p99 {_pct(deg[:, 1], 99):.2f} ms (cpu {_pct(deg[:, 2], 99):.2f})")
+
+
+def pooled_levels(pooled: dict, methods: list[str], args) -> list[dict]:
+    """Per-level rows per method and, with ``--baseline-commit``, for that commit's code."""
     levels = []
     for method in methods:
         arrs = [a for (m, _), v in pooled.items() if m == method for a in v]
@@ -205,17 +225,36 @@ def main(argv=None) -> int:
     if args.baseline_commit:
         levels += level_rows(f"baseline {args.baseline_commit}",
                              baseline_cycles(args.baseline_commit, args))
-    lv = out / "tracking_levels.csv"
-    with lv.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(levels[0]))
-        w.writeheader()
-        w.writerows(levels)
-    print(f"wrote {path}, {cyc} and {lv}")
-    print_levels(levels)
+    return levels
+
+
+def print_amplitudes() -> None:
+    limits = JointLimits.from_servos(ik.Arm())
     for f_hz in (1.0, 10.0):
         amp = trackable_amplitudes(limits, f_hz)
         print(f"largest joint sinusoid at {f_hz:g} Hz: velocity {amp['velocity']:.2e} rad, "
               f"acceleration {amp['acceleration']:.2e} rad, jerk {amp['jerk']:.2e} rad")
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    methods = args.methods.split(",")
+    logging.basicConfig(level=logging.WARNING)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    base_scene = env.Scene.load(SCENE)
+    warm_up(base_scene, methods)
+    rows, pooled = run_trials({"cavity-01": base_scene, "cavity-01-free": free_copy(base_scene)},
+                              methods, args)
+    paths = out / "tracking_speed.csv", out / "tracking_cycles.csv", out / "tracking_levels.csv"
+    _write_csv(paths[0], rows)
+    write_cycles(paths[1], pooled)
+    print_pooled(pooled)
+    levels = pooled_levels(pooled, methods, args)
+    _write_csv(paths[2], levels)
+    print(f"wrote {paths[0]}, {paths[1]} and {paths[2]}")
+    print_levels(levels)
+    print_amplitudes()
     return 0
 
 

@@ -366,40 +366,46 @@ class _Loop:
         return tuple(sp.joint_from(np.array(x)) for x in
                      (self.out.new_position, self.out.new_velocity, self.out.new_acceleration))
 
+    def _choose(self, result, T):
+        """The candidate to track (or None: all collide), the checker's rejections and
+        whether the previous branch was available."""
+        q_ref = self.q_prev if self.q_prev is not None else np.zeros(6)
+        first = self.q_prev is None
+        cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
+                                  self.s.candidates_per_range, full=first)
+        if first:  # first cycle: nearest to the initial guess, any branch
+            cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
+        if self.checker is None or self.checker.is_valid_many(cands[0][0][None], T)[0]:
+            return cands[0], 0, kept
+        if not first:
+            cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
+                                      self.s.candidates_per_range, full=True)
+        Q = np.array([c[0] for c in cands[1:]]).reshape(-1, 6)
+        ok = self.checker.is_valid_many(Q, T) if len(Q) else np.zeros(0, bool)
+        if ok.any():
+            return cands[1 + int(np.argmax(ok))], 1 + int(np.argmax(ok)), kept
+        return None, 1 + len(Q), kept
+
+    def _feedforward(self, q_t, held: bool) -> None:
+        """Update the target's low-passed joint velocity (reset on a jump or a held cycle)."""
+        if held:
+            self.ff[:] = 0.0
+        elif self.q_prev is not None and self.s.velocity_feedforward:
+            step = q_t - self.q_prev
+            if np.max(np.abs(step)) > self.s.jump_rad:
+                self.ff[:] = 0.0
+            else:
+                a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
+                self.ff += a * (step / self.dt - self.ff)
+
     def cycle(self, t: float, rec) -> None:
         t_start = time.perf_counter()
         cpu_start = time.thread_time()
         T = self.motion.pose(t)
-        b = T[:3, 3]
         p, d = pose_base_from_world(T, self.p_world, self.d_world)
         result, level, ik_dir_err = self._solve(p, d)
         self.prev_result = result
-        q_ref = self.q_prev if self.q_prev is not None else np.zeros(6)
-        rejected = 0
-        chosen = None
-        kept = False
-        if level:
-            first = self.q_prev is None
-            cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
-                                      self.s.candidates_per_range, full=first)
-            if first:  # first cycle: nearest to the initial guess, any branch
-                cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
-            if self.checker is None:
-                chosen = cands[0]
-            elif self.checker.is_valid_many(cands[0][0][None], T)[0]:
-                chosen = cands[0]
-            else:
-                rejected = 1
-                if not first:
-                    cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
-                                              self.s.candidates_per_range, full=True)
-                Q = np.array([c[0] for c in cands[1:]]).reshape(-1, 6)
-                ok = self.checker.is_valid_many(Q, T) if len(Q) else np.zeros(0, bool)
-                if ok.any():
-                    rejected += int(np.argmax(ok))
-                    chosen = cands[1 + int(np.argmax(ok))]
-                else:
-                    rejected += len(Q)
+        chosen, rejected, kept = self._choose(result, T) if level else (None, 0, False)
         held = chosen is None
         if held:
             if self.q_prev is None:
@@ -409,16 +415,7 @@ class _Loop:
         else:
             q_t, branch = chosen
         q_t = np.clip(q_t, -self.qmax, self.qmax)
-        # feed-forward velocity of the target
-        if self.q_prev is not None and self.s.velocity_feedforward and not held:
-            step = q_t - self.q_prev
-            if np.max(np.abs(step)) > self.s.jump_rad:
-                self.ff[:] = 0.0
-            else:
-                a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
-                self.ff += a * (step / self.dt - self.ff)
-        elif held:
-            self.ff[:] = 0.0
+        self._feedforward(q_t, held)
         q_cmd, qd, qdd = self._ruckig_step(q_t, t)
         if self.approach_end_s is None:
             self.approach_end_s = t + self.out.trajectory.duration
@@ -437,7 +434,7 @@ class _Loop:
         rec["collision_rejected"] = rejected
         rec["held"] = held
         rec["guidance_m"] = guidance
-        rec["base_position_m"] = b
+        rec["base_position_m"] = T[:3, 3]
         # the command of this cycle is the state one period on: still on the way there?
         rec["approach"] = t + self.dt < self.approach_end_s - 1e-9
         self.q_prev = q_t
