@@ -162,9 +162,8 @@ def _live_view(args, motion, show):
     import time
 
     from tentacle import content as content_mod
-    from tentacle.viewer import TrackView
-
     from tentacle.commands.view import check_port, refuse_taken_port
+    from tentacle.viewer import TrackView
 
     refuse_taken_port(args.host, args.view, option="--view")
     live = TrackView(content_mod.load(args.scene, target=args.target), motion, host=args.host, port=args.view)
