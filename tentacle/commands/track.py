@@ -70,6 +70,8 @@ def _plot(result, path) -> None:
     r = result.records
     t = r["time_s"] - r["time_s"][0]
     fig, ax = plt.subplots(3, 1, figsize=(9, 7), sharex=True)
+    if r["approach"].any():  # the move from the start pose, reported apart from tracking
+        ax[0].axvspan(0.0, t[r["approach"]].max(), color="0.9", label="approach from the start")
     ax[0].plot(t, 1e3 * r["position_error_m"], lw=0.8, label="tool position error")
     ax[0].plot(t, 1e3 * r["ik_position_error_m"], lw=0.8, label="IK (degradation) error")
     ax[0].set_ylabel("mm")
@@ -150,7 +152,7 @@ def _bounded(duration: float, rate: float) -> float:
     (checked before the hand motion is made)."""
     if duration * rate < 1.0:
         raise CommandInputError(f"--rate {rate:g} Hz is one cycle every {1.0 / rate:g} s, longer than "
-                                f"the {duration:g} s to track (--duration): raise --rate")
+                                f"the {duration:g} s to track: raise --rate or --duration")
     if duration * rate > MAX_CYCLES:
         raise CommandInputError(f"--duration {duration:g} s at --rate {rate:g} Hz is "
                                 f"{duration * rate:.0f} cycles; at most {MAX_CYCLES} are kept")

@@ -108,4 +108,4 @@ def test_cli_refuses_a_period_longer_than_the_duration(capsys):
     assert captured.out == ""
     assert captured.err.strip().splitlines() == [
         "tentacle track: error: --rate 1e-06 Hz is one cycle every 1e+06 s, longer than the 2 s "
-        "to track (--duration): raise --rate"]
+        "to track: raise --rate or --duration"]
