@@ -20,9 +20,11 @@ from __future__ import annotations
 
 import contextlib
 import logging
+import math
 import os
 import re
 import tempfile
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping
 
@@ -332,6 +334,68 @@ def first_solution_condition(pdef, duration_s: float):
     """True after ``duration_s`` seconds or once ``pdef`` has an exact solution."""
     return ob.plannerOrTerminationCondition(timed_condition(duration_s),
                                             ob.exactSolnPlannerTerminationCondition(pdef))
+
+
+#: A solve may exceed its budget by this fraction of it plus OVERRUN_SLACK_S (a planner
+#: checks its termination condition between iterations, and one iteration, one batch of
+#: BIT* samples or one PRM roadmap step, takes a few milliseconds) before it counts as
+#: ``overran``: its result is then not a result within the budget.
+OVERRUN_FRACTION = 0.05
+OVERRUN_SLACK_S = 0.010
+
+
+def overran(planning_time_s: float, time_limit_s: float) -> bool:
+    """Whether a solve of ``planning_time_s`` seconds overran its ``time_limit_s`` budget."""
+    return bool(planning_time_s > time_limit_s * (1.0 + OVERRUN_FRACTION) + OVERRUN_SLACK_S)
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """What one call of :func:`solve` did.
+
+    Attributes
+    ----------
+    exact : bool
+        The problem definition holds an exact solution.
+    status : str
+        OMPL's ``PlannerStatus`` as text.
+    planning_time_s : float, seconds
+        Wall time of the planner's ``solve``.
+    overran : bool
+        ``planning_time_s`` exceeded the budget by more than the tolerance (:func:`overran`).
+    """
+
+    exact: bool
+    status: str
+    planning_time_s: float
+    overran: bool
+
+
+def solve(planner, problem: JointProblem, time_limit_s: float, first_solution: bool) -> SolveOutcome:
+    """Run ``planner.solve`` under a termination condition of ``time_limit_s`` seconds.
+
+    With ``first_solution`` an optimising planner stops at its first exact path: the
+    objective's cost threshold is set to infinity (OMPL's convention: any path satisfies
+    it, and RRT*, Informed RRT*, BIT* and PRM check it in their loops), and the condition
+    also ends the solve once the problem definition holds an exact solution (for the
+    planners that publish solutions as they find them). The condition alone is not enough:
+    RRT*, Informed RRT* and PRM add their path to the problem definition only when
+    ``solve`` returns, so it never fires for them.
+    """
+    pdef = problem.pdef
+    objective = pdef.getOptimizationObjective() if pdef.hasOptimizationObjective() else None
+    if first_solution and objective is not None:
+        objective.setCostThreshold(ob.Cost(math.inf))
+    ptc = first_solution_condition(pdef, time_limit_s) if first_solution else timed_condition(time_limit_s)
+    t0 = time.perf_counter()
+    status = planner.solve(ptc)
+    elapsed = time.perf_counter() - t0
+    text = status.asString() if hasattr(status, "asString") else str(status)
+    late = overran(elapsed, time_limit_s)
+    if late:
+        log.warning("%s overran its budget: solve took %.3f s of %.3f s",
+                    planner.getName(), elapsed, time_limit_s)
+    return SolveOutcome(bool(pdef.hasExactSolution()), text, elapsed, late)
 
 
 def make_planner(problem: JointProblem, spec: PlannerSpec, params: Mapping[str, Any]):

@@ -507,14 +507,11 @@ def _solve(q: _Query, problem, ompl_planner, stats) -> bool:
     """Run OMPL's solve within the time limit; whether it found an exact solution."""
     from tentacle.planner import ompl_setup as om
 
-    t0 = time.perf_counter()
-    if q.spec.optimizing and q.settings.stop_at_first_solution:
-        status = ompl_planner.solve(om.first_solution_condition(problem.pdef, q.time_limit_s))
-    else:
-        status = ompl_planner.solve(q.time_limit_s)
-    stats["planning_time_s"] = time.perf_counter() - t0
-    stats["planner_status"] = status.asString() if hasattr(status, "asString") else str(status)
-    return bool(problem.pdef.hasExactSolution())
+    first = q.spec.optimizing and q.settings.stop_at_first_solution
+    outcome = om.solve(ompl_planner, problem, q.time_limit_s, first)
+    stats["planning_time_s"] = outcome.planning_time_s
+    stats["planner_status"] = outcome.status
+    return outcome.exact
 
 
 def _simplified(q: _Query, problem, goal, stats) -> tuple[np.ndarray, np.ndarray]:

@@ -32,6 +32,13 @@ def add_arguments(p) -> None:
                    help="use only the first N seeds of each family (a quick look)")
     p.add_argument("--report-only", action="store_true",
                    help="do not run anything; rebuild the outputs from OUT/runs.jsonl")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="OUT holds another configuration's runs: keep them and add "
+                       "this one's (this configuration's own runs are always resumed)")
+    again.add_argument("--force", action="store_true",
+                       help="OUT holds another configuration's runs: delete every run and "
+                       "report in OUT first (its scenes are kept)")
     p.add_argument("--no-db", action="store_true",
                    help="do not run ompl_benchmark_statistics on the logs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -85,13 +92,7 @@ def run(args) -> int:
     config = _overridden(load_config(args.config), args)
     out = Path(args.out or config.output or f"bench-{config.name}")
     if args.report_only:
-        from tentacle.benchmarks.batch.runner import RunStore, expand, scene_dicts
-
-        runs = expand(config, scene_dicts(config, out))
-        done = RunStore(out).load()
-        rows = [done[r.run_id] for r in runs if r.run_id in done]
-        print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {out}")
-        wall = float("nan")
+        rows = _reported_rows(config, out)
     else:
         bar = None
         solved = 0
@@ -113,14 +114,14 @@ def run(args) -> int:
                 bar.set_postfix(solved=solved, refresh=False)
 
         try:
+            existing = "resume" if args.resume else "force" if args.force else "refuse"
             outcome = run_batch(config, out, workers=args.workers, scheduler=args.scheduler,
-                                progress=progress, on_start=on_start)
+                                progress=progress, on_start=on_start, existing=existing)
         finally:
             if bar is not None:
                 bar.close()
         rows = list(outcome.rows)
-        wall = outcome.wall_time_s
-        print(f"tentacle bench: ran {outcome.executed} runs in {wall:.0f} s "
+        print(f"tentacle bench: ran {outcome.executed} runs in {outcome.wall_time_s:.0f} s "
               f"({solved} solved, {outcome.failed} failed: error/crash/killed); "
               f"{outcome.skipped} resumed", file=sys.stderr)
     from tentacle.benchmarks.batch.report import write_reports
@@ -129,6 +130,25 @@ def run(args) -> int:
     for f in files:
         print(f)
     return 0
+
+
+def _reported_rows(config, out) -> list[dict]:
+    """This configuration's finished rows in ``out``; ``BenchError`` when there are none
+    (nothing is written: the scenes are read or generated in memory only)."""
+    from tentacle.benchmarks.batch.config import BenchError
+    from tentacle.benchmarks.batch.runner import RunStore, expand, scene_dicts
+
+    store = RunStore(out)
+    if not store.path.is_file():
+        raise BenchError(f"--report-only: {out} holds no runs ({store.path.name} not found)")
+    done = store.load()
+    runs = expand(config, scene_dicts(config, out, save=False))
+    rows = [done[r.run_id] for r in runs if r.run_id in done]
+    if not rows:
+        raise BenchError(f"--report-only: none of the {len(done)} runs in {store.path} is a "
+                         f"run of {config.name} as configured ({len(runs)} runs)")
+    print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {out}")
+    return rows
 
 
 def main(argv: list[str] | None = None) -> int:

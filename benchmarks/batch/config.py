@@ -43,6 +43,11 @@ class ConfigError(TentacleError, ValueError):
     """A benchmark config that cannot be run; the message names the key."""
 
 
+class BenchError(TentacleError, RuntimeError):
+    """A batch that cannot go on as asked: an unreachable scheduler, an output folder
+    holding another configuration's runs, nothing to report. The message says which."""
+
+
 #: Keys a config may have at the top level.
 # Runs per (scene, target, planner, strategy): far above any study, low enough that a typo
 # (1e8) is refused instead of expanding a hundred million runs.

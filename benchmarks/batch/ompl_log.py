@@ -24,12 +24,17 @@ RUN_PROPERTIES = (
     ("time", "REAL", "planning_time_s"),
     ("solved", "BOOLEAN", "solved"),
     ("status", "ENUM", "status"),
+    ("correct solution strict", "BOOLEAN", "correct_strict"),
+    ("overran", "BOOLEAN", "overran"),
     ("simplification time", "REAL", "simplification_time_s"),
     ("solution length", "REAL", "path_length_raw_rad"),
     ("simplified solution length", "REAL", "path_length_rad"),
     ("solution clearance", "REAL", "clearance_min_m"),
     ("solution states", "INTEGER", "path_states"),
     ("collision checks", "INTEGER", "collision_checks"),
+    ("state checks", "INTEGER", "state_checks"),
+    ("motion checks", "INTEGER", "motion_checks"),
+    ("goal samples", "INTEGER", "goal_samples"),
     ("ik time", "REAL", "ik_time_s"),
     ("goal time", "REAL", "goal_time_s"),
     ("total time", "REAL", "total_time_s"),
@@ -49,6 +54,7 @@ STATUS_TEXT = {
     "solved": "Exact solution", "invalid_start": "Invalid start", "no_goal": "No goal",
     "timeout": "Timeout", "invalid_path": "Invalid path", "error": "Error",
     "crash": "Crash", "killed": "Killed (hard timeout)",
+    "overran": "Overran the time limit",
 }
 
 

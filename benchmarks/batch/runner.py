@@ -13,6 +13,7 @@ import json
 import logging
 import os
 import select
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -24,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from tentacle.benchmarks.batch.config import BenchConfig, SceneSpec
+from tentacle.benchmarks.batch.config import BenchConfig, BenchError, SceneSpec
 from tentacle.benchmarks.batch.trial import (
     STATUS_CRASH,
     STATUS_ERROR,
@@ -47,17 +48,18 @@ WORKER_START_TIMEOUT_S = 180.0
 # ---------------------------------------------------------------------------------------
 
 
-def scene_dicts(config: BenchConfig, out_dir) -> dict[str, dict]:
+def scene_dicts(config: BenchConfig, out_dir, save: bool = True) -> dict[str, dict]:
     """Every scene of the batch as an ``env.Scene.to_dict`` mapping, by scene key.
 
     Generated scenes are cached in ``out_dir/scenes/`` so a resumed batch (and anyone
-    reading the results) sees exactly the scenes that were planned in.
+    reading the results) sees exactly the scenes that were planned in. With ``save=False``
+    nothing is written (the missing ones are generated in memory; :func:`save_scenes`
+    writes them once the batch is known to go ahead).
     """
     from tentacle import env
     from tentacle import ik
 
     cache = Path(out_dir) / SCENES_DIR
-    cache.mkdir(parents=True, exist_ok=True)
     arm = ik.Arm()
     out: dict[str, dict] = {}
     for spec in config.scenes:
@@ -69,9 +71,22 @@ def scene_dicts(config: BenchConfig, out_dir) -> dict[str, dict]:
                 scene = env.Scene.load(path)
             else:
                 scene = env.generate(spec.family, spec.seed, arm=arm, **dict(spec.params))
-                scene.save(path)
         out[spec.key] = scene.to_dict()
+    if save:
+        save_scenes(config, out, out_dir)
     return out
+
+
+def save_scenes(config: BenchConfig, scenes: dict[str, dict], out_dir) -> None:
+    """Write the generated scenes that ``out_dir/scenes/`` does not hold yet."""
+    from tentacle import env
+
+    cache = Path(out_dir) / SCENES_DIR
+    for spec in config.scenes:
+        path = cache / f"{spec.key}.yaml"
+        if spec.file is None and not path.is_file():
+            cache.mkdir(parents=True, exist_ok=True)
+            env.Scene.from_dict(scenes[spec.key], source=spec.key).save(path)
 
 
 def _targets(config: BenchConfig, spec: SceneSpec, scene: dict) -> list[str]:
@@ -134,7 +149,6 @@ class RunStore:
 
     def __init__(self, out_dir):
         self.path = Path(out_dir) / RUNS_FILE
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         self._lock = threading.Lock()
 
     def load(self) -> dict[str, dict]:
@@ -168,6 +182,7 @@ class RunStore:
 
     def append(self, row: dict) -> None:
         line = json.dumps(row, default=_jsonable) + "\n"
+        self.path.parent.mkdir(parents=True, exist_ok=True)
         with self._lock, open(self.path, "a") as f:
             f.write(line)
             f.flush()
@@ -367,10 +382,23 @@ class BatchOutcome:
 Progress = Callable[[dict], None]
 
 
+#: What to do with an output folder holding runs that are not this configuration's.
+EXISTING = ("refuse", "resume", "force")
+#: Seconds to reach a Dask scheduler before giving up (the whole check stays under 5 s).
+SCHEDULER_CONNECT_TIMEOUT_S = 3.0
+#: The outputs of write_reports, removed by ``existing="force"`` with runs.jsonl.
+REPORT_OUTPUTS = ("runs.csv", "benchmark.db", "summary.md", "success.png", "times.png")
+
+
 def run_batch(config: BenchConfig, out_dir, workers: int | None = None,
               scheduler: str | None = None, progress: Progress | None = None,
-              on_start: Callable[[int, int], None] | None = None) -> BatchOutcome:
+              on_start: Callable[[int, int], None] | None = None,
+              existing: str = "refuse") -> BatchOutcome:
     """Execute every run of ``config`` not yet in ``out_dir/runs.jsonl``.
+
+    Nothing is written before the batch is known to go ahead: the scheduler is reached
+    first, then the scenes are generated in memory and the folder's runs compared with
+    this configuration's.
 
     Parameters
     ----------
@@ -385,17 +413,83 @@ def run_batch(config: BenchConfig, out_dir, workers: int | None = None,
         Called in the calling thread after each finished run.
     on_start : callable(total, to_run), optional
         Called once the batch is known, before the first run.
+    existing : "refuse", "resume" or "force"
+        When ``runs.jsonl`` holds runs that are not this configuration's (another config,
+        budget or seed): refuse (``BenchError``), keep them and add this configuration's
+        runs (resume), or delete them and the reports first (force). This
+        configuration's own finished runs are always skipped.
 
     Returns
     -------
     BatchOutcome
+
+    Raises
+    ------
+    BenchError
+        The scheduler cannot be reached, or the folder holds another configuration's
+        runs and ``existing`` is "refuse".
     """
+    if existing not in EXISTING:
+        raise ValueError(f"existing must be one of {EXISTING}, got {existing!r}")
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    scenes = scene_dicts(config, out_dir)
-    runs = expand(config, scenes)
-    store = RunStore(out_dir)
+    client = connect(scheduler) if scheduler else None
+    try:
+        scenes = scene_dicts(config, out_dir, save=False)
+        runs = expand(config, scenes)
+        store = RunStore(out_dir)
+        done = _existing_runs(store, runs, out_dir, existing)
+        save_scenes(config, scenes, out_dir)
+        return _execute(config, runs, scenes, store, done, t0, workers, client, progress,
+                        on_start)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def connect(scheduler: str):
+    """A ``distributed.Client`` of the scheduler, or ``BenchError`` within a few seconds."""
+    from distributed import Client
+
+    try:
+        return Client(scheduler, timeout=SCHEDULER_CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        raise BenchError(f"cannot reach the Dask scheduler at {scheduler!r} within "
+                         f"{SCHEDULER_CONNECT_TIMEOUT_S:g} s: "
+                         f"{type(exc).__name__}: {exc}".splitlines()[0]) from None
+
+
+def foreign_runs(done: dict[str, dict], runs: list[Run]) -> list[dict]:
+    """Rows of ``done`` that are not runs of the batch ``runs``."""
+    ids = {r.run_id for r in runs}
+    return [row for rid, row in done.items() if rid not in ids]
+
+
+def _existing_runs(store: RunStore, runs: list[Run], out_dir: Path, existing: str) -> dict:
+    """The finished rows to keep, after applying ``existing`` to foreign ones."""
     done = store.load()
+    other = foreign_runs(done, runs)
+    if not other:
+        return done
+    if existing == "refuse":
+        first = other[0]
+        raise BenchError(
+            f"{out_dir} holds {len(other)} runs of another configuration (e.g. "
+            f"{first.get('experiment')}, {first.get('time_limit_s')} s); use --resume to "
+            "keep them and add this one's, --force to delete them, or another --out")
+    if existing == "force":
+        log.warning("%s: deleting %d finished runs (%d of another configuration) and the "
+                    "reports", out_dir, len(done), len(other))
+        store.path.unlink()
+        for name in REPORT_OUTPUTS:
+            (out_dir / name).unlink(missing_ok=True)
+        shutil.rmtree(out_dir / "ompl", ignore_errors=True)
+        return {}
+    return done
+
+
+def _execute(config, runs, scenes, store, done, t0, workers, client, progress,
+             on_start) -> BatchOutcome:
     todo = [r for r in runs if r.run_id not in done]
     log.info("batch %s: %d runs, %d already done, %d to run", config.name, len(runs),
              len(runs) - len(todo), len(todo))
@@ -412,8 +506,8 @@ def run_batch(config: BenchConfig, out_dir, workers: int | None = None,
             progress(row)
 
     if todo:
-        if scheduler:
-            _run_dask(config, todo, scenes, scheduler, record)
+        if client is not None:
+            _run_dask(config, todo, scenes, client, record)
         else:
             _run_local(config, todo, scenes, workers or os.cpu_count() or 1, record)
     rows = tuple(done[r.run_id] for r in runs if r.run_id in done)
@@ -451,37 +545,37 @@ def _run_local(config, todo, scenes, workers: int, record) -> None:
         ex.shutdown(wait=True, cancel_futures=True)
 
 
-def _run_dask(config, todo, scenes, scheduler: str, record) -> None:
-    from distributed import Client, as_completed
+def _run_dask(config, todo, scenes, client, record) -> None:
+    """The runs on the Dask cluster of ``client`` (the caller owns and closes it)."""
+    from distributed import as_completed
 
     timeout = config.hard_timeout_s
-    with Client(scheduler) as client:
-        # a list of one: scattering a dict would scatter its values under its own keys
-        scattered = {k: client.scatter([v], broadcast=True)[0] for k, v in scenes.items()
-                     if any(r.scene == k for r in todo)}
-        by_key = {}
-        futures = []
-        for r in todo:
-            f = client.submit(_dask_execute, r, scattered[r.scene], timeout, pure=False,
-                              key=f"bench-{r.run_id}-{time.time_ns()}")
-            by_key[f.key] = r
-            futures.append(f)
-        try:
-            for f in as_completed(futures):
-                r = by_key[f.key]
-                if f.status == "finished":
-                    record(f.result())
-                else:  # the Dask worker itself died or the task raised
-                    try:
-                        exc = f.exception()
-                    except Exception as e:  # noqa: BLE001
-                        exc = e
-                    record(failure_row(r, STATUS_CRASH, f"dask task failed: "
-                                       f"{type(exc).__name__}: {exc}".splitlines()[0]))
-                f.release()
-        finally:
-            client.cancel([f for f in futures if not f.done()])
-            try:  # stop the sandbox processes held by the Dask workers
-                client.run(_close_dask_sandboxes)
-            except Exception:  # noqa: BLE001 - best effort on a cluster going away
-                log.debug("could not close the workers' sandboxes", exc_info=True)
+    # a list of one: scattering a dict would scatter its values under its own keys
+    scattered = {k: client.scatter([v], broadcast=True)[0] for k, v in scenes.items()
+                 if any(r.scene == k for r in todo)}
+    by_key = {}
+    futures = []
+    for r in todo:
+        f = client.submit(_dask_execute, r, scattered[r.scene], timeout, pure=False,
+                          key=f"bench-{r.run_id}-{time.time_ns()}")
+        by_key[f.key] = r
+        futures.append(f)
+    try:
+        for f in as_completed(futures):
+            r = by_key[f.key]
+            if f.status == "finished":
+                record(f.result())
+            else:  # the Dask worker itself died or the task raised
+                try:
+                    exc = f.exception()
+                except Exception as e:  # noqa: BLE001
+                    exc = e
+                record(failure_row(r, STATUS_CRASH, f"dask task failed: "
+                                   f"{type(exc).__name__}: {exc}".splitlines()[0]))
+            f.release()
+    finally:
+        client.cancel([f for f in futures if not f.done()])
+        try:  # stop the sandbox processes held by the Dask workers
+            client.run(_close_dask_sandboxes)
+        except Exception:  # noqa: BLE001 - best effort on a cluster going away
+            log.debug("could not close the workers' sandboxes", exc_info=True)

@@ -70,6 +70,7 @@ def group_stats(rows: list[dict]) -> dict:
     solved = [r for r in rows if r.get("solved")]
     lo, hi = wilson_interval(len(solved), len(rows))
     t = _num(solved, "total_time_s")
+    solve_t = _num(solved, "planning_time_s")
     length = _num(solved, "path_length_rad")
     dur = _num(solved, "trajectory_blended_s")
     return {
@@ -80,6 +81,9 @@ def group_stats(rows: list[dict]) -> dict:
         "success_high": hi,
         "time_median_s": float(np.median(t)) if len(t) else float("nan"),
         "time_p90_s": float(np.percentile(t, 90)) if len(t) else float("nan"),
+        "solve_median_s": float(np.median(solve_t)) if len(solve_t) else float("nan"),
+        "correct_strict": sum(bool(r.get("correct_strict")) for r in solved),
+        "overran": sum(bool(r.get("overran")) for r in rows),
         "length_median_rad": float(np.median(length)) if len(length) else float("nan"),
         "blended_median_s": float(np.median(dur)) if len(dur) else float("nan"),
         "failed": sum(r.get("status") in ("error", "crash", "killed") for r in rows),
@@ -125,9 +129,10 @@ def markdown_summary(rows: list[dict], title: str, planners=None, strategies=Non
     planners = _ordered((r["planner"] for r in rows), planners)
     strategies = _ordered((r["strategy"] for r in rows), strategies)
     families = _ordered((r["family"] for r in rows), families)
-    head = ("| planner | strategy | runs | success [95 % CI] | median time (s) | p90 time (s) "
+    head = ("| planner | strategy | runs | success [95 % CI] | correct_strict | overran "
+            "| median solve time (s) | median time (s) | p90 time (s) "
             "| median path length (rad) | median blended duration (s) | failed |\n"
-            "|---|---|---:|---:|---:|---:|---:|---:|---:|")
+            "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     problems = sorted({problem_key(r) for r in all_rows})
     n_cert = len({problem_key(r) for r in rows})
     cert_line = (f"{n_cert} of {len(problems)} problems (scene, target) are certified "
@@ -137,7 +142,12 @@ def markdown_summary(rows: list[dict], title: str, planners=None, strategies=Non
     out = [f"# {title}", "", cert_line,
            "Success rates are followed by their Wilson 95 % interval in brackets.", "",
            f"{len(rows)} runs counted. Times are `total_time_s` (IK, goal selection, planning, "
-           "simplification, re-check) over solved runs; path length is the simplified "
+           "simplification, re-check) over solved runs, *solve time* OMPL's solve alone (the "
+           "time to the first solution when optimising planners stop at it); "
+           "*correct_strict* counts solved paths that pass the independent re-check (FCL "
+           "back-end, every 0.002 rad) and must equal the solved count; *overran* counts runs "
+           "whose solve exceeded its budget by more than 5 % + 10 ms (never counted as solved); "
+           "path length is the simplified "
            "joint-space length; blended duration is the driver's blended trajectory. "
            "*failed* counts runs that raised, crashed or were killed.", ""]
 
@@ -151,6 +161,8 @@ def markdown_summary(rows: list[dict], title: str, planners=None, strategies=Non
                 st = group_stats(g)
                 lines.append(
                     f"| {p} | {s} | {st['n']} | {_rate(st)} "
+                    f"| {st['correct_strict']} of {st['solved']} | {st['overran']} "
+                    f"| {_fmt(st['solve_median_s'], '.3f')} "
                     f"| {_fmt(st['time_median_s'], '.3f')} | {_fmt(st['time_p90_s'], '.3f')} "
                     f"| {_fmt(st['length_median_rad'], '.2f')} "
                     f"| {_fmt(st['blended_median_s'], '.2f')} | {st['failed']} |")

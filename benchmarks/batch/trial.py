@@ -18,10 +18,13 @@ log = logging.getLogger(__name__)
 STATUS_ERROR = "error"  # the run raised (bad parameter, bug): reason holds the exception
 STATUS_CRASH = "crash"  # the worker process died (segfault, out of memory...)
 STATUS_KILLED = "killed"  # the run exceeded the hard timeout and its process was killed
+#: OMPL's solve overran its budget (planner.ompl_setup.overran): whatever it found, the run
+#: is not a result within the budget, so it is not counted as solved (``overran`` column).
+STATUS_OVERRAN = "overran"
 
 #: Every status a row can have, in the order of the OMPL log's enum.
 STATUSES = ("solved", "invalid_start", "no_goal", "timeout", "invalid_path",
-            STATUS_ERROR, STATUS_CRASH, STATUS_KILLED)
+            STATUS_ERROR, STATUS_CRASH, STATUS_KILLED, STATUS_OVERRAN)
 
 
 @dataclass(frozen=True)
@@ -79,14 +82,20 @@ class Run:
 COLUMNS = (
     "run_id", "experiment", "family", "scene", "scene_seed", "target", "planner",
     "planner_params", "strategy", "label", "repeat", "seed", "time_limit_s",
-    "status", "solved", "reason", "ik_level",
+    "status", "solved", "overran", "correct_strict", "strict_reason", "reason", "ik_level",
     "planning_time_s", "simplification_time_s", "ik_time_s", "goal_time_s",
     "validation_time_s", "total_time_s",
     "path_length_raw_rad", "path_length_rad", "path_states_raw", "path_states",
-    "goals_offered", "goals_valid", "collision_checks",
+    "goals_offered", "goals_valid", "collision_checks", "state_checks", "motion_checks",
+    "goal_samples",
     "trajectory_exact_s", "trajectory_blended_s", "clearance_min_m",
     "run_wall_time_s", "worker",
 )
+
+
+#: Integer columns (-1 when the run produced no plan result).
+_COUNTS = ("ik_level", "path_states_raw", "path_states", "goals_offered", "goals_valid",
+           "collision_checks", "state_checks", "motion_checks", "goal_samples")
 
 
 def base_row(run: Run) -> dict:
@@ -98,9 +107,9 @@ def base_row(run: Run) -> dict:
         row[k] = d[k]
     row["planner_params"] = ";".join(f"{k}={v}" for k, v in run.planner_params)
     row["label"] = run.label
-    row.update(status="", solved=False, reason="", worker="")
-    for k in ("ik_level", "path_states_raw", "path_states", "goals_offered", "goals_valid",
-              "collision_checks"):
+    row.update(status="", solved=False, overran=False, correct_strict=False, strict_reason="",
+               reason="", worker="")
+    for k in _COUNTS:
         row[k] = -1
     return row
 
@@ -115,12 +124,14 @@ def failure_row(run: Run, status: str, reason: str, wall_time_s: float = float("
 
 
 class _Context:
-    """Per-process caches: scenes, checkers, the arm and its joint limits."""
+    """Per-process caches: scenes, their checkers (compiled, and FCL for the strict
+    re-check, made on first use), the arm and its joint limits."""
 
     def __init__(self):
         self.arm = None
         self.limits = None
         self.scenes: dict = {}
+        self.fcl: dict = {}
 
     def scene_and_checker(self, scene_key: str, scene_dict: dict, model: str):
         from tentacle import env
@@ -134,10 +145,22 @@ class _Context:
         key = (scene_key, model)
         if key not in self.scenes:
             if len(self.scenes) > 16:  # a worker walks scenes roughly in order
-                self.scenes.pop(next(iter(self.scenes)))
+                old = next(iter(self.scenes))
+                self.scenes.pop(old)
+                self.fcl.pop(old, None)
             scene = env.Scene.from_dict(scene_dict, source=scene_key)
             self.scenes[key] = (scene, env.CollisionChecker(scene, self.arm, model=model))
         return self.scenes[key]
+
+    def fcl_checker(self, scene_key: str, model: str):
+        """The FCL back-end checker of a scene already loaded by :meth:`scene_and_checker`."""
+        from tentacle import env
+
+        key = (scene_key, model)
+        if key not in self.fcl:
+            scene = self.scenes[key][0]
+            self.fcl[key] = env.CollisionChecker(scene, self.arm, model=model, backend="fcl")
+        return self.fcl[key]
 
 
 _CONTEXT = _Context()
@@ -170,7 +193,6 @@ def execute(run: Run, scene_dict: dict, worker: str = "") -> dict:
     worker : str
         Who ran it (host:pid), recorded in the row.
     """
-    from tentacle import driver
     from tentacle import planner
 
     t0 = time.perf_counter()
@@ -182,33 +204,60 @@ def execute(run: Run, scene_dict: dict, worker: str = "") -> dict:
                            time_limit_s=run.time_limit_s, rng=rng, arm=_CONTEXT.arm,
                            checker=checker, settings=settings,
                            planner_params=dict(run.planner_params))
-        row = base_row(run)
-        s = res.statistics
-        row.update(status=str(res.status), solved=bool(res.solved), reason=res.reason,
-                   ik_level=int(res.level))
-        for k in ("planning_time_s", "simplification_time_s", "ik_time_s", "goal_time_s",
-                  "validation_time_s", "total_time_s"):
-            row[k] = float(getattr(s, k))
-        for k in ("path_states_raw", "path_states", "goals_offered", "goals_valid",
-                  "collision_checks"):
-            row[k] = int(getattr(s, k))
-        if len(res.path_raw):
-            row["path_length_raw_rad"] = float(s.path_length_raw_rad)
-        if res.solved:
-            row["path_length_rad"] = float(s.path_length_rad)
-            if len(res.path) >= 2:
-                row["trajectory_exact_s"] = float(driver.time_parameterize(
-                    res.path, _CONTEXT.limits, mode="exact").duration_s)
-                row["trajectory_blended_s"] = float(driver.time_parameterize(
-                    res.path, _CONTEXT.limits, mode="blended",
-                    is_valid_many=checker.is_valid_many).duration_s)
-            else:
-                row["trajectory_exact_s"] = row["trajectory_blended_s"] = 0.0
-            row["clearance_min_m"] = path_clearance(checker, res.path, settings.resolution_rad,
-                                                    run.clearance_samples)
+        row = _result_row(run, res, checker, settings)
     except Exception as exc:  # noqa: BLE001 - a failing run is a row, the batch goes on
         log.debug("run %s failed", run.run_id, exc_info=True)
         row = failure_row(run, STATUS_ERROR, f"{type(exc).__name__}: {exc}".splitlines()[0])
     row["run_wall_time_s"] = time.perf_counter() - t0
     row["worker"] = worker
     return row
+
+
+def _result_row(run: Run, res, checker, settings) -> dict:
+    """The row of a run that returned a plan result (solved or not)."""
+    from tentacle import driver
+    from tentacle.planner import ompl_setup
+
+    row = base_row(run)
+    s = res.statistics
+    late = ompl_setup.overran(s.planning_time_s, run.time_limit_s)
+    solved = bool(res.solved) and not late
+    reason = res.reason
+    if late:
+        reason = (f"solve took {s.planning_time_s:.3f} s of its {run.time_limit_s:g} s budget "
+                  f"(planner status {s.planner_status or 'none'}, plan {res.status})")
+    row.update(status=STATUS_OVERRAN if late else str(res.status), solved=solved,
+               overran=late, reason=reason, ik_level=int(res.level))
+    for k in ("planning_time_s", "simplification_time_s", "ik_time_s", "goal_time_s",
+              "validation_time_s", "total_time_s"):
+        row[k] = float(getattr(s, k))
+    for k in _COUNTS[1:]:
+        row[k] = int(getattr(s, k))
+    if len(res.path_raw):
+        row["path_length_raw_rad"] = float(s.path_length_raw_rad)
+    if not res.solved:
+        return row
+    row.update(_strict(run, res))
+    row["path_length_rad"] = float(s.path_length_rad)
+    if len(res.path) >= 2:
+        row["trajectory_exact_s"] = float(driver.time_parameterize(
+            res.path, _CONTEXT.limits, mode="exact").duration_s)
+        row["trajectory_blended_s"] = float(driver.time_parameterize(
+            res.path, _CONTEXT.limits, mode="blended",
+            is_valid_many=checker.is_valid_many).duration_s)
+    else:
+        row["trajectory_exact_s"] = row["trajectory_blended_s"] = 0.0
+    row["clearance_min_m"] = path_clearance(checker, res.path, settings.resolution_rad,
+                                            run.clearance_samples)
+    return row
+
+
+def _strict(run: Run, res) -> dict:
+    """``correct_strict`` and its reason: the solved path re-checked independently (FCL)."""
+    from tentacle.benchmarks.batch.strict import strict_failure
+
+    why = strict_failure(res.path, res.start, _CONTEXT.arm, _CONTEXT.fcl_checker(run.scene, run.model),
+                         res.T_world_base, res.achieved_position, res.achieved_direction)
+    if why:
+        log.warning("run %s: solved path fails the strict re-check: %s", run.run_id, why)
+    return {"correct_strict": not why, "strict_reason": why}
