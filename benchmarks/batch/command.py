@@ -133,22 +133,55 @@ def run(args) -> int:
 
 
 def _reported_rows(config, out) -> list[dict]:
-    """This configuration's finished rows in ``out``; ``BenchError`` when there are none
-    (nothing is written: the scenes are read or generated in memory only)."""
-    from tentacle.benchmarks.batch.config import BenchError
-    from tentacle.benchmarks.batch.runner import RunStore, expand, scene_dicts
+    """This configuration's finished rows in ``out`` (from runs.jsonl, else runs.csv or
+    runs.csv.gz); ``BenchError`` when there are none. Nothing is written: missing scenes
+    are generated in memory only."""
+    from pathlib import Path
 
-    store = RunStore(out)
-    if not store.path.is_file():
-        raise BenchError(f"--report-only: {out} holds no runs ({store.path.name} not found)")
-    done = store.load()
+    from tentacle.benchmarks.batch.config import BenchError
+    from tentacle.benchmarks.batch.runner import RUNS_FILE, RunStore, expand, scene_dicts
+    from tentacle.benchmarks.batch.summary import read_csv
+
+    out = Path(out)
+    sources = [out / RUNS_FILE, out / "runs.csv", out / "runs.csv.gz"]
+    source = next((p for p in sources if p.is_file()), None)
+    if source is None:
+        raise BenchError(f"--report-only: {out} holds no runs (no {', '.join(p.name for p in sources)})")
+    if source.name == RUNS_FILE:
+        done = RunStore(out).load()
+    else:
+        done = {r["run_id"]: r for r in read_csv(source)}
     runs = expand(config, scene_dicts(config, out, save=False))
     rows = [done[r.run_id] for r in runs if r.run_id in done]
+    if not rows and source.name != RUNS_FILE:
+        rows = _matched_by_identity(runs, done.values(), source)
     if not rows:
-        raise BenchError(f"--report-only: none of the {len(done)} runs in {store.path} is a "
+        raise BenchError(f"--report-only: none of the {len(done)} runs in {source} is a "
                          f"run of {config.name} as configured ({len(runs)} runs)")
-    print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {out}")
+    print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {source}")
     return rows
+
+
+def _identity(experiment, scene, target, label, repeat, time_limit_s) -> tuple:
+    return (str(experiment), str(scene), str(target), str(label), int(repeat),
+            round(float(time_limit_s), 9))
+
+
+def _matched_by_identity(runs, rows, source) -> list[dict]:
+    """Rows of a kept CSV written by an earlier driver version (other run ids), matched to
+    the runs by what the CSV records of them: experiment, scene, target, label, repeat and
+    time limit."""
+    import logging
+
+    by_id = {_identity(r["experiment"], r["scene"], r["target"], r["label"], r["repeat"],
+                       r["time_limit_s"]): r for r in rows}
+    found = [by_id[k] for k in (_identity(r.experiment, r.scene, r.target, r.label, r.repeat,
+                                          r.time_limit_s) for r in runs) if k in by_id]
+    if found:
+        logging.getLogger(__name__).warning(
+            "%s: rows of an earlier driver version, matched to %d runs by scene, target, "
+            "planner, strategy, repeat and time limit", source, len(found))
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:

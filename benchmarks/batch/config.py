@@ -25,6 +25,10 @@ Schema (every key but ``scenes``, ``planners`` and ``strategies`` is optional)::
     timeout: {factor: 4.0, slack_s: 30.0}      # kill a run after factor*limit + slack
     experiment_per: family           # family | config: one OMPL log per family or one
     output: bench-smoke              # output directory (relative to the working directory)
+    scene_cache: results/scenes      # generated scenes' folder (default OUTPUT/scenes),
+                                     # relative to the working directory; shared by outputs
+    archive: false                   # true: runs.csv.gz instead of runs.csv (what
+                                     # benchmarks/results keeps; --report-only reads either)
 """
 
 from __future__ import annotations
@@ -55,7 +59,7 @@ MAX_REPEATS = 10_000
 
 TOP_KEYS = ("name", "seed", "time_limit_s", "repeats", "targets", "model", "scenes",
             "planners", "strategies", "settings", "clearance_samples", "timeout",
-            "experiment_per", "output")
+            "experiment_per", "output", "scene_cache", "archive")
 SCENE_KEYS = ("families", "seeds", "params", "files")
 
 
@@ -118,6 +122,10 @@ class BenchConfig:
     timeout_slack_s : float, seconds
     experiment_per : "family" or "config"
     output : str or None
+    scene_cache : str or None
+        Folder of the generated scenes; None for ``OUT/scenes``.
+    archive : bool
+        Write ``runs.csv.gz`` instead of ``runs.csv``.
     source : str
         Where the config came from (file path), for messages.
     text : str
@@ -139,6 +147,8 @@ class BenchConfig:
     timeout_slack_s: float = 30.0
     experiment_per: str = "family"
     output: str | None = None
+    scene_cache: str | None = None
+    archive: bool = False
     source: str = "<dict>"
     text: str = field(default="", repr=False)
 
@@ -146,6 +156,10 @@ class BenchConfig:
     def hard_timeout_s(self) -> float:
         """Wall time after which a run is killed and recorded as a failure (seconds)."""
         return self.timeout_factor * self.time_limit_s + self.timeout_slack_s
+
+    def scene_dir(self, out_dir) -> Path:
+        """Where the generated scenes of the batch are cached."""
+        return Path(self.scene_cache) if self.scene_cache else Path(out_dir) / "scenes"
 
     def experiment_of(self, scene: SceneSpec) -> str:
         """The OMPL experiment a scene's runs belong to."""
@@ -198,7 +212,9 @@ def parse_config(data, source: str = "<dict>", base_dir=".", text: str | None = 
         settings=tuple(sorted(settings.items())), clearance_samples=clearance_samples,
         timeout_factor=factor, timeout_slack_s=slack,
         experiment_per=_experiment_per(data.get("experiment_per", "family"), err),
-        output=_output(data.get("output"), err), source=source,
+        output=_output(data.get("output"), err),
+        scene_cache=_output(data.get("scene_cache"), err, "scene_cache"),
+        archive=_bool(data.get("archive", False), "archive", err), source=source,
         text=text if text is not None else yaml.safe_dump(data),
     )
 
@@ -321,10 +337,16 @@ def _experiment_per(value, err) -> str:
     return value
 
 
-def _output(output, err):
+def _output(output, err, key="output"):
     if output is not None and (not isinstance(output, str) or not output):
-        raise err("output", f"must be a directory path, got {output!r}")
+        raise err(key, f"must be a directory path, got {output!r}")
     return output
+
+
+def _bool(v, key, err) -> bool:
+    if not isinstance(v, bool):
+        raise err(key, f"must be true or false, got {v!r}")
+    return v
 
 
 def _int(v, key, err, minimum=None, maximum=None) -> int:

@@ -53,8 +53,14 @@ def make_database(logs: list[Path], db: Path) -> Path:
     return db
 
 
+def csv_name(config: BenchConfig) -> str:
+    """``runs.csv``, or ``runs.csv.gz`` for an archived config."""
+    return "runs.csv.gz" if config.archive else "runs.csv"
+
+
 def write_reports(config: BenchConfig, rows: list[dict], out_dir, database: bool = True) -> list[Path]:
-    """Write runs.csv, ompl/<experiment>.log, benchmark.db, summary.md and the plots.
+    """Write runs.csv (runs.csv.gz if archived), ompl/<experiment>.log, benchmark.db,
+    summary.md and the plots.
 
     Returns
     -------
@@ -63,7 +69,7 @@ def write_reports(config: BenchConfig, rows: list[dict], out_dir, database: bool
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows = list(rows)
-    files = [summary.write_csv(rows, out / "runs.csv")]
+    files = [summary.write_csv(rows, out / csv_name(config))]
     experiments = list(dict.fromkeys(r["experiment"] for r in rows))
     common = {}
     for p in config.planners:
@@ -124,11 +130,10 @@ def certified_problems(config: BenchConfig, out: Path) -> set[tuple[str, str]]:
     scene that cannot be read counts as uncertified (with a warning).
     """
     from tentacle import env
-    from tentacle.benchmarks.batch.runner import SCENES_DIR
 
     found = set()
     for spec in config.scenes:
-        path = Path(spec.file) if spec.file is not None else out / SCENES_DIR / f"{spec.key}.yaml"
+        path = Path(spec.file) if spec.file is not None else config.scene_dir(out) / f"{spec.key}.yaml"
         try:
             scene = env.Scene.load(path, check_witnesses=False)
         except env.SceneError as exc:

@@ -38,7 +38,10 @@ from tentacle.benchmarks.batch.worker import read_message, write_message
 log = logging.getLogger(__name__)
 
 RUNS_FILE = "runs.jsonl"
-SCENES_DIR = "scenes"
+#: Version of how a run is driven, hashed into every run id: runs recorded by older
+#: drivers (2: first-solution stop by cost threshold, overran, correct_strict) are another
+#: configuration's, so a folder holding them is refused instead of silently resumed.
+DRIVER_VERSION = 2
 #: Seconds a fresh worker may take to import OMPL, numba kernels... and say it is ready.
 WORKER_START_TIMEOUT_S = 180.0
 
@@ -51,7 +54,7 @@ WORKER_START_TIMEOUT_S = 180.0
 def scene_dicts(config: BenchConfig, out_dir, save: bool = True) -> dict[str, dict]:
     """Every scene of the batch as an ``env.Scene.to_dict`` mapping, by scene key.
 
-    Generated scenes are cached in ``out_dir/scenes/`` so a resumed batch (and anyone
+    Generated scenes are cached in ``out_dir/scenes/`` (or the config's ``scene_cache``) so a resumed batch (and anyone
     reading the results) sees exactly the scenes that were planned in. With ``save=False``
     nothing is written (the missing ones are generated in memory; :func:`save_scenes`
     writes them once the batch is known to go ahead).
@@ -59,7 +62,7 @@ def scene_dicts(config: BenchConfig, out_dir, save: bool = True) -> dict[str, di
     from tentacle import env
     from tentacle import ik
 
-    cache = Path(out_dir) / SCENES_DIR
+    cache = config.scene_dir(out_dir)
     arm = ik.Arm()
     out: dict[str, dict] = {}
     for spec in config.scenes:
@@ -78,10 +81,10 @@ def scene_dicts(config: BenchConfig, out_dir, save: bool = True) -> dict[str, di
 
 
 def save_scenes(config: BenchConfig, scenes: dict[str, dict], out_dir) -> None:
-    """Write the generated scenes that ``out_dir/scenes/`` does not hold yet."""
+    """Write the generated scenes that the scene cache does not hold yet."""
     from tentacle import env
 
-    cache = Path(out_dir) / SCENES_DIR
+    cache = config.scene_dir(out_dir)
     for spec in config.scenes:
         path = cache / f"{spec.key}.yaml"
         if spec.file is None and not path.is_file():
@@ -127,7 +130,8 @@ def expand(config: BenchConfig, scenes: dict[str, dict]) -> list[Run]:
                             settings=config.settings, model=config.model,
                             clearance_samples=config.clearance_samples,
                         )
-                        rid = run_id_of({**fields, "master_seed": config.seed})
+                        rid = run_id_of({**fields, "master_seed": config.seed,
+                                         "driver_version": DRIVER_VERSION})
                         # the run's own seed: the master seed and the run's identity
                         ss = np.random.SeedSequence([config.seed, int(rid, 16)])
                         seed = int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
@@ -387,7 +391,7 @@ EXISTING = ("refuse", "resume", "force")
 #: Seconds to reach a Dask scheduler before giving up (the whole check stays under 5 s).
 SCHEDULER_CONNECT_TIMEOUT_S = 3.0
 #: The outputs of write_reports, removed by ``existing="force"`` with runs.jsonl.
-REPORT_OUTPUTS = ("runs.csv", "benchmark.db", "summary.md", "success.png", "times.png")
+REPORT_OUTPUTS = ("runs.csv", "runs.csv.gz", "benchmark.db", "summary.md", "success.png", "times.png")
 
 
 def run_batch(config: BenchConfig, out_dir, workers: int | None = None,

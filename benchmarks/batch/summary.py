@@ -18,15 +18,58 @@ import numpy as np
 from tentacle.benchmarks.batch.trial import COLUMNS
 
 
+#: Columns of :data:`COLUMNS` that are not text, by type (the rest are text).
+BOOL_COLUMNS = ("solved", "overran", "correct_strict")
+INT_COLUMNS = ("scene_seed", "repeat", "seed", "ik_level", "path_states_raw", "path_states",
+               "goals_offered", "goals_valid", "collision_checks", "state_checks",
+               "motion_checks", "goal_samples")
+FLOAT_SUFFIXES = ("_s", "_rad", "_m")
+
+
 def write_csv(rows: list[dict], path) -> Path:
-    """One flat row per run, columns :data:`benchmarks.batch.trial.COLUMNS` (units in names)."""
+    """One flat row per run, columns :data:`benchmarks.batch.trial.COLUMNS` (units in names);
+    gzip-compressed when ``path`` ends in ``.gz`` (the archived results keep ``runs.csv.gz``)."""
+    import gzip
+    import io
+
     path = Path(path)
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(COLUMNS), extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: _csv_value(r.get(k)) for k in COLUMNS})
+    buf = io.StringIO(newline="")
+    w = csv.DictWriter(buf, fieldnames=list(COLUMNS), extrasaction="ignore")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _csv_value(r.get(k)) for k in COLUMNS})
+    data = buf.getvalue().encode()
+    if path.suffix == ".gz":
+        with gzip.GzipFile(path, "wb", compresslevel=9, mtime=0) as f:
+            f.write(data)
+    else:
+        path.write_bytes(data)
     return path
+
+
+def read_csv(path) -> list[dict]:
+    """Rows of a ``runs.csv`` (or ``runs.csv.gz``) typed as the batch made them: booleans,
+    integers (-1 when empty), floats (NaN when empty) and text."""
+    import gzip
+
+    path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
+    with opener(path, "rt", newline="") as f:
+        return [_typed(r) for r in csv.DictReader(f)]
+
+
+def _typed(r: dict) -> dict:
+    out = {}
+    for k, v in r.items():
+        if k in BOOL_COLUMNS:
+            out[k] = v == "True"
+        elif k in INT_COLUMNS:
+            out[k] = int(v) if v not in ("", None) else -1
+        elif k.endswith(FLOAT_SUFFIXES):
+            out[k] = float(v) if v not in ("", None) else float("nan")
+        else:
+            out[k] = v if v is not None else ""
+    return out
 
 
 def _csv_value(v):
