@@ -70,6 +70,18 @@ class PlannerSpec:
     single_goal : bool
         Hangs with more than one start-goal pair (SORRTstar: OMPL 2.0.1's ordered
         informed sampler never returns); it is given only the strategy's first goal.
+    region_samples : int or None
+        How many goals a Python goal region offers this planner (its ``maxSampleCount``);
+        None for :attr:`SampledGoalRegion.MAX_SAMPLES`. AORRTC's informed sampler draws
+        that many goals when its solve starts (one informed subset per goal), before its
+        termination condition is first checked: at 10 000 it spent 0.07-1.1 s, in Python,
+        drawing goals, and overran 0.1 s budgets.
+    vertex_validity : bool
+        Adds sampled states to its graph without checking an edge to them (PRM's roadmap,
+        BIT*'s and FMT's sample sets): its state checks must test collisions too, even
+        with ``PlanSettings.edge_validity``, or colliding samples become vertices that
+        fill its nearest-neighbour slots and cost an edge check each (on shelf 3x the edge
+        checks and fewer solved; RESULTS.md, "How the drivers changed").
     """
 
     name: str
@@ -78,14 +90,21 @@ class PlannerSpec:
     goal_region: bool
     reverse_query: bool = False
     single_goal: bool = False
+    region_samples: int | None = None
+    vertex_validity: bool = False
 
 
 def _spec(name: str, optimizing: bool, goal_region: bool = True, reverse_query=False,
-          single_goal=False, **kwargs) -> PlannerSpec:
+          single_goal=False, region_samples=None, vertex_validity=False,
+          **kwargs) -> PlannerSpec:
     cls = getattr(og, name)
     return PlannerSpec(name, lambda si: cls(si, **kwargs), optimizing, goal_region,
-                       reverse_query, single_goal)
+                       reverse_query, single_goal, region_samples, vertex_validity)
 
+
+#: Goals AORRTC's region offers (see ``PlannerSpec.region_samples``; measured in RESULTS.md,
+#: "How the drivers changed").
+AORRTC_REGION_SAMPLES = 8
 
 #: Every geometric planner the installed bindings expose, by name.
 PLANNERS: dict[str, PlannerSpec] = {
@@ -96,15 +115,15 @@ PLANNERS: dict[str, PlannerSpec] = {
         _spec("RRTstar", True),
         _spec("InformedRRTstar", True, goal_region=False),
         _spec("SORRTstar", True, goal_region=False, single_goal=True),
-        _spec("BITstar", True, goal_region=False),
-        _spec("AORRTC", True),
-        _spec("PRM", True, goal_region=False, reverse_query=True),
-        _spec("PRMstar", True, goal_region=False, reverse_query=True),
+        _spec("BITstar", True, goal_region=False, vertex_validity=True),
+        _spec("AORRTC", True, region_samples=AORRTC_REGION_SAMPLES),
+        _spec("PRM", True, goal_region=False, reverse_query=True, vertex_validity=True),
+        _spec("PRMstar", True, goal_region=False, reverse_query=True, vertex_validity=True),
         _spec("KPIECE1", False),
         _spec("BKPIECE1", False),
         _spec("LBKPIECE1", False),
-        _spec("FMT", True, goal_region=False),
-        _spec("BFMT", True, goal_region=False),
+        _spec("FMT", True, goal_region=False, vertex_validity=True),
+        _spec("BFMT", True, goal_region=False, vertex_validity=True),
     )
 }
 
@@ -264,6 +283,9 @@ class JointProblem:
     si: Any
     pdef: Any
     counters: Counters
+    #: The state check that tests collisions too, when the one installed tests only the
+    #: joint limits (``edge_validity``); None otherwise.
+    full_validity: Callable | None = None
 
     def state(self, q):
         """A new OMPL state holding ``q`` (6,)."""
@@ -317,7 +339,7 @@ def joint_problem(limits: np.ndarray, is_valid: Callable, check_motion: Callable
     si.setMotionValidator(BatchedMotionValidator(si, check_motion, resolution_rad, counters))
     si.setup()
     pdef = ob.ProblemDefinition(si)
-    return JointProblem(space, si, pdef, counters)
+    return JointProblem(space, si, pdef, counters, _valid if edge_validity else None)
 
 
 def path_length_objective(si):
@@ -400,6 +422,12 @@ def solve(planner, problem: JointProblem, time_limit_s: float, first_solution: b
 
 def make_planner(problem: JointProblem, spec: PlannerSpec, params: Mapping[str, Any]):
     """Allocate the planner, set its parameters, attach the problem and set it up."""
+    goal = problem.pdef.getGoal()
+    if isinstance(goal, SampledGoalRegion) and spec.region_samples is not None:
+        goal.max_samples = int(spec.region_samples)
+    if spec.vertex_validity and problem.full_validity is not None:
+        problem.si.setStateValidityChecker(problem.full_validity)
+        problem.full_validity = None
     planner = spec.factory(problem.si)
     planner.setProblemDefinition(problem.pdef)
     try:
@@ -459,6 +487,8 @@ class SampledGoalRegion(ob.GoalSampleableRegion):
         super().__init__(si)
         self._sampler = sampler
         self._counters = counters
+        #: This region's ``maxSampleCount`` (``make_planner`` lowers it for some planners).
+        self.max_samples = self.MAX_SAMPLES
         self.setThreshold(GOAL_THRESHOLD_RAD)
 
     def sampleGoal(self, state):  # noqa: N802
@@ -469,7 +499,7 @@ class SampledGoalRegion(ob.GoalSampleableRegion):
         set_state(state, q)
 
     def maxSampleCount(self):  # noqa: N802
-        return self.MAX_SAMPLES if self._sampler.can_draw() else 0
+        return self.max_samples if self._sampler.can_draw() else 0
 
     def couldSample(self):  # noqa: N802
         return self._sampler.can_draw()
@@ -495,6 +525,13 @@ def seed_ompl(seed: int) -> None:
 _LEVELS = {"Error": logging.WARNING, "Warning": logging.INFO, "Info": logging.DEBUG,
            "Debug": logging.DEBUG}
 _QUIET = ("Random number generation already started",)
+#: OMPL errors that are not failures here, logged at INFO. AORRTC (OMPL 2.0.1) finds a free
+#: straight edge from the start to a goal in its first iteration; its own simplification of
+#: that two-state path leaves a zero-length one ([goal, goal]), which it flags and answers
+#: with status INVALID_GOAL while the problem definition holds the exact solution.
+#: ``plan()`` puts the start back in front and re-checks the edge, and the benchmark's
+#: strict re-check confirms such paths.
+_BENIGN = ("Zero-length path found",)
 
 
 class _LogFile:
@@ -541,6 +578,8 @@ def _replay(text: str) -> None:
         level = _LEVELS.get(head, logging.DEBUG)
         if any(q in msg for q in _QUIET):
             level = logging.DEBUG
+        elif any(q in msg for q in _BENIGN):
+            level = min(level, logging.INFO)
         _ompl_log.log(level, "%s", msg)
 
 

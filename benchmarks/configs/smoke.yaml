@@ -1,4 +1,5 @@
-# A few seconds of work: two families, two seeds, two planners, three strategies.
+# Seconds of work: two families, two seeds, three planners (one optimising with the goal
+# region, one with fixed goal states), three strategies.
 # tentacle bench benchmarks/configs/smoke.yaml -o /tmp/bench-smoke
 name: smoke
 seed: 7
@@ -11,6 +12,7 @@ scenes:
 planners:
   - RRTConnect
   - {name: BITstar, params: {rewire_factor: 1.1}}
+  - AORRTC
 strategies: [nearest, all-ranges, numeric]
 settings: {stop_at_first_solution: true, simplify_time_s: 0.05, numeric_attempts: 20}
 clearance_samples: 4

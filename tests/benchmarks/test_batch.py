@@ -56,7 +56,11 @@ def test_local_pool_runs_every_run_and_writes_every_output(local_batch):
     assert {r["strategy"] for r in rows} == {"nearest", "all-ranges"}
     assert any(r["solved"] == "True" for r in rows)
     for r in rows:
-        assert r["status"] in ("solved", "no_goal", "timeout", "invalid_path")
+        assert r["status"] in ("solved", "no_goal", "timeout", "invalid_path", "overran")
+        # an overrun is never counted as solved
+        assert not (r["overran"] == "True" and r["solved"] == "True")
+        # every solved path passes the independent FCL re-check (issue 24.2)
+        assert r["correct_strict"] == r["solved"], r["strict_reason"]
         if r["solved"] == "True":
             assert float(r["trajectory_exact_s"]) >= float(r["trajectory_blended_s"]) > 0
             assert float(r["clearance_min_m"]) >= 0
@@ -246,8 +250,15 @@ def test_shipped_configs_parse():
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[2] / "benchmarks" / "configs"
+    from tentacle import planner
+
     head = load_config(root / "headline.yaml")
-    assert len(head.scenes) == 100 and len(head.strategies) == 6
+    # every registered strategy, "approach" included once it is registered
+    assert len(head.scenes) == 100 and head.strategies == tuple(planner.STRATEGIES)
+    assert head.archive and head.scene_cache == "benchmarks/results/headline-scenes"
+    # the one kept set of scenes holds every scene of the headline
+    kept = {p.stem for p in (root.parent / "results" / "headline-scenes").glob("*.yaml")}
+    assert kept == {s.key for s in head.scenes}
     assert {p.name for p in head.planners} >= {"RRTConnect", "BITstar", "PRM"}
     load_config(root / "smoke.yaml")
 
@@ -329,3 +340,149 @@ def test_time_plot_with_a_planner_that_solved_nothing(tmp_path):
     rows = [_row("s", "t", True, "RRTConnect"), _row("s", "t", False, "PRM")]
     path = plot_times(rows, tmp_path / "t.png", ["RRTConnect", "PRM"], ["nearest"])
     assert path.stat().st_size > 1000
+
+
+# ---------------------------------------------------------------------------------------
+# Planner Arena (issue 24.3): the schema it reads, and the package itself when installed
+# ---------------------------------------------------------------------------------------
+
+def _expected_configs(config) -> set[str]:
+    return {f"{p.name}[{s}" + "".join(f",{k}={v}" for k, v in p.params) + "]"
+            for p in config.planners for s in config.strategies}
+
+
+def test_database_has_the_schema_planner_arena_reads(local_batch):
+    """What plannerarena.database.load_database needs, checked without the package: its
+    tables and columns, every strategy a planner configuration, every family an experiment."""
+    config, out, outcome, _ = local_batch
+    con = sqlite3.connect(out / "benchmark.db")
+    tables = {n for (n,) in con.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+    assert {"experiments", "plannerConfigs", "enums", "runs", "progress"} <= tables
+    exp_cols = [c[1] for c in con.execute("PRAGMA table_info(experiments)")]
+    # load_database drops these by name and takes the columns after the twelfth as the
+    # experiments' parameters (the family is how its plots split the data)
+    assert exp_cols[:12] == ["id", "name", "totaltime", "timelimit", "memorylimit", "runcount",
+                             "version", "hostname", "cpuinfo", "date", "seed", "setup"]
+    assert "family" in exp_cols[12:]
+    assert [c[1] for c in con.execute("PRAGMA table_info(plannerConfigs)")] == ["id", "name", "settings"]
+    assert [c[1] for c in con.execute("PRAGMA table_info(runs)")][:3] == ["id", "experimentid", "plannerid"]
+    names = {n.removeprefix("geometric_") for (n,) in con.execute("SELECT name FROM plannerConfigs")}
+    assert names == _expected_configs(config)
+    experiments = {n for (n,) in con.execute("SELECT name FROM experiments")}
+    assert experiments == {f"{config.name}-{s.family}" for s in config.scenes}
+    runs_cols = {c[1] for c in con.execute("PRAGMA table_info(runs)")}
+    assert {"correct_solution_strict", "overran", "state_checks", "motion_checks"} <= runs_cols
+    n_strict = sum(bool(r["correct_strict"]) for r in outcome.rows)
+    assert con.execute("SELECT SUM(correct_solution_strict) FROM runs").fetchone()[0] == n_strict
+
+
+def test_planner_arena_loads_a_fresh_database(local_batch):
+    database = pytest.importorskip("plannerarena.database")  # optional: its own venv
+    config, out, outcome, _ = local_batch
+    data = database.load_database(str(out / "benchmark.db"))
+    assert sorted(data["problem_names"]) == sorted({f"{config.name}-{s.family}" for s in config.scenes})
+    assert set(data["planner_configs"]["planner"].cast(str).to_list()) == _expected_configs(config)
+    assert data["runs"].height == N_TINY
+    assert "correct solution strict" in data["attributes"] and "family" in data["parameters"]
+
+
+# ---------------------------------------------------------------------------------------
+# Papercuts (issue 24.5)
+# ---------------------------------------------------------------------------------------
+
+def _cli(args, capsys):
+    from tentacle.cli import main
+
+    code = main(["bench", *map(str, args)])
+    return code, capsys.readouterr()
+
+
+def test_an_unreachable_scheduler_fails_at_once_and_writes_nothing(tmp_path, capsys):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "out"
+    code, cap = _cli([cfg, "-o", out, "--scheduler", "tcp://127.0.0.1:9", "--no-progress"], capsys)
+    assert code == 1
+    assert "tcp://127.0.0.1:9" in cap.err and len(cap.err.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_report_only_without_runs_is_an_error(tmp_path, capsys):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    out = tmp_path / "nothing"
+    code, cap = _cli([cfg, "-o", out, "--report-only"], capsys)
+    assert code == 1 and "holds no runs" in cap.err and len(cap.err.strip().splitlines()) == 1
+    assert not out.exists()
+    out.mkdir()
+    (out / "runs.jsonl").write_text("")
+    code, cap = _cli([cfg, "-o", out, "--report-only"], capsys)
+    assert code == 1 and "none of the 0 runs" in cap.err
+    assert sorted(p.name for p in out.iterdir()) == ["runs.jsonl"]
+
+
+def test_a_folder_of_another_configuration_is_refused(local_batch, tmp_path, capsys):
+    import shutil
+
+    config, out, outcome, _ = local_batch
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    before = {p.name: p.stat().st_mtime_ns for p in copy.rglob("*")}
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    code, cap = _cli([cfg, "-o", copy, "--time-limit", "0.15", "--no-progress"], capsys)
+    assert code == 1 and "another configuration" in cap.err and "--force" in cap.err
+    assert {p.name: p.stat().st_mtime_ns for p in copy.rglob("*")} == before
+
+
+def test_resume_keeps_and_force_deletes_another_configurations_runs(local_batch, tmp_path):
+    import shutil
+
+    from tentacle.benchmarks.batch import BenchError
+    from tentacle.benchmarks.batch.runner import RunStore, _existing_runs, expand, scene_dicts
+
+    config, out, outcome, _ = local_batch
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    other = tiny(tmp_path, time_limit_s=0.15)
+    runs = expand(other, scene_dicts(other, copy, save=False))
+    store = RunStore(copy)
+    with pytest.raises(BenchError, match="8 runs of another configuration"):
+        _existing_runs(store, runs, copy, "refuse")
+    assert len(_existing_runs(store, runs, copy, "resume")) == N_TINY
+    assert _existing_runs(store, runs, copy, "force") == {}
+    assert not store.path.exists() and not (copy / "runs.csv").exists()
+    assert not (copy / "ompl").exists() and (copy / "scenes").is_dir()
+    # this configuration's own runs are never foreign
+    own = expand(config, scene_dicts(config, out, save=False))
+    assert len(_existing_runs(RunStore(out), own, out, "refuse")) == N_TINY
+
+
+def test_runs_csv_round_trips_and_regenerates_the_reports(local_batch, tmp_path, capsys):
+    """runs.csv.gz (what benchmarks/results keeps) gives back the rows, and --report-only
+    rebuilds the OMPL logs and the database from it alone."""
+    import math
+    import shutil
+
+    from tentacle.benchmarks.batch.summary import read_csv, write_csv
+
+    config, out, outcome, _ = local_batch
+    path = write_csv(outcome.rows, tmp_path / "runs.csv.gz")
+    back = read_csv(path)
+    assert len(back) == N_TINY
+    for a, b in zip(outcome.rows, back):
+        for k in ("run_id", "status", "solved", "correct_strict", "overran", "ik_level",
+                  "motion_checks", "repeat", "seed"):
+            assert a[k] == b[k], k
+        for k in ("planning_time_s", "path_length_rad", "clearance_min_m"):
+            assert (math.isnan(a[k]) and math.isnan(b[k])) or b[k] == pytest.approx(a[k], rel=1e-5)
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    shutil.copy(path, kept / "runs.csv.gz")
+    shutil.copytree(out / "scenes", kept / "scenes")
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(yaml.safe_dump(TINY))
+    code, cap = _cli([cfg, "-o", kept, "--report-only"], capsys)
+    assert code == 0 and f"{N_TINY} of {N_TINY} runs" in cap.out
+    con = sqlite3.connect(kept / "benchmark.db")
+    assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == N_TINY
