@@ -71,11 +71,14 @@ class PlannerSpec:
         Hangs with more than one start-goal pair (SORRTstar: OMPL 2.0.1's ordered
         informed sampler never returns); it is given only the strategy's first goal.
     region_samples : int or None
-        How many goals a Python goal region offers this planner (its ``maxSampleCount``);
-        None for :attr:`SampledGoalRegion.MAX_SAMPLES`. AORRTC's informed sampler draws
-        that many goals when its solve starts (one informed subset per goal), before its
-        termination condition is first checked: at 10 000 it spent 0.07-1.1 s, in Python,
-        drawing goals, and overran 0.1 s budgets.
+        How many goals a Python goal region offers this planner (its ``maxSampleCount``)
+        when it stops at its first solution; None for :attr:`SampledGoalRegion.MAX_SAMPLES`.
+        AORRTC's informed sampler draws that many goals when its solve starts (one
+        informed subset per goal), before its termination condition is first checked: at
+        10 000 it spent 0.07-1.1 s, in Python, drawing goals, and overran 0.1 s budgets.
+        Without the stop the cap is not applied: AORRTC's improvement phase (OMPL 2.0.1
+        ``AOXRRTConnect::solve``'s connect loop, which never checks the termination
+        condition) then spun for over 90 s on clutter-00 at 8 and 32 goals.
     vertex_validity : bool
         Adds sampled states to its graph without checking an edge to them (PRM's roadmap,
         BIT*'s and FMT's sample sets): its state checks must test collisions too, even
@@ -408,6 +411,12 @@ def solve(planner, problem: JointProblem, time_limit_s: float, first_solution: b
     objective = pdef.getOptimizationObjective() if pdef.hasOptimizationObjective() else None
     if first_solution and objective is not None:
         objective.setCostThreshold(ob.Cost(math.inf))
+    goal = pdef.getGoal()
+    spec = PLANNERS.get(planner.getName())
+    if first_solution and isinstance(goal, SampledGoalRegion) and spec and spec.region_samples:
+        # only with the stop: once AORRTC improves a solution, its connect loop (no
+        # termination check inside) can spin for minutes when its goal tree has few roots
+        goal.max_samples = int(spec.region_samples)
     ptc = first_solution_condition(pdef, time_limit_s) if first_solution else timed_condition(time_limit_s)
     t0 = time.perf_counter()
     status = planner.solve(ptc)
@@ -422,9 +431,6 @@ def solve(planner, problem: JointProblem, time_limit_s: float, first_solution: b
 
 def make_planner(problem: JointProblem, spec: PlannerSpec, params: Mapping[str, Any]):
     """Allocate the planner, set its parameters, attach the problem and set it up."""
-    goal = problem.pdef.getGoal()
-    if isinstance(goal, SampledGoalRegion) and spec.region_samples is not None:
-        goal.max_samples = int(spec.region_samples)
     if spec.vertex_validity and problem.full_validity is not None:
         problem.si.setStateValidityChecker(problem.full_validity)
         problem.full_validity = None
