@@ -389,7 +389,7 @@ Progress = Callable[[dict], None]
 #: What to do with an output folder holding runs that are not this configuration's.
 EXISTING = ("refuse", "resume", "force")
 #: Seconds to reach a Dask scheduler before giving up (the whole check stays under 5 s).
-SCHEDULER_CONNECT_TIMEOUT_S = 3.0
+SCHEDULER_CONNECT_TIMEOUT_S = 2.5
 #: The outputs of write_reports, removed by ``existing="force"`` with runs.jsonl.
 REPORT_OUTPUTS = ("runs.csv", "runs.csv.gz", "benchmark.db", "summary.md", "success.png", "times.png")
 
