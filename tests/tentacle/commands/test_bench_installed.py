@@ -28,7 +28,7 @@ PACKAGES = ("core", "ik", "env", "planner", "driver", "tentacle", "benchmarks")
 #: Bound of every step (seconds): pip, the first numba compile of the IK, a small batch.
 STEP_TIMEOUT_S = 900
 #: What a run may end as when it did not crash (the trial's own statuses).
-OWN_REASONS = {"solved", "no_goal", "timeout", "invalid_path", "invalid_start"}
+OWN_REASONS = {"solved", "no_goal", "timeout", "invalid_path", "invalid_start", "overran"}
 
 CONFIG = {
     "name": "installed",
