@@ -12,6 +12,11 @@ the pip ``ompl`` 2.x (nanobind) bindings that shaped this module:
   deadlocks on the GIL. Those planners get the goal region as fixed ``GoalStates``, and
   PRM/PRM* solve the reversed query (see ``PlannerSpec.reverse_query``).
 - An AORRTC destroyed before ``setup()`` crashes; planners are always set up here.
+- A first-solution stop needs the objective's cost threshold at infinity (``solve``):
+  RRT*, Informed RRT* and PRM publish their path only when ``solve`` returns.
+- AORRTC's informed sampler draws every goal the region offers before it first checks
+  its budget (``PlannerSpec.region_samples``); graph planners add unchecked samples as
+  vertices (``PlannerSpec.vertex_validity``).
 - OMPL's own log cannot be routed to Python directly (``OutputHandler`` has no Python
   constructor), so it goes to a temporary file that is replayed into ``logging``.
 """

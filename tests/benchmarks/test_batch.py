@@ -225,6 +225,8 @@ def test_cli_runs_a_config_and_rejects_a_bad_one(tmp_path, capsys):
     ({"experiment_per": "scene"}, "experiment_per"),
     ({"model": "spheres"}, "model"),
     ({"colour": "red"}, "colour"),
+    ({"archive": "yes"}, "archive"),
+    ({"scene_cache": 3}, "scene_cache"),
 ])
 def test_bad_config_entries_name_the_key(change, key):
     data = dict(TINY, **change)
@@ -486,3 +488,25 @@ def test_runs_csv_round_trips_and_regenerates_the_reports(local_batch, tmp_path,
     assert code == 0 and f"{N_TINY} of {N_TINY} runs" in cap.out
     con = sqlite3.connect(kept / "benchmark.db")
     assert con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] == N_TINY
+
+
+def test_an_archived_config_keeps_runs_csv_gz_and_a_shared_scene_cache(local_batch, tmp_path):
+    import dataclasses
+
+    from tentacle.benchmarks.batch.runner import save_scenes, scene_dicts
+    from tentacle.benchmarks.batch.summary import read_csv
+
+    config, out, outcome, _ = local_batch
+    shared = tmp_path / "shared-scenes"
+    archived = dataclasses.replace(config, archive=True, scene_cache=str(shared))
+    scenes = scene_dicts(config, out, save=False)
+    save_scenes(archived, scenes, tmp_path / "anywhere")
+    assert sorted(p.stem for p in shared.glob("*.yaml")) == sorted(scenes)
+    assert not (tmp_path / "anywhere").exists()
+    assert scene_dicts(archived, tmp_path / "elsewhere", save=False) == scenes
+    dest = tmp_path / "kept"
+    files = write_reports(archived, outcome.rows, dest, database=False)
+    assert dest / "runs.csv.gz" in files and not (dest / "runs.csv").exists()
+    assert len(read_csv(dest / "runs.csv.gz")) == N_TINY
+    # certification is read from the shared cache: every problem counts
+    assert "2 of 2 problems (scene, target) are certified" in (dest / "summary.md").read_text()
