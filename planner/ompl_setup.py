@@ -12,6 +12,11 @@ the pip ``ompl`` 2.x (nanobind) bindings that shaped this module:
   deadlocks on the GIL. Those planners get the goal region as fixed ``GoalStates``, and
   PRM/PRM* solve the reversed query (see ``PlannerSpec.reverse_query``).
 - An AORRTC destroyed before ``setup()`` crashes; planners are always set up here.
+- A first-solution stop needs the objective's cost threshold at infinity (``solve``):
+  RRT*, Informed RRT* and PRM publish their path only when ``solve`` returns.
+- AORRTC's informed sampler draws every goal the region offers before it first checks
+  its budget (``PlannerSpec.region_samples``); graph planners add unchecked samples as
+  vertices (``PlannerSpec.vertex_validity``).
 - OMPL's own log cannot be routed to Python directly (``OutputHandler`` has no Python
   constructor), so it goes to a temporary file that is replayed into ``logging``.
 """
@@ -24,6 +29,7 @@ import math
 import os
 import re
 import tempfile
+import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterator, Mapping
 
@@ -69,6 +75,21 @@ class PlannerSpec:
     single_goal : bool
         Hangs with more than one start-goal pair (SORRTstar: OMPL 2.0.1's ordered
         informed sampler never returns); it is given only the strategy's first goal.
+    region_samples : int or None
+        How many goals a Python goal region offers this planner (its ``maxSampleCount``)
+        when it stops at its first solution; None for :attr:`SampledGoalRegion.MAX_SAMPLES`.
+        AORRTC's informed sampler draws that many goals when its solve starts (one
+        informed subset per goal), before its termination condition is first checked: at
+        10 000 it spent 0.07-1.1 s, in Python, drawing goals, and overran 0.1 s budgets.
+        Without the stop the cap is not applied: AORRTC's improvement phase (OMPL 2.0.1
+        ``AOXRRTConnect::solve``'s connect loop, which never checks the termination
+        condition) then spun for over 90 s on clutter-00 at 8 and 32 goals.
+    vertex_validity : bool
+        Adds sampled states to its graph without checking an edge to them (PRM's roadmap,
+        BIT*'s and FMT's sample sets): its state checks must test collisions too, even
+        with ``PlanSettings.edge_validity``, or colliding samples become vertices that
+        fill its nearest-neighbour slots and cost an edge check each (on shelf 3x the edge
+        checks and fewer solved; RESULTS.md, "How the drivers changed").
     """
 
     name: str
@@ -77,14 +98,21 @@ class PlannerSpec:
     goal_region: bool
     reverse_query: bool = False
     single_goal: bool = False
+    region_samples: int | None = None
+    vertex_validity: bool = False
 
 
 def _spec(name: str, optimizing: bool, goal_region: bool = True, reverse_query=False,
-          single_goal=False, **kwargs) -> PlannerSpec:
+          single_goal=False, region_samples=None, vertex_validity=False,
+          **kwargs) -> PlannerSpec:
     cls = getattr(og, name)
     return PlannerSpec(name, lambda si: cls(si, **kwargs), optimizing, goal_region,
-                       reverse_query, single_goal)
+                       reverse_query, single_goal, region_samples, vertex_validity)
 
+
+#: Goals AORRTC's region offers (see ``PlannerSpec.region_samples``; measured in RESULTS.md,
+#: "How the drivers changed").
+AORRTC_REGION_SAMPLES = 8
 
 #: Every geometric planner the installed bindings expose, by name.
 PLANNERS: dict[str, PlannerSpec] = {
@@ -95,15 +123,15 @@ PLANNERS: dict[str, PlannerSpec] = {
         _spec("RRTstar", True),
         _spec("InformedRRTstar", True, goal_region=False),
         _spec("SORRTstar", True, goal_region=False, single_goal=True),
-        _spec("BITstar", True, goal_region=False),
-        _spec("AORRTC", True),
-        _spec("PRM", True, goal_region=False, reverse_query=True),
-        _spec("PRMstar", True, goal_region=False, reverse_query=True),
+        _spec("BITstar", True, goal_region=False, vertex_validity=True),
+        _spec("AORRTC", True, region_samples=AORRTC_REGION_SAMPLES),
+        _spec("PRM", True, goal_region=False, reverse_query=True, vertex_validity=True),
+        _spec("PRMstar", True, goal_region=False, reverse_query=True, vertex_validity=True),
         _spec("KPIECE1", False),
         _spec("BKPIECE1", False),
         _spec("LBKPIECE1", False),
-        _spec("FMT", True, goal_region=False),
-        _spec("BFMT", True, goal_region=False),
+        _spec("FMT", True, goal_region=False, vertex_validity=True),
+        _spec("BFMT", True, goal_region=False, vertex_validity=True),
     )
 }
 
@@ -299,6 +327,9 @@ class JointProblem:
     si: Any
     pdef: Any
     counters: Counters
+    #: The state check that tests collisions too, when the one installed tests only the
+    #: joint limits (``edge_validity``); None otherwise.
+    full_validity: Callable | None = None
 
     def state(self, q):
         """A new OMPL state holding ``q`` (6,)."""
@@ -352,7 +383,7 @@ def joint_problem(limits: np.ndarray, is_valid: Callable, check_motion: Callable
     si.setMotionValidator(BatchedMotionValidator(si, check_motion, resolution_rad, counters))
     si.setup()
     pdef = ob.ProblemDefinition(si)
-    return JointProblem(space, si, pdef, counters)
+    return JointProblem(space, si, pdef, counters, _valid if edge_validity else None)
 
 
 def path_length_objective(si):
@@ -371,8 +402,79 @@ def first_solution_condition(pdef, duration_s: float):
                                             ob.exactSolnPlannerTerminationCondition(pdef))
 
 
+#: A solve may exceed its budget by this fraction of it plus OVERRUN_SLACK_S (a planner
+#: checks its termination condition between iterations, and one iteration, one batch of
+#: BIT* samples or one PRM roadmap step, takes a few milliseconds) before it counts as
+#: ``overran``: its result is then not a result within the budget.
+OVERRUN_FRACTION = 0.05
+OVERRUN_SLACK_S = 0.010
+
+
+def overran(planning_time_s: float, time_limit_s: float) -> bool:
+    """Whether a solve of ``planning_time_s`` seconds overran its ``time_limit_s`` budget."""
+    return bool(planning_time_s > time_limit_s * (1.0 + OVERRUN_FRACTION) + OVERRUN_SLACK_S)
+
+
+@dataclass(frozen=True)
+class SolveOutcome:
+    """What one call of :func:`solve` did.
+
+    Attributes
+    ----------
+    exact : bool
+        The problem definition holds an exact solution.
+    status : str
+        OMPL's ``PlannerStatus`` as text.
+    planning_time_s : float, seconds
+        Wall time of the planner's ``solve``.
+    overran : bool
+        ``planning_time_s`` exceeded the budget by more than the tolerance (:func:`overran`).
+    """
+
+    exact: bool
+    status: str
+    planning_time_s: float
+    overran: bool
+
+
+def solve(planner, problem: JointProblem, time_limit_s: float, first_solution: bool) -> SolveOutcome:
+    """Run ``planner.solve`` under a termination condition of ``time_limit_s`` seconds.
+
+    With ``first_solution`` an optimising planner stops at its first exact path: the
+    objective's cost threshold is set to infinity (OMPL's convention: any path satisfies
+    it, and RRT*, Informed RRT*, BIT* and PRM check it in their loops), and the condition
+    also ends the solve once the problem definition holds an exact solution (for the
+    planners that publish solutions as they find them). The condition alone is not enough:
+    RRT*, Informed RRT* and PRM add their path to the problem definition only when
+    ``solve`` returns, so it never fires for them.
+    """
+    pdef = problem.pdef
+    objective = pdef.getOptimizationObjective() if pdef.hasOptimizationObjective() else None
+    if first_solution and objective is not None:
+        objective.setCostThreshold(ob.Cost(math.inf))
+    goal = pdef.getGoal()
+    spec = PLANNERS.get(planner.getName())
+    if first_solution and isinstance(goal, SampledGoalRegion) and spec and spec.region_samples:
+        # only with the stop: once AORRTC improves a solution, its connect loop (no
+        # termination check inside) can spin for minutes when its goal tree has few roots
+        goal.max_samples = int(spec.region_samples)
+    ptc = first_solution_condition(pdef, time_limit_s) if first_solution else timed_condition(time_limit_s)
+    t0 = time.perf_counter()
+    status = planner.solve(ptc)
+    elapsed = time.perf_counter() - t0
+    text = status.asString() if hasattr(status, "asString") else str(status)
+    late = overran(elapsed, time_limit_s)
+    if late:
+        log.warning("%s overran its budget: solve took %.3f s of %.3f s",
+                    planner.getName(), elapsed, time_limit_s)
+    return SolveOutcome(bool(pdef.hasExactSolution()), text, elapsed, late)
+
+
 def make_planner(problem: JointProblem, spec: PlannerSpec, params: Mapping[str, Any]):
     """Allocate the planner, set its parameters, attach the problem and set it up."""
+    if spec.vertex_validity and problem.full_validity is not None:
+        problem.si.setStateValidityChecker(problem.full_validity)
+        problem.full_validity = None
     planner = spec.factory(problem.si)
     planner.setProblemDefinition(problem.pdef)
     try:
@@ -432,6 +534,8 @@ class SampledGoalRegion(ob.GoalSampleableRegion):
         super().__init__(si)
         self._sampler = sampler
         self._counters = counters
+        #: This region's ``maxSampleCount`` (``make_planner`` lowers it for some planners).
+        self.max_samples = self.MAX_SAMPLES
         self.setThreshold(GOAL_THRESHOLD_RAD)
 
     def sampleGoal(self, state):  # noqa: N802
@@ -442,7 +546,7 @@ class SampledGoalRegion(ob.GoalSampleableRegion):
         set_state(state, q)
 
     def maxSampleCount(self):  # noqa: N802
-        return self.MAX_SAMPLES if self._sampler.can_draw() else 0
+        return self.max_samples if self._sampler.can_draw() else 0
 
     def couldSample(self):  # noqa: N802
         return self._sampler.can_draw()
@@ -468,6 +572,13 @@ def seed_ompl(seed: int) -> None:
 _LEVELS = {"Error": logging.WARNING, "Warning": logging.INFO, "Info": logging.DEBUG,
            "Debug": logging.DEBUG}
 _QUIET = ("Random number generation already started",)
+#: OMPL errors that are not failures here, logged at INFO. AORRTC (OMPL 2.0.1) finds a free
+#: straight edge from the start to a goal in its first iteration; its own simplification of
+#: that two-state path leaves a zero-length one ([goal, goal]), which it flags and answers
+#: with status INVALID_GOAL while the problem definition holds the exact solution.
+#: ``plan()`` puts the start back in front and re-checks the edge, and the benchmark's
+#: strict re-check confirms such paths.
+_BENIGN = ("Zero-length path found",)
 
 
 class _LogFile:
@@ -514,6 +625,8 @@ def _replay(text: str) -> None:
         level = _LEVELS.get(head, logging.DEBUG)
         if any(q in msg for q in _QUIET):
             level = logging.DEBUG
+        elif any(q in msg for q in _BENIGN):
+            level = min(level, logging.INFO)
         _ompl_log.log(level, "%s", msg)
 
 

@@ -32,6 +32,13 @@ def add_arguments(p) -> None:
                    help="use only the first N seeds of each family (a quick look)")
     p.add_argument("--report-only", action="store_true",
                    help="do not run anything; rebuild the outputs from OUT/runs.jsonl")
+    again = p.add_mutually_exclusive_group()
+    again.add_argument("--resume", action="store_true",
+                       help="OUT holds another configuration's runs: keep them and add "
+                       "this one's (this configuration's own runs are always resumed)")
+    again.add_argument("--force", action="store_true",
+                       help="OUT holds another configuration's runs: delete every run and "
+                       "report in OUT first (its scenes are kept)")
     p.add_argument("--no-db", action="store_true",
                    help="do not run ompl_benchmark_statistics on the logs")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -85,13 +92,7 @@ def run(args) -> int:
     config = _overridden(load_config(args.config), args)
     out = Path(args.out or config.output or f"bench-{config.name}")
     if args.report_only:
-        from tentacle.benchmarks.batch.runner import RunStore, expand, scene_dicts
-
-        runs = expand(config, scene_dicts(config, out))
-        done = RunStore(out).load()
-        rows = [done[r.run_id] for r in runs if r.run_id in done]
-        print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {out}")
-        wall = float("nan")
+        rows = _reported_rows(config, out)
     else:
         bar = None
         solved = 0
@@ -113,14 +114,14 @@ def run(args) -> int:
                 bar.set_postfix(solved=solved, refresh=False)
 
         try:
+            existing = "resume" if args.resume else "force" if args.force else "refuse"
             outcome = run_batch(config, out, workers=args.workers, scheduler=args.scheduler,
-                                progress=progress, on_start=on_start)
+                                progress=progress, on_start=on_start, existing=existing)
         finally:
             if bar is not None:
                 bar.close()
         rows = list(outcome.rows)
-        wall = outcome.wall_time_s
-        print(f"tentacle bench: ran {outcome.executed} runs in {wall:.0f} s "
+        print(f"tentacle bench: ran {outcome.executed} runs in {outcome.wall_time_s:.0f} s "
               f"({solved} solved, {outcome.failed} failed: error/crash/killed); "
               f"{outcome.skipped} resumed", file=sys.stderr)
     from tentacle.benchmarks.batch.report import write_reports
@@ -129,6 +130,58 @@ def run(args) -> int:
     for f in files:
         print(f)
     return 0
+
+
+def _reported_rows(config, out) -> list[dict]:
+    """This configuration's finished rows in ``out`` (from runs.jsonl, else runs.csv or
+    runs.csv.gz); ``BenchError`` when there are none. Nothing is written: missing scenes
+    are generated in memory only."""
+    from pathlib import Path
+
+    from tentacle.benchmarks.batch.config import BenchError
+    from tentacle.benchmarks.batch.runner import RUNS_FILE, RunStore, expand, scene_dicts
+    from tentacle.benchmarks.batch.summary import read_csv
+
+    out = Path(out)
+    sources = [out / RUNS_FILE, out / "runs.csv", out / "runs.csv.gz"]
+    source = next((p for p in sources if p.is_file()), None)
+    if source is None:
+        raise BenchError(f"--report-only: {out} holds no runs (no {', '.join(p.name for p in sources)})")
+    if source.name == RUNS_FILE:
+        done = RunStore(out).load()
+    else:
+        done = {r["run_id"]: r for r in read_csv(source)}
+    runs = expand(config, scene_dicts(config, out, save=False))
+    rows = [done[r.run_id] for r in runs if r.run_id in done]
+    if not rows and source.name != RUNS_FILE:
+        rows = _matched_by_identity(runs, done.values(), source)
+    if not rows:
+        raise BenchError(f"--report-only: none of the {len(done)} runs in {source} is a "
+                         f"run of {config.name} as configured ({len(runs)} runs)")
+    print(f"tentacle bench: {len(rows)} of {len(runs)} runs found in {source}")
+    return rows
+
+
+def _identity(experiment, scene, target, label, repeat, time_limit_s) -> tuple:
+    return (str(experiment), str(scene), str(target), str(label), int(repeat),
+            round(float(time_limit_s), 9))
+
+
+def _matched_by_identity(runs, rows, source) -> list[dict]:
+    """Rows of a kept CSV written by an earlier driver version (other run ids), matched to
+    the runs by what the CSV records of them: experiment, scene, target, label, repeat and
+    time limit."""
+    import logging
+
+    by_id = {_identity(r["experiment"], r["scene"], r["target"], r["label"], r["repeat"],
+                       r["time_limit_s"]): r for r in rows}
+    found = [by_id[k] for k in (_identity(r.experiment, r.scene, r.target, r.label, r.repeat,
+                                          r.time_limit_s) for r in runs) if k in by_id]
+    if found:
+        logging.getLogger(__name__).warning(
+            "%s: rows of an earlier driver version, matched to %d runs by scene, target, "
+            "planner, strategy, repeat and time limit", source, len(found))
+    return found
 
 
 def main(argv: list[str] | None = None) -> int:
