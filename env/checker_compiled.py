@@ -1,0 +1,180 @@
+"""The compiled back-end of ``env.CollisionChecker`` (the default): one compiled call per state
+batch or edge, edges certified by conservative advancement (``env.fastcheck``).
+
+Capsule links against primitives and each other are decided by the kernels exactly; the
+capsules are thickened by ``clearance_m``, so a certified edge keeps ``clearance_m`` from
+everything at every point, not only at its evaluated states. Scene meshes (capsule model)
+and carved links go to FCL (``env.checker_fcl.FclWorld``) on the pairs the compiled broad
+phase cannot clear, at the samples of ``resolution``: those edges are not certified.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tentacle.env.checker_backend import CheckerBackend, CheckerSetup
+from tentacle.env.links import N_LINKS, SELF_PAIRS
+from tentacle.env.scene import Mesh
+from tentacle.env.tolerances import CA_FLOOR_M, CA_MAX_EVALUATIONS, PREFILTER_MARGIN_M
+
+
+def pack_arm(setup: CheckerSetup, links, T_world_base) -> np.ndarray:
+    """The kernels' arm array (``fastcheck.pack_arm``) for ``links`` at ``T_world_base``."""
+    from tentacle.env import fastcheck as fc
+
+    sync = fc.SYNC_FRACTION if setup.sync_fraction is None else float(setup.sync_fraction)
+    return fc.pack_arm(setup.arm.lengths_array, setup.limits, links.segments, links.radii,
+                       T_world_base, CA_FLOOR_M, CA_MAX_EVALUATIONS, setup.precheck_rad, sync)
+
+
+class CompiledBackend(CheckerBackend):
+    """Kernels of ``env.fastcheck`` on the packed scene.
+
+    Attributes
+    ----------
+    arm_f : (A_SIZE,) float, the checked arm (capsules thickened by ``clearance_m``)
+    exact : tuple of packed primitives (``fastcheck.pack_objects``) or None (carved links)
+    mesh : packed bounding boxes of the objects FCL decides, or None (no such object)
+    """
+
+    def __init__(self, setup: CheckerSetup, exact, mesh, world):
+        from tentacle.env import fastcheck as fc
+
+        self.setup = setup
+        self._fc = fc
+        self.exact = exact
+        self.mesh = mesh
+        self.world = world
+        self.arm_f = pack_arm(setup, setup.checked, setup.T_world_base)
+        # The true capsules, limits not asked: what ``clearance`` measures.
+        self._arm_true = pack_arm(setup, setup.links, setup.T_world_base)
+        self._arm_true[fc.A_LIM:fc.A_LIM + 6] = np.inf
+        self._counts = setup.counters.kernel
+        self.certified = exact is not None and mesh is None
+        if exact is not None:
+            self._preload()
+
+    def _preload(self) -> None:
+        """Load the kernels a planner uses now (from numba's cache), not in its first query."""
+        fc, arm_f, exact = self._fc, self.arm_f, self.exact
+        q = np.zeros(6)
+        fc.state_code(q, arm_f, *exact)
+        fc.states_codes(q[None], arm_f, *exact, np.empty(1, np.int8))
+        fc.edge_kernel(q, q, arm_f, *exact, np.zeros(1, np.int64))
+        fc.edge_valid_kernel(q, q, arm_f, *exact, np.zeros(1, np.int64))
+        fc.edges_kernel(q[None], q[None], arm_f, *exact,  # plan()'s re-check
+                        np.zeros(1, np.int64), np.empty(1))
+
+    def _arm_at(self, T_world_base) -> np.ndarray:
+        if T_world_base is self.setup.T_world_base:
+            return self.arm_f
+        f = self.arm_f.copy()
+        f[self._fc.A_T:self._fc.A_T + 16] = np.asarray(T_world_base, float).reshape(16)
+        return f
+
+    # -- single state and edge: straight into the kernels where nothing needs FCL ----------
+    def valid(self, q) -> bool:
+        if self.mesh is not None:
+            return super().valid(q)
+        c = self._fc.state_code(q, self.arm_f, *self.exact)
+        if c == 2:
+            raise ValueError("q must be finite")
+        return c == 0
+
+    def edge(self, q0, q1, resolution) -> float | None:
+        if self.mesh is not None:
+            return super().edge(q0, q1, resolution)
+        s = self._fc.edge_kernel(q0, q1, self.arm_f, *self.exact, self._counts)
+        if s == self._fc.BAD_INPUT:
+            raise ValueError("q0 and q1 must be finite")
+        return None if s == self._fc.FREE else s
+
+    def motion_is_valid(self, q0, q1, resolution) -> bool:
+        """The end state first, then rejection samples, then the certificate
+        (``fastcheck.edge_valid_kernel``)."""
+        if self.mesh is not None:
+            return super().motion_is_valid(q0, q1, resolution)
+        v = self._fc.edge_valid_kernel(q0, q1, self.arm_f, *self.exact, self._counts)
+        if v < 0:
+            raise ValueError("q0 and q1 must be finite")
+        return v == 1
+
+    # -- batches ------------------------------------------------------------------------------
+    def _prefilter(self, Q, T_world_base):
+        N = Q.shape[0]
+        J = len(self.setup.scene.objects)
+        P = len(SELF_PAIRS)
+        ok = np.zeros(N, dtype=bool)
+        sc = np.zeros((N, N_LINKS, J), dtype=bool)
+        pc = np.zeros((N, P), dtype=bool)
+        self._fc.candidates_kernel(np.ascontiguousarray(Q), self._arm_at(T_world_base),
+                                   *self.mesh, PREFILTER_MARGIN_M, ok, sc, pc)
+        if self.exact is not None:  # capsule model: self pairs were decided exactly
+            pc[:] = False
+        self.setup.counters.pairs_skipped += int(N * (N_LINKS * J + P) - sc.sum() - pc.sum())
+        return ok, sc, pc
+
+    def valid_many(self, Q, T_world_base) -> np.ndarray:
+        if self.exact is None:
+            return self.world.valid_many(Q, T_world_base, self._prefilter)
+        codes = np.empty(Q.shape[0], dtype=np.int8)
+        self._fc.states_codes(np.ascontiguousarray(Q), self._arm_at(T_world_base), *self.exact,
+                              codes)
+        out = codes == 0
+        if self.mesh is not None and out.any():
+            idx = np.flatnonzero(out)
+            out[idx] = self.world.valid_many(Q[idx], T_world_base, self._prefilter)
+        return out
+
+    def edges(self, Q0, Q1, resolution) -> np.ndarray:
+        if self.exact is None:
+            return self.world.edges(Q0, Q1, resolution, self._prefilter)
+        s = np.empty(Q0.shape[0])
+        self._fc.edges_kernel(np.ascontiguousarray(Q0), np.ascontiguousarray(Q1), self.arm_f,
+                              *self.exact, self._counts, s)
+        if np.any(s == self._fc.BAD_INPUT):
+            raise ValueError("Q0 and Q1 must be finite")
+        out = np.where(s == self._fc.FREE, np.nan, s)
+        if self.mesh is not None:
+            # Mesh pairs: FCL at the samples, up to where the compiled part failed.
+            ends = np.where(np.isnan(out), 1.0, out)
+            out = np.fmin(out, self.world.edges(Q0, Q1, resolution, self._prefilter, ends))
+        return out
+
+    def clearance(self, q) -> float:
+        fc = self._fc
+        q = np.ascontiguousarray(q, float)
+        if self.exact is not None:
+            if fc.state_code(q, self._arm_true, *self.exact) != 0:
+                return 0.0
+            if self.mesh is None:
+                return max(float(fc.state_clearance(q, self._arm_true, *self.exact)), 0.0)
+        ok, sc, pc = self._prefilter(q[None], self.setup.T_world_base)
+        from tentacle.env.checker_fcl import pair_lists
+
+        T = self.world.link_poses(q[None], self.setup.T_world_base)[0]
+        (sp, pp), = pair_lists(sc, pc, np.array([0]))
+        if not self.world.state_free(T, sp, pp, true=True):
+            return 0.0
+        return max(self.world.clearance(q), 0.0)
+
+
+def build(setup: CheckerSetup) -> CompiledBackend:
+    """Pack the scene for the kernels and make the back-end: primitives go to the exact
+    compiled narrow phase (capsule model), everything else (scene meshes; every object for
+    carved links) to FCL behind the compiled broad phase, as boxes. The one place where the
+    scene's objects are split between the kernels and FCL."""
+    from tentacle.env import fastcheck as fc
+    from tentacle.env.checker_fcl import FclWorld
+
+    objs = setup.scene.objects
+    meshes = [i for i, o in enumerate(objs) if isinstance(o, Mesh)]
+    prims = [i for i, o in enumerate(objs) if not isinstance(o, Mesh)]
+    if setup.links.model == "capsules":
+        exact = fc.pack_objects(objs, prims)
+        mesh = fc.pack_objects(objs, meshes, meshes_as_boxes=True) if meshes else None
+    else:  # carved links: every pair needing a narrow phase goes to FCL
+        exact = None
+        mesh = fc.pack_objects(objs, range(len(objs)), meshes_as_boxes=True)
+    world = FclWorld(setup) if mesh is not None else None
+    return CompiledBackend(setup, exact, mesh, world)
