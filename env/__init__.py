@@ -1,6 +1,7 @@
 """env: inspection scenes, the arm's collision geometry and compiled collision checking."""
 
 from tentacle.env.carving import CarvedLink, CarvedLinks, carve_links, load_carved_links
+from tentacle.env.clearance import path_clearance
 from tentacle.env.collision import CheckerStats, CollisionChecker, NaiveChecker, motion_fractions
 from tentacle.env.errors import SceneError
 from tentacle.env.families import FAMILIES, READY_START, generate, verify_scene
@@ -14,5 +15,5 @@ __all__ = [
     "FAMILIES", "LINK_NAMES", "READY_START", "GenerationError", "SELF_PAIRS", "Box", "Capsule", "CarvedLink", "CarvedLinks",
     "CheckerStats", "CollisionChecker", "Cylinder", "Mesh", "NaiveChecker", "Scene",
     "SceneError", "Sphere", "Target", "carve_links", "check_witnesses", "find_witness", "generate", "link_transforms",
-    "load_carved_links", "motion_fractions", "render_scene", "verify_scene",
+    "load_carved_links", "motion_fractions", "path_clearance", "render_scene", "verify_scene",
 ]

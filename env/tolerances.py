@@ -43,3 +43,7 @@ CA_MAX_EVALUATIONS = 20_000
 #: edge free). Measured on recorded cavity and shelf planning edges, 0.2 rad was the
 #: fastest of 0.05-0.8 (benchmarks/RESULTS.md); 0 turns the samples off.
 EDGE_PRECHECK_RAD = 0.2
+
+#: ``env.path_clearance`` refines a path until its certified lower bound of the smallest
+#: clearance is within this distance (m) of the least clearance actually evaluated.
+CLEARANCE_TOL_M = 1e-5

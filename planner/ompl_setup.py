@@ -235,13 +235,12 @@ class BatchedMotionValidator(ob.MotionValidator):
     two states, makes that call and returns.
     """
 
-    def __init__(self, si, check_motion: Callable, resolution_rad: float, counters: Counters):
+    def __init__(self, si, check_motion: Callable, resolution_rad: float, counters: Counters,
+                 motion_is_valid: Callable | None = None):
         super().__init__(si)
         # OMPL asks only valid-or-not: a checker's ``motion_is_valid`` answers that alone
         # (the compiled checker then tests the end state before certifying the edge).
-        owner = getattr(check_motion, "__self__", None)
-        valid = getattr(owner, "motion_is_valid", None)
-        self._valid = valid if callable(valid) else (
+        self._valid = motion_is_valid if motion_is_valid is not None else (
             lambda q0, q1, res: check_motion(q0, q1, res) is None)
         self._res = resolution_rad
         self._counters = counters
@@ -271,7 +270,8 @@ class JointProblem:
 
 
 def joint_problem(limits: np.ndarray, is_valid: Callable, check_motion: Callable,
-                  resolution_rad: float, edge_validity: bool = True) -> JointProblem:
+                  resolution_rad: float, edge_validity: bool = True,
+                  motion_is_valid: Callable | None = None) -> JointProblem:
     """Build ``RealVectorStateSpace(6)`` bounded by ``+-limits`` with validity and motions.
 
     Parameters
@@ -288,6 +288,8 @@ def joint_problem(limits: np.ndarray, is_valid: Callable, check_motion: Callable
         joint limits. Every state of a path is an end of a checked edge and edges are
         checked at both ends, so paths stay fully checked, and a tree extension costs
         one call into the collision checker instead of two.
+    motion_is_valid : callable ``(q0, q1, resolution) -> bool``, optional
+        What OMPL's motion validator asks (``check_motion(...) is None`` when not given).
     """
     limits = np.asarray(limits, dtype=float)
     space = ob.RealVectorStateSpace(DOF)
@@ -312,7 +314,8 @@ def joint_problem(limits: np.ndarray, is_valid: Callable, check_motion: Callable
                 and -l3 <= state[3] <= l3 and -l4 <= state[4] <= l4 and -l5 <= state[5] <= l5)
 
     si.setStateValidityChecker(_within if edge_validity else _valid)
-    si.setMotionValidator(BatchedMotionValidator(si, check_motion, resolution_rad, counters))
+    si.setMotionValidator(BatchedMotionValidator(si, check_motion, resolution_rad, counters,
+                                                 motion_is_valid))
     si.setup()
     pdef = ob.ProblemDefinition(si)
     return JointProblem(space, si, pdef, counters)

@@ -388,7 +388,8 @@ def _query(scene, target, start, planner, strategy, time_limit_s, rng, arm, chec
         from tentacle import env
 
         t0 = time.perf_counter()
-        checker = env.CollisionChecker(scene, arm, model=model, backend=backend)
+        checker = env.CollisionChecker(scene, arm, model=model, backend=backend,
+                                       clearance_m=settings.clearance_m)
         setup_time = time.perf_counter() - t0
     return _Query(planner, strategy, spec, choose, float(time_limit_s), settings, rng, arm,
                   checker, str(getattr(checker, "model", model)), target_name, p_world, d_world,
@@ -453,7 +454,8 @@ def _search(q: _Query, selection, run: _Run):
     with om.ompl_log():
         om.seed_ompl(ompl_seed)
         problem = om.joint_problem(q.arm.limits_array, q.checker.is_valid, q.checker.check_motion,
-                                   q.settings.resolution_rad, q.settings.edge_validity)
+                                   q.settings.resolution_rad, q.settings.edge_validity,
+                                   q.checker.motion_is_valid)
         goal, reverse = _offer_goals(q, selection, problem, run.stats)
         ompl_planner = om.make_planner(problem, q.spec, dict(q.settings.planner_params))
         exact = _solve(q, problem, ompl_planner, run.stats)

@@ -22,6 +22,10 @@ DEFAULT_RESOLUTION_RAD = 0.02
 #: planner's own edge checks, so a path that slipped between two checked states is caught.
 DENSE_FACTOR = 4
 
+#: Default clearance margin (m) of planned paths (``PlanSettings.clearance_m``, the CLI's
+#: ``--clearance``): chosen from benchmarks/clearance_sweep.py (README, "Clearance margin").
+DEFAULT_CLEARANCE_M = 0.001
+
 #: Distance (radians) within which a state counts as one of the offered goal states.
 #: Goal states enter the planners exactly, so this only absorbs floating-point copies.
 GOAL_THRESHOLD_RAD = 1e-9
@@ -87,6 +91,11 @@ class PlanSettings:
         the compiled capsule checker and sampled at ``dense_resolution_rad`` by the others;
         ``"states"`` checks every state of the path densified at ``dense_resolution_rad``
         (the previous rule, the baseline).
+    clearance_m : float, metres, in [0, ``env.collision.MAX_CLEARANCE_M``]
+        Margin every state and edge of the path keeps from the scene (and twice it between
+        links): the clearance of the checker ``plan()`` builds (``env.CollisionChecker``'s
+        ``clearance_m``; a checker passed in keeps its own). Default
+        :data:`DEFAULT_CLEARANCE_M`.
     """
 
     resolution_rad: float = DEFAULT_RESOLUTION_RAD
@@ -100,6 +109,7 @@ class PlanSettings:
     materialised_per_range: int = 8
     numeric_attempts: int = 100
     recheck: str = "motions"
+    clearance_m: float = DEFAULT_CLEARANCE_M
 
     def __post_init__(self):
         object.__setattr__(self, "planner_params", _frozen_params(self.planner_params))
@@ -108,6 +118,12 @@ class PlanSettings:
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise PlannerInputError(f"{name} must be a positive finite number, got {v!r}")
             object.__setattr__(self, name, float(v))
+        from tentacle.env.collision import check_clearance
+
+        try:
+            object.__setattr__(self, "clearance_m", check_clearance(self.clearance_m))
+        except ValueError as e:
+            raise PlannerInputError(str(e)) from None
         if self.recheck not in ("motions", "states"):
             raise PlannerInputError(
                 f"recheck must be 'motions' or 'states', got {self.recheck!r}")

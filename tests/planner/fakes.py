@@ -75,6 +75,9 @@ class BoxChecker:
         ok = self.is_valid_many(q0 + (q1 - q0) * s[:, None])
         return None if ok.all() else float(s[np.argmin(ok)])
 
+    def motion_is_valid(self, q0, q1, resolution=0.01):
+        return self.check_motion(q0, q1, resolution) is None
+
     def check_motions(self, Q0, Q1, resolution=0.01):
         """Batched :meth:`check_motion`, as env's checkers: NaN where the motion is valid."""
         Q0 = np.atleast_2d(np.asarray(Q0, float))
