@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from tentacle.core.motion import motion_fractions  # the one edge-sampling rule (re-exported)
+from tentacle.core.tolerances import MAX_CLEARANCE_M  # re-exported
 from tentacle.env.broadphase import ObjectBounds
 from tentacle.env.checker_backend import CheckerBackend, CheckerSetup, CheckerStats, Counters
 from tentacle.env.checker_fcl import capsule_endpoints, link_geometry_frames
@@ -61,10 +62,6 @@ _BACKEND_MODULES = {
 }
 BACKENDS = tuple(_BACKEND_MODULES)
 
-#: Largest clearance margin (m) a checker accepts: far above any tendon slack or calibration
-#: error of the arm, low enough that a typo (5 for 0.005) is refused instead of making
-#: every state invalid.
-MAX_CLEARANCE_M = 0.05
 
 
 def _check_q(q, what="q") -> tuple[np.ndarray, bool]:

@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from tentacle.core.tolerances import DEFAULT_CLEARANCE_M  # re-exported
 from tentacle.planner.errors import PlannerInputError
 
 #: Default largest step of any one joint (radians) between two consecutive configurations
@@ -21,10 +22,6 @@ DEFAULT_RESOLUTION_RAD = 0.02
 #: The returned path is re-checked at ``resolution_rad / DENSE_FACTOR``: finer than the
 #: planner's own edge checks, so a path that slipped between two checked states is caught.
 DENSE_FACTOR = 4
-
-#: Default clearance margin (m) of planned paths (``PlanSettings.clearance_m``, the CLI's
-#: ``--clearance``): chosen from benchmarks/clearance_sweep.py (README, "Clearance margin").
-DEFAULT_CLEARANCE_M = 0.001
 
 #: Distance (radians) within which a state counts as one of the offered goal states.
 #: Goal states enter the planners exactly, so this only absorbs floating-point copies.

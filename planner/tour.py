@@ -748,7 +748,8 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
     if checker is None:
         from tentacle import env
 
-        checker = env.CollisionChecker(scene, arm, model=model)
+        checker = env.CollisionChecker(scene, arm, model=model,
+                                       clearance_m=(settings or PlanSettings()).clearance_m)
     time_model = DEFAULT_TIME_MODEL if time_model is None else time_model
     start = scene.start_array
     head = dict(scene=scene.name, start=start, planner=planner, strategy=strategy,

@@ -14,6 +14,7 @@ import re
 from pathlib import Path
 
 from tentacle.core.errors import TentacleError
+from tentacle.core.tolerances import DEFAULT_CLEARANCE_M, MAX_CLEARANCE_M
 
 # Sane upper bounds of the CLI's sizes: far above any real use, low enough that a typo
 # (1e7 for 10) is refused instead of allocating gigabytes or running for days.
@@ -67,6 +68,16 @@ seed = number(0, MAX_SEED, integer=True)
 tcp_port = number(*PORT_RANGE, integer=True)
 rate_hz = number(0.0, MAX_RATE_HZ, lo_open=True, unit="Hz")
 duration_s = number(0.0, MAX_DURATION_S, lo_open=True, unit="s")
+
+
+clearance_m = number(0.0, MAX_CLEARANCE_M, unit="m")
+
+
+def add_clearance(p, what: str) -> None:
+    """The ``--clearance`` option (metres) of the commands that check paths."""
+    p.add_argument("--clearance", type=clearance_m, default=DEFAULT_CLEARANCE_M, metavar="METRES",
+                   help=f"{what} keep this distance from the scene, twice it between links "
+                        f"(default {DEFAULT_CLEARANCE_M:g} m, at most {MAX_CLEARANCE_M:g})")
 
 
 def baud(text: str) -> int:

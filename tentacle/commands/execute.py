@@ -12,7 +12,7 @@ import math
 import sys
 
 from tentacle.core.tolerances import PLAN_START_TOL_RAD
-from tentacle.commands.args import CommandInputError, joint_vector, number, rate_hz
+from tentacle.commands.args import CommandInputError, add_clearance, joint_vector, number, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
 # The plan's start counts as its scene's start within this joint distance (radians), and its
@@ -38,6 +38,7 @@ def register(subparsers) -> None:
     p.add_argument("--read-rate", type=rate_hz, default=25.0, help="read-back rate in Hz, (0, 1000] (default 25)")
     p.add_argument("--dry-run", action="store_true", help="time and check the motion, send nothing")
     p.add_argument("--no-approach", action="store_true", help="refuse if the arm is not at the plan's start")
+    add_clearance(p, "the re-check: the timed motion must")
     p.add_argument("--no-scene-check", action="store_true",
                    help="execute even without a loadable scene to re-check the motion against (UNSAFE)")
     p.add_argument("--sim-start", type=joint_vector, default=None, metavar="Q1,...,Q6",
@@ -102,7 +103,7 @@ def _scene_checker(plan, args):
               file=sys.stderr)
         return None
     _check_plan_matches(plan, scene)
-    return env.CollisionChecker(scene, plan.arm, model=plan.model)
+    return env.CollisionChecker(scene, plan.arm, model=plan.model, clearance_m=args.clearance)
 
 
 def _read_motion(path, args):

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import CommandInputError, duration_s, finite, output_file, seed
+from tentacle.commands.args import (CommandInputError, add_clearance, duration_s, finite, output_file,
+                                    seed)
 
 MODELS = ("capsules", "carved")
 
@@ -46,6 +47,7 @@ def register(sub) -> None:
     p.add_argument("--out", type=output_file(".json"), default="plan.json",
                    help="plan file to write (default plan.json)")
     p.add_argument("--png", type=output_file(".png"), help="also write a picture of the plan here")
+    add_clearance(p, "every state and edge of the path must")
     add_arm_arguments(p)
     p.set_defaults(func=run)
 
@@ -115,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
     elif args.pose is not None:
         target = (args.pose[:3], args.pose[3:])
     rng = np.random.default_rng(args.seed)
-    settings = planner.PlanSettings(stop_at_first_solution=args.first_solution)
+    settings = planner.PlanSettings(stop_at_first_solution=args.first_solution,
+                                    clearance_m=args.clearance)
 
     def one(target):
         return planner.plan(scene, target, planner=args.planner, strategy=args.strategy,

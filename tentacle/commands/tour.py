@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import CommandInputError, duration_s, output_file, seed
+from tentacle.commands.args import CommandInputError, add_clearance, duration_s, output_file, seed
 
 MODELS = ("capsules", "carved")
 
@@ -41,6 +41,7 @@ def register(sub) -> None:
                    help="tour file to write (.json)")
     p.add_argument("--png", type=output_file(".png"),
                    help="also write a picture of the tour here (.png)")
+    add_clearance(p, "every state and edge of every leg must")
     add_arm_arguments(p)
     p.set_defaults(func=run)
 
@@ -92,7 +93,8 @@ def run(args: argparse.Namespace) -> int:
     result = planner.plan_tour(scene, targets, planner=args.planner,
                                strategy=args.strategy, order=args.order, time_limit_s=args.time,
                                rng=np.random.default_rng(args.seed), arm=arm, model=args.model,
-                               time_model=time_model(arm))
+                               time_model=time_model(arm),
+                               settings=planner.PlanSettings(clearance_m=args.clearance))
     _write(result, args)
     print_table(result)
     print(f"tour -> {args.out}")
