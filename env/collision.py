@@ -318,8 +318,11 @@ class CollisionChecker:
 
 
 def _resolution(resolution) -> float:
-    if not (isinstance(resolution, (int, float, np.floating)) and resolution > 0.0
-            and math.isfinite(resolution)):
+    try:
+        ok = 0.0 < resolution < math.inf  # False for NaN
+    except TypeError:
+        ok = False
+    if not ok or isinstance(resolution, bool):
         raise ValueError(f"resolution must be a positive angle in radians, got {resolution!r}")
     return float(resolution)
 

@@ -219,3 +219,31 @@ def test_ompl_is_given_motion_is_valid_explicitly():
     assert not problem.si.checkMotion(problem.state(np.zeros(6)), problem.state(np.full(6, 0.1)))
     assert len(asked) == 1 and asked[0][2] == 0.02
     np.testing.assert_array_equal(asked[0][1], np.full(6, 0.1))
+
+
+@pytest.mark.parametrize("backend", ["compiled", "fcl", "naive"])
+def test_every_backend_refuses_the_same_bad_input(scene, backend):
+    chk = CollisionChecker(scene, ARM, backend=backend)
+    q = np.zeros(6)
+    for bad in (0.0, -0.01, np.nan, np.inf, "0.01", True):
+        for call in (chk.check_motion, chk.motion_is_valid):
+            with pytest.raises(ValueError, match="resolution"):
+                call(q, q + 0.1, bad)
+        with pytest.raises(ValueError, match="resolution"):
+            chk.check_motions(q[None], q[None] + 0.1, bad)
+    nan = np.full(6, np.nan)
+    for call in (chk.check_motion, chk.motion_is_valid):
+        with pytest.raises(ValueError, match="finite"):
+            call(q, nan)
+        with pytest.raises(ValueError, match=r"shape \(6,\)"):
+            call(q, np.zeros(5))
+    with pytest.raises(ValueError, match="finite"):
+        chk.is_valid(nan)
+    with pytest.raises(ValueError, match="finite"):
+        chk.clearance(nan)
+    before = chk.stats
+    chk.is_valid(q)
+    chk.motion_is_valid(q, q + 0.05, 0.02)
+    after = chk.stats
+    assert after.states_checked > before.states_checked
+    assert after.motions_checked == before.motions_checked + 1
