@@ -110,6 +110,10 @@ class CheckerBackend(abc.ABC):
         """Smallest distance (m) of the true link shapes to the scene and between checked link
         pairs at (6,) ``q`` (limits ignored); 0.0 when something touches."""
 
+    def clearances(self, Q: np.ndarray) -> np.ndarray:
+        """(N,) :meth:`clearance` of every row of (N, 6) ``Q``."""
+        return np.array([self.clearance(q) for q in Q], dtype=float)
+
     def motion_is_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float) -> bool:
         """Whether the whole motion is valid (what a planner's motion validator asks)."""
         return self.edge(q0, q1, resolution) is None

@@ -141,14 +141,26 @@ class CompiledBackend(CheckerBackend):
             out = np.fmin(out, self.world.edges(Q0, Q1, resolution, self._prefilter, ends))
         return out
 
+    def _exact_clearance(self, q) -> float:
+        fc = self._fc
+        if fc.state_code(q, self._arm_true, *self.exact) != 0:
+            return 0.0
+        return max(float(fc.state_clearance(q, self._arm_true, *self.exact)), 0.0)
+
+    def clearances(self, Q) -> np.ndarray:
+        if self.exact is None or self.mesh is not None:
+            return super().clearances(Q)
+        Q = np.ascontiguousarray(Q, float)
+        return np.array([self._exact_clearance(q) for q in Q])
+
     def clearance(self, q) -> float:
         fc = self._fc
         q = np.ascontiguousarray(q, float)
         if self.exact is not None:
+            if self.mesh is None:
+                return self._exact_clearance(q)
             if fc.state_code(q, self._arm_true, *self.exact) != 0:
                 return 0.0
-            if self.mesh is None:
-                return max(float(fc.state_clearance(q, self._arm_true, *self.exact)), 0.0)
         ok, sc, pc = self._prefilter(q[None], self.setup.T_world_base)
         from tentacle.env.checker_fcl import pair_lists
 

@@ -11,7 +11,6 @@ is within ``CLEARANCE_TOL_M`` of the least clearance evaluated.
 
 from __future__ import annotations
 
-import heapq
 import logging
 
 import numpy as np
@@ -51,40 +50,51 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
         raise ValueError("Q must be finite")
     if not (tol_m > 0.0 and np.isfinite(tol_m)):
         raise ValueError(f"tol_m must be a positive distance in metres, got {tol_m!r}")
+    if len(Q) == 1:
+        return max(float(checker.clearance(Q[0])), 0.0)
     links = checker.links
     arm_f = fc.pack_arm(checker.arm.lengths_array, checker.arm.limits_array, links.segments,
                         links.radii, checker.scene.T_world_base, 0.0, 0)
     bounds = np.empty(fc.N_LINKS + fc.N_PAIRS)
-    heap = []  # (lower bound, edge, s_a, s_b, d_a, d_b)
-    best = checker.clearance(Q[0])
-    lipschitz = []
-    for m in range(len(Q) - 1):
-        dq = Q[m + 1] - Q[m]
+    dQ = Q[1:] - Q[:-1]
+    L = np.empty(len(dQ))  # clearance change per unit of s, per edge
+    for m, dq in enumerate(dQ):
         fc.element_bounds(dq, arm_f, bounds)
-        L = float(bounds.max())
-        lipschitz.append(L)
-        s = motion_fractions(Q[m], Q[m + 1], resolution)
-        d = np.array([checker.clearance(Q[m] + t * dq) for t in s])
-        best = min(best, float(d.min()))
-        for i in range(len(s) - 1):
-            h = s[i + 1] - s[i]
-            heap.append((0.5 * (d[i] + d[i + 1] - L * h), m, s[i], s[i + 1], d[i], d[i + 1]))
-    if not heap or best <= 0.0:  # a state touches: the least clearance is 0, exactly
-        return max(best, 0.0)
-    heapq.heapify(heap)
+        L[m] = bounds.max()
+    # the first intervals: the samples of ``resolution`` on every edge
+    fr = [motion_fractions(Q[m], Q[m + 1], resolution) for m in range(len(dQ))]
+    edge = np.concatenate([np.full(len(f) - 1, m) for m, f in enumerate(fr)])
+    a = np.concatenate([f[:-1] for f in fr])
+    b = np.concatenate([f[1:] for f in fr])
+    d = checker.clearance_many(np.concatenate([Q[m] + f[:, None] * dQ[m]
+                                               for m, f in enumerate(fr)]))
+    best = float(d.min())
+    if best <= 0.0:  # a state touches: the least clearance is 0, exactly
+        return 0.0
+    starts = np.concatenate([[0], np.cumsum([len(f) for f in fr])])
+    ia = np.concatenate([np.arange(starts[m], starts[m + 1] - 1) for m in range(len(fr))])
+    da, db = d[ia], d[ia + 1]
     spent = 0
-    while heap[0][0] < best - tol_m and spent < MAX_CLEARANCE_EVALUATIONS:
-        _, m, a, b, da, db = heapq.heappop(heap)
-        c = 0.5 * (a + b)
-        dc = checker.clearance(Q[m] + c * (Q[m + 1] - Q[m]))
-        spent += 1
-        best = min(best, dc)
+    while True:
+        lb = 0.5 * (da + db - L[edge] * (b - a))
+        low = lb < best - tol_m
+        if not low.any():
+            break
+        if spent >= MAX_CLEARANCE_EVALUATIONS:
+            log.warning("path_clearance: stopped after %d evaluations, bound %.3g m from %.3g m",
+                        spent, lb.min(), best)
+            break
+        e, lo, hi = edge[low], a[low], b[low]
+        c = 0.5 * (lo + hi)
+        dc = checker.clearance_many(Q[e] + c[:, None] * dQ[e])
+        spent += len(c)
+        best = min(best, float(dc.min()))
         if best <= 0.0:
             return 0.0
-        L = lipschitz[m]
-        heapq.heappush(heap, (0.5 * (da + dc - L * (c - a)), m, a, c, da, dc))
-        heapq.heappush(heap, (0.5 * (dc + db - L * (b - c)), m, c, b, dc, db))
-    if spent >= MAX_CLEARANCE_EVALUATIONS:
-        log.warning("path_clearance: stopped after %d evaluations, bound %.3g m from %.3g m",
-                    spent, heap[0][0], best)
-    return max(min(heap[0][0], best), 0.0)
+        keep = ~low
+        edge = np.concatenate([edge[keep], e, e])
+        a = np.concatenate([a[keep], lo, c])
+        b = np.concatenate([b[keep], c, hi])
+        da, db = (np.concatenate([da[keep], da[low], dc]),
+                  np.concatenate([db[keep], dc, db[low]]))
+    return max(min(float(lb.min()), best), 0.0)

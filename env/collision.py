@@ -316,6 +316,11 @@ class CollisionChecker:
         Q, _ = _check_q(q)
         return float(self._backend.clearance(Q[0]))
 
+    def clearance_many(self, Q) -> np.ndarray:
+        """(N,) float, metres: :meth:`clearance` of every row of (N, 6) ``Q``."""
+        Q, _ = _check_q(Q, "Q")
+        return self._backend.clearances(Q)
+
 
 def _resolution(resolution) -> float:
     try:

@@ -247,3 +247,12 @@ def test_every_backend_refuses_the_same_bad_input(scene, backend):
     after = chk.stats
     assert after.states_checked > before.states_checked
     assert after.motions_checked == before.motions_checked + 1
+
+
+def test_clearance_many_is_clearance_of_each_row(scene, mesh_scene):
+    Q = random_states(np.random.default_rng(8), ARM, 40, 0.9)
+    for chk in (CollisionChecker(scene, ARM, clearance_m=0.001), CollisionChecker(mesh_scene, ARM),
+                NaiveChecker(scene, ARM)):
+        many = chk.clearance_many(Q)
+        assert many.shape == (40,) and np.any(many == 0.0) and np.any(many > 0.0)
+        np.testing.assert_array_equal(many, [chk.clearance(q) for q in Q])
