@@ -96,6 +96,8 @@ class CheckerBackend(abc.ABC):
     #: Whether every edge this back-end calls free is proven free between its ends (not
     #: only at samples of ``resolution``), for this scene and link model.
     certified: bool = False
+    #: What the back-end was built from.
+    setup: CheckerSetup
 
     @abc.abstractmethod
     def valid_many(self, Q: np.ndarray, T_world_base: np.ndarray) -> np.ndarray:
