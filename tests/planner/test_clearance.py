@@ -34,3 +34,19 @@ def test_default_clearance():
     from tentacle.planner.settings import DEFAULT_CLEARANCE_M
 
     assert planner.PlanSettings().clearance_m == DEFAULT_CLEARANCE_M > 0.0
+
+
+def test_a_tour_keeps_the_margin_of_its_settings():
+    """Shelf legs pass within 0.5 mm without a margin, and keep 2 mm with one."""
+    scene = env.generate("shelf", 0)
+    names = [t.name for t in scene.targets[:2]]
+    exact = env.CollisionChecker(scene, ARM)
+    least = {}
+    for margin in (0.0, 0.002):
+        result = planner.plan_tour(scene, names, order="given", time_limit_s=0.5, arm=ARM,
+                                   rng=np.random.default_rng(0),
+                                   settings=planner.PlanSettings(clearance_m=margin))
+        planned = [leg for leg in result.legs if len(leg.path) > 1]
+        assert planned
+        least[margin] = min(env.path_clearance(leg.path, exact) for leg in planned)
+    assert least[0.0] < 0.002 <= least[0.002] + 1e-12
