@@ -130,15 +130,15 @@ def verify_path(path, problem: Problem, arm, checker,
     Valid: starts at the start, within the limits and collision-free at every state of
     ``planner.densify(path, PlanSettings().dense_resolution_rad)``.
     """
-    from tentacle.planner import path_is_valid
+    from tentacle.env import path_is_free
     from tentacle.planner.settings import PlanSettings
 
     path = np.asarray(path, dtype=float).reshape(-1, 6)
     if len(path) == 0:
         return False, False, float("nan"), float("nan")
     starts = bool(np.allclose(path[0], problem.start, atol=1e-6, rtol=0))
-    valid = starts and path_is_valid(path, arm, checker, PlanSettings().dense_resolution_rad,
-                                     method="states")
+    valid = starts and path_is_free(path, checker, PlanSettings().dense_resolution_rad,
+                                    method="states")
     ep, ed = goal_errors(arm, path[-1], problem.p_base, problem.d_base)
     return valid, (ep <= tolerance and ed <= tolerance), ep, ed
 

@@ -13,6 +13,7 @@ from tentacle.driver.execute import (
     joint_positions,
 )
 from tentacle.driver.limits import JointLimits, MotorLimits
+from tentacle.driver.preflight import preflight
 from tentacle.driver.timing import Trajectory, time_parameterize
 from tentacle.driver.transmission import Transmission, angle_from_ticks, coupling_from_pulleys, ticks_from_angle
 from tentacle.driver.dynamixel import ServoBus, ServoBusConfig
@@ -59,6 +60,7 @@ __all__ = [
     "execute",
     "joint_positions",
     "power_up_calibration",
+    "preflight",
     "ticks_at_pose",
     "ticks_from_angle",
     "time_parameterize",

@@ -21,10 +21,11 @@ import ruckig
 
 from tentacle.driver.calibration import Calibration
 from tentacle.driver.errors import DriverError, DriverInputError
-from tentacle.driver.limits import LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples, check_motor_samples
+from tentacle.driver.limits import MotorLimits
+from tentacle.driver.preflight import check_collisions, check_trajectory, preflight  # noqa: F401  (exported)
 from tentacle.driver.ruckig_input import OK as RUCKIG_OK
 from tentacle.driver.ruckig_input import TimingSpace, ruckig_input_in
-from tentacle.driver.timing import Trajectory, time_parameterize
+from tentacle.driver.timing import Trajectory
 from tentacle.driver.transmission import Transmission, angle_from_ticks, ticks_from_angle
 
 log = logging.getLogger(__name__)
@@ -37,6 +38,9 @@ class MotionChecker(Protocol):
 
     def check_motions(self, Q0, Q1, resolution: float = ...) -> np.ndarray:
         """(M,) first invalid fraction of each straight motion ``Q0[m] -> Q1[m]``, NaN where free."""
+
+    def is_valid_many(self, Q) -> np.ndarray:
+        """(N,) bool: each configuration within the limits and collision-free."""
 
 
 @dataclass(frozen=True)
@@ -148,72 +152,6 @@ def joint_positions(bus, transmission: Transmission) -> np.ndarray:
     return transmission.joint_from_motor(angle_from_ticks(bus.read_positions()))
 
 
-def check_trajectory(trajectory: Trajectory, transmission: Transmission, tick_range, servo_ids,
-                     motor_limits: MotorLimits | None = None) -> None:
-    """Refuse a trajectory that breaks a joint limit, a motor rate limit or the servo range.
-
-    Raises
-    ------
-    DriverError
-        Fault ``"joint_limit"`` or ``"motor_limit"``, naming the joint or the servo.
-    """
-    t, q, qd, qdd = trajectory.samples()
-    check_joint_samples(t, q, qd, qdd, trajectory.limits)
-    if motor_limits is not None:
-        for vals, bound, what in (
-            (transmission.motor_rate_from_joint_rate(qd), motor_limits.velocity_rad_s, "velocity"),
-            (transmission.motor_rate_from_joint_rate(qdd), motor_limits.acceleration_rad_s2, "acceleration"),
-        ):
-            bad = np.abs(vals) > np.asarray(bound) * (1.0 + LIMIT_RTOL) + LIMIT_ATOL
-            if bad.any():
-                k, i = (int(v) for v in np.argwhere(bad)[0])
-                raise DriverError(
-                    f"motor {i + 1} (servo {servo_ids[i]}) {what} {vals[k, i]:.3f} exceeds {bound[i]:.3f} "
-                    f"at t = {t[k]:.3f} s; nothing was sent",
-                    servo_id=int(servo_ids[i]), fault="motor_limit",
-                )
-    ticks = ticks_from_angle(transmission.motor_from_joint(q))
-    check_motor_samples(t, ticks, tick_range[0], tick_range[1], servo_ids)
-
-
-def check_collisions(trajectory: Trajectory, checker: MotionChecker,
-                     resolution_rad: float = 0.01, what: str = "the trajectory") -> None:
-    """Refuse a trajectory whose swept motion touches an obstacle (or the arm itself).
-
-    Every straight joint motion between two consecutive control samples, which is what the
-    servos move through, is checked with ``checker.check_motions``; blended corners and
-    approach moves are therefore covered, not only the waypoints.
-
-    Parameters
-    ----------
-    trajectory : Trajectory
-    checker : MotionChecker, e.g. ``env.CollisionChecker`` of the plan's scene
-    resolution_rad : float, largest joint step between two checked configurations
-    what : str, named in the error ("the trajectory", "the approach move")
-
-    Raises
-    ------
-    DriverError
-        Fault ``"collision"``, naming the first colliding time and configuration.
-    """
-    t, q, _, _ = trajectory.samples()
-    q0, q1 = (q[:-1], q[1:]) if len(q) > 1 else (q, q)
-    s = np.asarray(checker.check_motions(q0, q1, resolution_rad), dtype=float)
-    if s.shape != (len(q0),):
-        raise DriverInputError(f"check_motions must return shape ({len(q0)},), got {s.shape}")
-    hit = np.flatnonzero(~np.isnan(s))
-    if hit.size == 0:
-        return
-    k = int(hit[0])
-    dt = (t[k + 1] - t[k]) if len(t) > 1 else 0.0
-    q_hit = q0[k] + s[k] * (q1[k] - q0[k])
-    deg = ", ".join(f"{v:.1f}" for v in np.degrees(q_hit))
-    raise DriverError(
-        f"{what} collides at t = {t[k] + s[k] * dt:.3f} s, q = ({deg}) deg; nothing was sent",
-        fault="collision",
-    )
-
-
 def _calibrated(tr: Transmission, calibration: Calibration | None, settings: ExecuteSettings,
                 ids) -> Transmission:
     """The transmission with the calibration's offsets (refuses to go without one unless allowed)."""
@@ -228,45 +166,6 @@ def _calibrated(tr: Transmission, calibration: Calibration | None, settings: Exe
         )
     log.warning("moving UNCALIBRATED: zero encoder offsets assumed")
     return tr.with_offsets(np.zeros(6))
-
-
-def _approach(trajectory: Trajectory, q_now: np.ndarray, settings: ExecuteSettings) -> Trajectory | None:
-    """The straight rest-to-rest move from where the arm is to the start, or None if it is there."""
-    start = trajectory.waypoints[0]
-    far = float(np.max(np.abs(q_now - start)))
-    if far <= settings.start_tolerance_rad:
-        return None
-    if not settings.approach:
-        raise DriverError(
-            f"the arm is {math.degrees(far):.1f} deg from the plan's start and the approach move is disabled",
-            fault="not_at_start",
-        )
-    lim = np.array(trajectory.limits.position_rad)
-    if np.any(np.abs(q_now) > lim):
-        j = int(np.argmax(np.abs(q_now) - lim))
-        raise DriverError(
-            f"the arm is outside joint {j + 1}'s limit ({math.degrees(q_now[j]):.1f} deg): move it by hand",
-            fault="joint_limit",
-        )
-    approach = time_parameterize(np.vstack([q_now, start]), trajectory.limits, "exact", trajectory.rate_hz,
-                                 space=trajectory.space)
-    log.info("approach move of %.1f deg, %.2f s", math.degrees(far), approach.duration_s)
-    return approach
-
-
-def _check_scene(motions: list, checker: MotionChecker | None, settings: ExecuteSettings) -> None:
-    if checker is None:
-        if settings.require_scene_check:
-            raise DriverError(
-                "no collision checker: the motion cannot be re-checked against the scene "
-                "(pass the scene's checker, or disable the scene check explicitly)",
-                fault="collision",
-            )
-        log.warning("executing WITHOUT a collision check of the motion against the scene")
-        return
-    for phase, traj in motions:
-        what = "the approach move to the start" if phase == "approach" else "the trajectory"
-        check_collisions(traj, checker, settings.check_resolution_rad, what)
 
 
 class _Stream:
@@ -415,14 +314,9 @@ def execute(
     tr = _calibrated(transmission or Transmission(), calibration, settings, bus.config.ids)
     if not bus.connected:
         bus.connect()
-    check_trajectory(trajectory, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
-    motions = [("trajectory", trajectory)]
-    approach = _approach(trajectory, joint_positions(bus, tr), settings)
-    if approach is not None:
-        check_trajectory(approach, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
-        motions.insert(0, ("approach", approach))
-    _check_scene(motions, checker, settings)
-    return _run(motions, bus, tr, settings, progress)
+    motions = preflight(trajectory, tr, bus.tick_range, bus.config.ids, settings, checker,
+                        read_position=lambda: joint_positions(bus, tr))
+    return _run(list(motions), bus, tr, settings, progress)
 
 
 def _run(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progress) -> ExecutionResult:

@@ -249,12 +249,13 @@ class Scene:
 
     # -- files ---------------------------------------------------------------------------
     @classmethod
-    def load(cls, path, arm=None, check_witnesses: bool = True) -> "Scene":
-        """Read a scene YAML file (meshes relative to its folder). Raises SceneError.
+    def load(cls, path) -> "Scene":
+        """Read a scene YAML file (meshes relative to its folder) and validate its form.
+        Raises SceneError.
 
-        Targets' witness paths are re-checked densely for ``arm`` (default ``ik.Arm()``)
-        unless ``check_witnesses`` is False; an invalid one raises SceneError naming the
-        target and its first bad state.
+        Loading reads data only: targets' witness paths are certified by an explicit
+        ``env.check_witnesses(scene, checker)`` with the checker (and so the arm) the
+        caller uses.
         """
         path = Path(path)
         try:
@@ -265,12 +266,7 @@ class Scene:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:
             raise SceneError(f"{path}: malformed YAML: {exc}") from exc
-        scene = cls.from_dict(data, source=str(path), base_dir=path.parent)
-        if check_witnesses:
-            from tentacle.env.witness import check_witnesses as _check
-
-            _check(scene, arm, source=str(path))
-        return scene
+        return cls.from_dict(data, source=str(path), base_dir=path.parent)
 
     @classmethod
     def from_dict(cls, data: Any, source: str = "<dict>", base_dir=".") -> "Scene":

@@ -174,15 +174,17 @@ def find_witness(checker, start, goals, rng: np.random.Generator,
 
 
 def first_invalid_state(checker, path, resolution_rad: float) -> int | None:
-    """Index of the first state of ``path`` (M, 6) that is invalid or ends an invalid motion."""
+    """Index of the first state of ``path`` (M, 6) that is invalid or ends an invalid motion
+    (:func:`env.paths.check_path`: certified where the checker certifies)."""
+    from tentacle.env.paths import check_path
+
     path = np.atleast_2d(np.asarray(path, float))
     if not checker.is_valid(path[0]):
         return 0
-    if len(path) == 1:
+    verdict = check_path(path, checker, resolution_rad)
+    if verdict.free:
         return None
-    s = checker.check_motions(path[:-1], path[1:], resolution_rad)
-    bad = np.flatnonzero(~np.isnan(s))
-    return int(bad[0]) + 1 if len(bad) else None
+    return verdict.index if verdict.fraction is None else verdict.index + 1
 
 
 def witness_error(checker, scene, target_name: str, path) -> str | None:
@@ -211,21 +213,19 @@ def witness_error(checker, scene, target_name: str, path) -> str | None:
     return f"state {bad} {what}"
 
 
-def check_witnesses(scene, arm=None, source: str = "") -> None:
-    """Raise SceneError naming the target and the first bad state of any invalid witness."""
-    from tentacle.env.collision import CollisionChecker
+def check_witnesses(scene, checker, source: str = "") -> None:
+    """Certify the witnesses of ``scene``'s targets with the caller's ``checker`` (its arm is
+    the arm the witnesses must hold for). Raise SceneError naming the target and the first
+    bad state of any invalid one; targets without a witness are not checked.
+
+    ``Scene.load`` does not call this: loading reads data, checking needs a collision model.
+    """
     from tentacle.env.errors import SceneError
 
-    with_w = [t for t in scene.targets if t.witness is not None]
-    if not with_w:
-        return
-    if arm is None:
-        from tentacle.ik import Arm
-
-        arm = Arm()
-    checker = CollisionChecker(scene, arm)
     where = f"{source}: " if source else ""
-    for t in with_w:
+    for t in scene.targets:
+        if t.witness is None:
+            continue
         err = witness_error(checker, scene, t.name, t.witness_array)
         if err is not None:
             raise SceneError(f"{where}target '{t.name}': witness {err}")

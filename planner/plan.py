@@ -2,17 +2,18 @@
 
 The IK's every branch and range become goals (paper III-C: "a path planning algorithm can
 use all the possible solutions"), chosen by a strategy of ``planner.goals``; OMPL plans
-in joint space with batched edge checks, simplifies, and the result is re-checked densely.
+in joint space with batched edge checks, simplifies, and the result is re-checked with
+``env.path_is_free`` (certified where the checker certifies edges). It returns a
+``planner.Plan``: the same object ``plan.json`` holds.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import enum
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -21,156 +22,14 @@ from tentacle.core.frames import pose_base_from_world, rotate, world_from_base
 from tentacle.core.motion import densify  # noqa: F401  (the one edge-sampling rule; planner exports it)
 from tentacle.planner import goals as goals_mod
 from tentacle.planner.errors import PlannerInputError
+from tentacle.planner.planfile import Plan, PlanStatistics, PlanStatus
 from tentacle.planner.settings import (
     DIRECTION_TOLERANCE,
-    LIMIT_SLACK_RAD,
     POSE_TOLERANCE_M,
     PlanSettings,
 )
 
 log = logging.getLogger(__name__)
-
-
-class PlanStatus(str, enum.Enum):
-    """How a plan ended. ``SOLVED`` is the only success."""
-
-    SOLVED = "solved"
-    INVALID_START = "invalid_start"  # start outside the limits or in collision
-    NO_GOAL = "no_goal"  # no valid goal configuration to offer
-    TIMEOUT = "timeout"  # no exact path within the time limit
-    INVALID_PATH = "invalid_path"  # a path was found but failed the dense re-check
-
-    def __str__(self) -> str:
-        return self.value
-
-
-@dataclass(frozen=True)
-class PlanStatistics:
-    """Where the time went and what was checked.
-
-    Attributes
-    ----------
-    planning_time_s : float, seconds
-        OMPL ``solve``.
-    simplification_time_s : float, seconds
-        OMPL's path simplifier.
-    ik_time_s : float, seconds
-        The analytic IK of the target.
-    setup_time_s : float, seconds
-        Building the collision checker and loading its compiled kernels (0 when a checker
-        is passed in); in a fresh process it includes numba's one-time start-up.
-    goal_time_s : float, seconds
-        Goal selection: checking candidates, probing ranges, the numeric baseline.
-    validation_time_s : float, seconds
-        Dense re-check of the returned path.
-    total_time_s : float, seconds
-        The whole ``plan()`` call.
-    collision_checks : int
-        Configurations given to the collision checker during planning (states plus the
-        interpolated states of checked edges).
-    state_checks, motion_checks : int
-        OMPL's calls into the state validity checker and the motion validator.
-    goal_samples : int
-        Goals OMPL asked the goal region / goal states for.
-    goals_offered : int
-        Fixed goal states plus live ranges offered to the planner.
-    goals_valid : int
-        Candidates that passed the validity check.
-    path_length_raw_rad, path_length_rad : float, radians
-        Joint-space (Euclidean) length of the planner's path and of the returned path.
-    path_states_raw, path_states : int
-        Waypoints of those paths.
-    simplified_rejected : bool
-        The simplified path failed the dense re-check and the raw path was returned.
-    ompl_seed : int
-        The seed given to OMPL's generator.
-    planner_status : str
-        OMPL's own status text ("Exact solution", "Timeout", ...); empty if not run.
-    """
-
-    planning_time_s: float = 0.0
-    simplification_time_s: float = 0.0
-    ik_time_s: float = 0.0
-    setup_time_s: float = 0.0
-    goal_time_s: float = 0.0
-    validation_time_s: float = 0.0
-    total_time_s: float = 0.0
-    collision_checks: int = 0
-    state_checks: int = 0
-    motion_checks: int = 0
-    goal_samples: int = 0
-    goals_offered: int = 0
-    goals_valid: int = 0
-    path_length_raw_rad: float = 0.0
-    path_length_rad: float = 0.0
-    path_states_raw: int = 0
-    path_states: int = 0
-    simplified_rejected: bool = False
-    ompl_seed: int = 0
-    planner_status: str = ""
-
-
-@dataclass(frozen=True, eq=False)
-class PlanResult:
-    """The outcome of ``plan()``.
-
-    Attributes
-    ----------
-    status : PlanStatus
-    reason : str
-        One line saying why it is not solved (empty when solved).
-    path : (K, 6) float, radians
-        The returned (simplified, densely re-checked) path, start first, goal last;
-        (0, 6) when not solved.
-    path_raw : (K', 6) float, radians
-        The planner's path before simplification.
-    start : (6,) float, radians
-    goal : (6,) float, radians
-        The goal configuration reached (NaN when not solved).
-    level : int
-        The IK level of the target (5 pose reached ... 2 pointing); the goals reach the
-        achieved pose of that level.
-    target_name : str or None
-    target_position, target_direction : (3,) float, world frame
-        The pose asked for.
-    achieved_position, achieved_direction : (3,) float, world frame
-        The pose the goals reach (differs from the target below level 5).
-    candidates : tuple of GoalCandidate
-        Every goal considered, with why any was not offered.
-    statistics : PlanStatistics
-    planner, strategy : str
-    model : str
-        The collision model of the checker ("capsules", ...).
-    arm : ik.Arm
-    T_world_base : (4, 4) float
-    ik_result : ik.IKResult
-        The IK of the target in the base frame.
-    """
-
-    status: PlanStatus
-    reason: str
-    path: np.ndarray
-    path_raw: np.ndarray
-    start: np.ndarray
-    goal: np.ndarray
-    level: int
-    target_name: str | None
-    target_position: np.ndarray
-    target_direction: np.ndarray
-    achieved_position: np.ndarray
-    achieved_direction: np.ndarray
-    candidates: tuple
-    statistics: PlanStatistics
-    planner: str
-    strategy: str
-    model: str
-    arm: Any
-    T_world_base: np.ndarray
-    ik_result: Any = field(repr=False, default=None)
-
-    @property
-    def solved(self) -> bool:
-        return self.status is PlanStatus.SOLVED
 
 
 # ---------------------------------------------------------------------------------------
@@ -219,29 +78,20 @@ def _path_length(Q: np.ndarray) -> float:
     return float(np.sum(np.linalg.norm(np.diff(Q, axis=0), axis=1))) if len(Q) > 1 else 0.0
 
 
-#: How a returned path is re-checked (``PlanSettings.recheck``).
-RECHECKS = ("motions", "states")
+def _path_is_free(Q: np.ndarray, checker, settings: PlanSettings) -> bool:
+    """The re-check of a returned path: ``env.path_is_free`` with the settings' method and
+    resolution."""
+    from tentacle.env.paths import path_is_free
+
+    return path_is_free(Q, checker, settings.dense_resolution_rad, method=settings.recheck)
 
 
-def path_is_valid(Q: np.ndarray, arm, checker, resolution_rad: float,
-                  method: str = "motions") -> bool:
-    """Whether the path ``Q`` (K, 6) is within the limits and collision-free between its states.
+def _edges(checker, settings: PlanSettings) -> str:
+    """How the re-check checks edges: ``"certified"`` only for whole-motion checks by a
+    checker that certifies them."""
+    from tentacle.env.paths import edges_label
 
-    ``method="motions"``: every segment through ``checker.check_motions``, which the compiled
-    capsule checker certifies whole (conservative advancement: stronger than any sampling)
-    and the others sample at ``resolution_rad``. ``method="states"``: every state of
-    ``densify(Q, resolution_rad)`` through ``checker.is_valid_many`` (the previous rule, kept
-    as the baseline). The joint limits are checked at the waypoints in both: the limits are
-    a box, so a straight segment between two states inside it stays inside.
-    """
-    if method not in RECHECKS:
-        raise PlannerInputError(f"re-check method must be one of {RECHECKS}, got {method!r}")
-    Q = np.asarray(Q, dtype=float)
-    if not np.all(arm.within_limits(Q, tol=LIMIT_SLACK_RAD)):
-        return False
-    if method == "states" or len(Q) < 2:
-        return bool(np.all(checker.is_valid_many(densify(Q, resolution_rad))))
-    return bool(np.all(np.isnan(checker.check_motions(Q[:-1], Q[1:], resolution_rad))))
+    return edges_label(checker) if settings.recheck == "motions" else "sampled"
 
 
 # ---------------------------------------------------------------------------------------
@@ -253,7 +103,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
          strategy: str = "all-ranges", time_limit_s: float = 1.0,
          rng: np.random.Generator | None = None, *, arm=None, checker=None,
          model: str = "capsules", settings: PlanSettings | None = None,
-         planner_params: dict | None = None, backend: str = "compiled") -> PlanResult:
+         planner_params: dict | None = None, backend: str = "compiled") -> Plan:
     """Plan a collision-free joint path from ``start`` to a configuration reaching ``target``.
 
     Parameters
@@ -293,7 +143,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
 
     Returns
     -------
-    PlanResult
+    Plan
         Never None; failures are statuses.
 
     Raises
@@ -423,7 +273,7 @@ class _Run:
         stats["path_states"] = int(len(path))
         if reason:
             log.info("plan %s/%s: %s: %s", q.planner, q.strategy, status, reason)
-        return PlanResult(
+        return Plan(
             status=status, reason=reason, path=path, path_raw=path_raw, start=q.start,
             goal=np.full(6, np.nan) if goal is None else goal, level=int(self.ikr.level),
             target_name=q.target_name, target_position=q.p_world, target_direction=q.d_world,
@@ -431,7 +281,8 @@ class _Run:
             achieved_direction=rotate(q.T_world_base, self.ikr.direction),
             candidates=tuple(candidates), statistics=PlanStatistics(**stats),
             planner=q.planner, strategy=q.strategy, model=q.model, arm=q.arm,
-            T_world_base=q.T_world_base, ik_result=self.ikr)
+            T_world_base=q.T_world_base, edges=_edges(q.checker, q.settings),
+            edge_resolution_rad=float(q.settings.dense_resolution_rad), ik_result=self.ikr)
 
 
 def _select_goals(q: _Query, run: _Run):
@@ -538,13 +389,11 @@ def _recheck(q: _Query, run: _Run, path, raw):
     """Dense re-check of the simplified path, falling back to the raw one.
     Returns (ok, path, raw), both anchored at the start."""
     t0 = time.perf_counter()
-    res = q.settings.dense_resolution_rad
     path = _anchor(path, q.start)
     raw = _anchor(raw, q.start)
 
     def valid(Q):
-        return _reaches(q.arm, Q[-1], run.ikr) and path_is_valid(Q, q.arm, q.checker, res,
-                                                                 q.settings.recheck)
+        return _reaches(q.arm, Q[-1], run.ikr) and _path_is_free(Q, q.checker, q.settings)
 
     ok = valid(path)
     if not ok:

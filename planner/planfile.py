@@ -1,7 +1,9 @@
-"""``plan.json``: the ``tentacle.plan/1`` schema as one frozen dataclass, its reader and writer.
+"""The plan: one frozen :class:`Plan`, what ``plan()`` returns and what ``plan.json`` holds.
 
-Every reader (the executor's CLI, the viewer, the benchmarks) goes through :class:`PlanFile`;
-the checks of blocks that other file formats share (arrays, the arm, the base) are public here.
+The result is the file: ``Plan.to_dict``/``Plan.from_dict`` are the ``tentacle.plan/1``
+schema, and every reader (the executor's CLI, the viewer, the benchmarks) goes through
+:meth:`Plan.read` (or ``planner.read_motion``). The checks of blocks that other file formats
+share (arrays, the arm, the base) are public here.
 
 Schema ``tentacle.plan/1`` (JSON object; SI units, radians, world frame unless said)::
 
@@ -32,13 +34,24 @@ Schema ``tentacle.plan/1`` (JSON object; SI units, radians, world frame unless s
                    "path_length_raw_rad", "path_length_rad", "path_states_raw",
                    "path_states", "simplified_rejected", "ompl_seed", "planner_status"}
 
-Readers must ignore keys they do not know; writers add keys only with a new schema
-version when a meaning changes.
+Added keys (optional; readers of older files take the default in brackets)::
+
+    scene_absolute       str | null   the scene YAML's absolute path when written: a copied
+                                      plan still finds its scene [null]
+    edges                "certified" | "sampled"   how the path's edges were re-checked:
+                         certified whole (conservative advancement) or sampled ["sampled"]
+    edge_resolution_rad  rad | null   the re-check's sampling step (where sampled) [null]
+    min_clearance_m      m | null     smallest clearance along the path, when measured [null]
+
+The scene is found relative to the plan file's folder, else at ``scene_absolute``, else
+relative to the working directory. Readers must ignore keys they do not know; writers add
+keys only with a new schema version when a meaning changes.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import enum
 import json
 import logging
 import math
@@ -62,6 +75,8 @@ REQUIRED_KEYS = ("schema", "scene", "arm", "base", "model", "start", "target", "
                  "achieved", "status", "planner", "strategy", "seed", "goal", "path",
                  "path_raw", "candidates", "statistics")
 STATUSES = ("solved", "invalid_start", "no_goal", "timeout", "invalid_path")
+#: How a path's edges were checked (``edges``).
+EDGES = ("certified", "sampled")
 
 
 class PlanFileError(TentacleError, ValueError):
@@ -76,13 +91,13 @@ def file_error(path, key: str, msg: str) -> PlanFileError:
     return PlanFileError(f"{path}: key {key!r}: {msg}")
 
 
-def read_json_object(path, schema: str) -> dict:
-    """The JSON object in ``path`` whose ``schema`` key is ``schema``.
+def read_json(path) -> dict:
+    """The JSON object in ``path``, parsed once (its ``schema`` not checked yet).
 
     Raises
     ------
     PlanFileError
-        Unreadable, not JSON, not an object, or another schema.
+        Unreadable, not JSON, a NaN or infinite constant, not an object.
     """
     path = Path(path)
     text = read_text(path, PlanFileError)
@@ -92,6 +107,18 @@ def read_json_object(path, schema: str) -> dict:
         raise PlanFileError(f"{path}: not valid JSON ({exc})") from None
     if not isinstance(data, dict):
         raise PlanFileError(f"{path}: the file must be a JSON object")
+    return data
+
+
+def read_json_object(path, schema: str) -> dict:
+    """The JSON object in ``path`` whose ``schema`` key is ``schema`` (:func:`read_json`).
+
+    Raises
+    ------
+    PlanFileError
+        Unreadable, not JSON, not an object, or another schema.
+    """
+    data = read_json(path)
     if data.get("schema") != schema:
         raise file_error(path, "schema", f"must be {schema!r}, got {data.get('schema')!r}")
     return data
@@ -228,11 +255,181 @@ def scene_relative(scene_path, file_path) -> str | None:
     return os.path.relpath(Path(scene_path).resolve(), Path(file_path).resolve().parent)
 
 
-# -- the schema ----------------------------------------------------------------------
+def scene_absolute(scene_path) -> str | None:
+    """The absolute path of a scene file (written beside the relative one)."""
+    return None if scene_path is None else str(Path(scene_path).resolve())
+
+
+def resolve_scene(relative: str | None, absolute: str | None, source) -> Path | None:
+    """The scene file of a plan or tour: ``relative`` to the folder of ``source`` (the file
+    read), else ``absolute``, else ``relative`` to the working directory; the first that
+    exists, or the first candidate when none does (its error then names it)."""
+    if not relative and not absolute:
+        return None
+    candidates = []
+    if relative:
+        folder = Path(source).parent if source is not None else Path(".")
+        candidates.append((folder / relative).resolve())
+    if absolute:
+        candidates.append(Path(absolute))
+    if relative and source is not None:
+        candidates.append(Path(relative).resolve())
+    return next((c for c in candidates if c.is_file()), candidates[0])
+
+
+#: A plan's base pose counts as its scene's within this on every entry of the 4x4 transform
+#: (metres, unitless).
+BASE_MATCH_TOL = 1e-6
+
+
+def check_scene_matches(source, start, T_world_base, scene, what: str = "plan") -> None:
+    """Refuse a plan or tour made in another scene (or the scene changed since): the start
+    within ``core.tolerances.PLAN_START_TOL_RAD`` of the scene's, the base pose within
+    :data:`BASE_MATCH_TOL` (skipped when ``T_world_base`` is None, an older tour).
+
+    Raises
+    ------
+    PlanFileError
+        Naming the file, the key and the scene.
+    """
+    gap = float(np.max(np.abs(np.asarray(scene.start_array, float) - np.asarray(start, float))))
+    if gap > PLAN_START_TOL_RAD:
+        raise file_error(source, "start", f"is not the start of scene {scene.name!r} (differs by "
+                                          f"{math.degrees(gap):.3f} deg): the {what} was made in "
+                                          "another scene, or the scene changed since; plan again")
+    if T_world_base is not None:
+        moved = float(np.max(np.abs(np.asarray(T_world_base, float) - scene.T_world_base)))
+        if moved > BASE_MATCH_TOL:
+            raise file_error(source, "base", f"is not the base pose of scene {scene.name!r}: the "
+                                             f"{what} was made in another scene, or the scene "
+                                             "changed since; plan again")
+
+
+def read_edges(data: dict, path) -> tuple[str, float | None]:
+    """The ``edges`` and ``edge_resolution_rad`` keys (``"sampled"``, None when absent)."""
+    edges = text(data.get("edges", "sampled"), "edges", path)
+    if edges not in EDGES:
+        raise file_error(path, "edges", f"must be one of {EDGES}, got {edges!r}")
+    res = data.get("edge_resolution_rad")
+    if res is not None:
+        res = float(floats(res, "edge_resolution_rad", (), path))
+        if res <= 0:
+            raise file_error(path, "edge_resolution_rad", f"must be > 0, got {res}")
+    return edges, res
+
+
+def read_clearance(data: dict, path) -> float | None:
+    """The optional ``min_clearance_m`` key (metres, >= 0)."""
+    c = data.get("min_clearance_m")
+    if c is None:
+        return None
+    c = float(floats(c, "min_clearance_m", (), path))
+    if c < 0:
+        raise file_error(path, "min_clearance_m", f"must be >= 0, got {c}")
+    return c
+
+
+def optional_number(x):
+    """A float for JSON, or None (None and non-finite values)."""
+    return None if x is None or not math.isfinite(x) else float(x)
+
+
+# -- the plan ----------------------------------------------------------------------
+
+class PlanStatus(str, enum.Enum):
+    """How a plan ended. ``SOLVED`` is the only success."""
+
+    SOLVED = "solved"
+    INVALID_START = "invalid_start"  # start outside the limits or in collision
+    NO_GOAL = "no_goal"  # no valid goal configuration to offer
+    TIMEOUT = "timeout"  # no exact path within the time limit
+    INVALID_PATH = "invalid_path"  # a path was found but failed the re-check
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class PlanStatistics:
+    """Where the time went and what was checked (``statistics`` in ``plan.json``).
+
+    Attributes
+    ----------
+    planning_time_s : float, seconds
+        OMPL ``solve``.
+    simplification_time_s : float, seconds
+        OMPL's path simplifier.
+    ik_time_s : float, seconds
+        The analytic IK of the target.
+    setup_time_s : float, seconds
+        Building the collision checker and loading its compiled kernels (0 when a checker
+        is passed in); in a fresh process it includes numba's one-time start-up.
+    goal_time_s : float, seconds
+        Goal selection: checking candidates, probing ranges, the numeric baseline.
+    validation_time_s : float, seconds
+        Re-check of the returned path (``env.path_is_free``).
+    total_time_s : float, seconds
+        The whole ``plan()`` call.
+    collision_checks : int
+        Configurations given to the collision checker during planning (states plus the
+        interpolated states of checked edges).
+    state_checks, motion_checks : int
+        OMPL's calls into the state validity checker and the motion validator.
+    goal_samples : int
+        Goals OMPL asked the goal region / goal states for.
+    goals_offered : int
+        Fixed goal states plus live ranges offered to the planner.
+    goals_valid : int
+        Candidates that passed the validity check.
+    path_length_raw_rad, path_length_rad : float, radians
+        Joint-space (Euclidean) length of the planner's path and of the returned path.
+    path_states_raw, path_states : int
+        Waypoints of those paths.
+    simplified_rejected : bool
+        The simplified path failed the re-check and the raw path was returned.
+    ompl_seed : int
+        The seed given to OMPL's generator.
+    planner_status : str
+        OMPL's own status text ("Exact solution", "Timeout", ...); empty if not run.
+    """
+
+    planning_time_s: float = 0.0
+    simplification_time_s: float = 0.0
+    ik_time_s: float = 0.0
+    setup_time_s: float = 0.0
+    goal_time_s: float = 0.0
+    validation_time_s: float = 0.0
+    total_time_s: float = 0.0
+    collision_checks: int = 0
+    state_checks: int = 0
+    motion_checks: int = 0
+    goal_samples: int = 0
+    goals_offered: int = 0
+    goals_valid: int = 0
+    path_length_raw_rad: float = 0.0
+    path_length_rad: float = 0.0
+    path_states_raw: int = 0
+    path_states: int = 0
+    simplified_rejected: bool = False
+    ompl_seed: int = 0
+    planner_status: str = ""
+
+    def to_dict(self) -> dict:
+        return {k: (v.item() if isinstance(v, np.generic) else v)
+                for k, v in dataclasses.asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PlanStatistics":
+        """From the ``statistics`` object; missing keys take their defaults, unknown ones
+        are ignored."""
+        names = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: v for k, v in d.items() if k in names})
+
 
 @dataclass(frozen=True)
 class CandidateRange:
-    """The IK range a candidate goal came from (``candidates[i].range``)."""
+    """The IK range a candidate goal came from, as ``plan.json`` keeps it (the branch and
+    the interval of l3; ``ik.SolutionRange`` has the same fields)."""
 
     l3_sign: int
     base_elbow: int
@@ -246,220 +443,254 @@ class CandidateRange:
 
 
 @dataclass(frozen=True, eq=False)
-class PlanCandidate:
-    """One goal considered (``candidates[i]``); ``q`` (6,) radians."""
-
-    q: np.ndarray
-    source: str
-    range: CandidateRange | None
-    valid: bool
-    offered: bool
-    reason: str | None
-
-
-@dataclass(frozen=True, eq=False)
-class PlanFile:
-    """A ``tentacle.plan/1`` file (see the module docstring for every key and unit).
+class Plan:
+    """A plan: what ``plan()`` returns, ``plan.json`` holds and the viewer draws.
 
     Attributes
     ----------
-    scene : str or None, the scene path as written (relative to the file's folder)
-    arm : ik.Arm
-    base_position : (3,) float, metres; base_rpy : (3,) float, radians
-    model : str
-    start : (6,) float, radians
-    target_name : str or None; target_position : (3,) float, m; target_direction : (3,) float
-    level : int
-    achieved_position : (3,) float, m; achieved_direction : (3,) float
-    status, reason, planner, strategy : str
-    seed : int or None
-    goal : (6,) float, radians, or None
-    path : (K, 6) float, radians, K >= 2 when solved, (0, 6) otherwise; path[0] == start
+    status : PlanStatus
+    reason : str
+        One line saying why it is not solved (empty when solved).
+    path : (K, 6) float, radians
+        The returned (simplified, re-checked) path, start first, goal last, K >= 2;
+        (0, 6) when not solved.
     path_raw : (K', 6) float, radians
-    candidates : tuple of PlanCandidate
-    statistics : dict, name -> number or text (``planner.PlanStatistics``' fields)
-    extra : dict, keys this version does not know (kept, and written back)
-    source : Path or None, the file it was read from
+        The planner's path before simplification.
+    start : (6,) float, radians
+    goal : (6,) float, radians
+        The goal configuration reached (NaN when not solved; null in the file).
+    level : int
+        The IK level of the target (5 pose reached ... 2 pointing); the goals reach the
+        achieved pose of that level.
+    target_name : str or None
+    target_position, target_direction : (3,) float, world frame
+        The pose asked for.
+    achieved_position, achieved_direction : (3,) float, world frame
+        The pose the goals reach (differs from the target below level 5).
+    candidates : tuple of planner.GoalCandidate
+        Every goal considered, with why any was not offered (read from a file, a
+        candidate's ``range`` is a :class:`CandidateRange`).
+    statistics : PlanStatistics
+    planner, strategy : str
+    model : str
+        The collision model of the checker ("capsules", "carved").
+    arm : ik.Arm
+    T_world_base : (4, 4) float
+    edges : {"certified", "sampled"}
+        How the path's edges were re-checked: certified whole, or sampled at
+        ``edge_resolution_rad``.
+    edge_resolution_rad : float or None, radians
+        The re-check's sampling step (None: not recorded, an older file).
+    min_clearance_m : float or None, metres
+        Smallest clearance along the path, when it was measured.
+    scene : str or None
+        The scene file as written in ``plan.json`` (relative to the file's folder); None
+        for a plan not written yet.
+    scene_absolute : str or None
+        The scene file's absolute path when written.
+    seed : int or None
+        The seed the plan was made with (set by the writer; ``plan()`` takes a generator).
+    ik_result : ik.IKResult or None
+        The IK of the target in the base frame (None when read from a file).
+    extra : dict
+        Keys of a file that this version does not know (kept, and written back).
+    source : Path or None
+        The file it was read from.
     """
 
-    scene: str | None
-    arm: Any
-    base_position: np.ndarray
-    base_rpy: np.ndarray
-    model: str
+    status: PlanStatus
+    reason: str
+    path: np.ndarray
+    path_raw: np.ndarray
     start: np.ndarray
+    goal: np.ndarray
+    level: int
     target_name: str | None
     target_position: np.ndarray
     target_direction: np.ndarray
-    level: int
     achieved_position: np.ndarray
     achieved_direction: np.ndarray
-    status: str
-    reason: str
+    candidates: tuple
+    statistics: PlanStatistics
     planner: str
     strategy: str
-    seed: int | None
-    goal: np.ndarray | None
-    path: np.ndarray
-    path_raw: np.ndarray
-    candidates: tuple = ()
-    statistics: dict = field(default_factory=dict)
-    extra: dict = field(default_factory=dict)
+    model: str
+    arm: Any
+    T_world_base: np.ndarray
+    edges: str = "sampled"
+    edge_resolution_rad: float | None = None
+    min_clearance_m: float | None = None
+    scene: str | None = None
+    scene_absolute: str | None = None
+    seed: int | None = None
+    ik_result: Any = field(repr=False, default=None)
+    extra: dict = field(default_factory=dict, repr=False)
     source: Path | None = None
 
     @property
     def solved(self) -> bool:
-        return self.status == "solved"
+        return self.status is PlanStatus.SOLVED
 
     @property
-    def T_world_base(self) -> np.ndarray:
-        """(4, 4) float: the base pose in the world."""
-        from tentacle.env.geometry import transform_from_pose
+    def base_position(self) -> np.ndarray:
+        """(3,) float, metres: the base's position in the world."""
+        return np.array(base_dict(self.T_world_base)["position"])
 
-        return transform_from_pose(self.base_position, self.base_rpy)
+    @property
+    def base_rpy(self) -> np.ndarray:
+        """(3,) float, radians: the base's URDF roll, pitch, yaw."""
+        return np.array(base_dict(self.T_world_base)["rpy"])
 
     @property
     def scene_path(self) -> Path | None:
-        """The scene file, resolved against the folder of :attr:`source` (None if no scene)."""
-        if not self.scene:
-            return None
-        folder = self.source.parent if self.source is not None else Path(".")
-        return (folder / self.scene).resolve()
+        """The scene file (see :func:`resolve_scene`; None if the plan names no scene)."""
+        return resolve_scene(self.scene, self.scene_absolute, self.source)
 
-    def require_solved(self) -> "PlanFile":
+    def require_solved(self) -> "Plan":
         """This plan, if it has a path to execute; else a PlanFileError naming the status."""
         if not self.solved:
-            raise file_error(self.source, "status", f"is {self.status!r}: the planner found no "
-                                                    "path, nothing to execute")
+            raise file_error(self.source, "status", f"is {str(self.status)!r}: the planner found "
+                                                    "no path, nothing to execute")
         return self
 
-    # -- files -----------------------------------------------------------------------
-    @classmethod
-    def read(cls, path) -> "PlanFile":
-        """Read and check a ``tentacle.plan/1`` file.
+    def check_scene(self, scene) -> "Plan":
+        """This plan if it was made in ``scene`` (its start and base pose); else a
+        PlanFileError (:func:`check_scene_matches`)."""
+        check_scene_matches(self.source, self.start, self.T_world_base, scene, "plan")
+        return self
 
-        Raises
-        ------
-        PlanFileError
-            Naming the file and the key: not JSON, another schema, a missing or malformed
-            key, a non-finite number, a path outside the arm's limits or not beginning at
-            ``start``, a solved plan with fewer than two waypoints.
-        """
-        path = Path(path)
-        data = read_json_object(path, SCHEMA)
-        require_keys(data, REQUIRED_KEYS, path)
-        return _parse(data, path)
+    def for_file(self, *, scene_path=None, plan_path=None, seed: int | None = None) -> "Plan":
+        """This plan as written at ``plan_path``: the scene relative to its folder (and
+        absolute), the seed recorded."""
+        return dataclasses.replace(self, scene=scene_relative(scene_path, plan_path),
+                                   scene_absolute=scene_absolute(scene_path),
+                                   seed=None if seed is None else int(seed))
 
+    # -- the schema ------------------------------------------------------------------
     def to_dict(self) -> dict:
-        """The JSON mapping (unknown keys read from a file are written back)."""
+        """The ``tentacle.plan/1`` mapping (unknown keys read from a file are written back)."""
+        base = base_dict(self.T_world_base)
         out = {
             "schema": SCHEMA,
             "scene": self.scene,
             "arm": arm_dict(self.arm),
-            "base": {"position": _list(self.base_position), "rpy": _list(self.base_rpy)},
-            "model": self.model,
+            "base": base,
+            "model": str(self.model),
             "start": _list(self.start),
             "target": {"name": self.target_name, "position": _list(self.target_position),
                        "direction": _list(self.target_direction)},
             "level": int(self.level),
             "achieved": {"position": _list(self.achieved_position),
                          "direction": _list(self.achieved_direction)},
-            "status": self.status,
+            "status": str(self.status),
             "reason": self.reason,
             "planner": self.planner,
             "strategy": self.strategy,
             "seed": self.seed,
-            "goal": None if self.goal is None else _list(self.goal),
-            "path": _list(self.path),
-            "path_raw": _list(self.path_raw),
+            "goal": _list(self.goal) if self.solved else None,
+            "path": _list(np.reshape(self.path, (-1, 6))),
+            "path_raw": _list(np.reshape(self.path_raw, (-1, 6))),
             "candidates": [_candidate_dict(c) for c in self.candidates],
-            "statistics": dict(self.statistics),
+            "statistics": self.statistics.to_dict(),
+            "edges": self.edges,
+            "edge_resolution_rad": optional_number(self.edge_resolution_rad),
         }
+        if self.scene_absolute is not None:
+            out["scene_absolute"] = self.scene_absolute
+        if self.min_clearance_m is not None:
+            out["min_clearance_m"] = float(self.min_clearance_m)
         return {**out, **{k: v for k, v in self.extra.items() if k not in out}}
 
+    @classmethod
+    def from_dict(cls, data: dict, source=None) -> "Plan":
+        """Check a parsed ``tentacle.plan/1`` mapping; errors name ``source`` and the key.
+
+        Raises
+        ------
+        PlanFileError
+            Another schema, a missing or malformed key, a non-finite number, a path outside
+            the arm's limits or not beginning at ``start``, a solved plan with fewer than
+            two waypoints.
+        """
+        where = source if source is not None else "<plan>"
+        if not isinstance(data, dict):
+            raise PlanFileError(f"{where}: a plan must be a JSON object")
+        if data.get("schema") != SCHEMA:
+            raise file_error(where, "schema", f"must be {SCHEMA!r}, got {data.get('schema')!r}")
+        require_keys(data, REQUIRED_KEYS, where)
+        return _parse(data, where, None if source is None else Path(source))
+
+    @classmethod
+    def read(cls, path) -> "Plan":
+        """Read and check a ``tentacle.plan/1`` file (:meth:`from_dict`)."""
+        path = Path(path)
+        return cls.from_dict(read_json_object(path, SCHEMA), path)
+
     def write(self, path) -> Path:
-        """Write the file atomically at ``path``; returns the path."""
+        """Write the file atomically at ``path`` as it is (see :meth:`for_file`)."""
         path = Path(path)
         write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
         log.info("wrote plan (%s) to %s", self.status, path)
         return path
-
-    @classmethod
-    def from_result(cls, result, *, scene_path=None, plan_path=None,
-                    seed: int | None = None) -> "PlanFile":
-        """The file of a ``PlanResult``; ``scene_path`` is made relative to ``plan_path``'s folder."""
-        T = np.asarray(result.T_world_base, dtype=float)
-        base = base_dict(T)
-        stats = {k: (v.item() if isinstance(v, np.generic) else v)
-                 for k, v in dataclasses.asdict(result.statistics).items()}
-        return cls(
-            scene=scene_relative(scene_path, plan_path), arm=result.arm,
-            base_position=np.array(base["position"]), base_rpy=np.array(base["rpy"]),
-            model=str(result.model), start=_array(result.start),
-            target_name=result.target_name, target_position=_array(result.target_position),
-            target_direction=_array(result.target_direction), level=int(result.level),
-            achieved_position=_array(result.achieved_position),
-            achieved_direction=_array(result.achieved_direction),
-            status=str(result.status), reason=result.reason, planner=result.planner,
-            strategy=result.strategy, seed=None if seed is None else int(seed),
-            goal=_array(result.goal) if result.solved else None,
-            path=_array(result.path).reshape(-1, 6), path_raw=_array(result.path_raw).reshape(-1, 6),
-            candidates=tuple(_candidate_of(c) for c in result.candidates), statistics=stats)
-
-
-def _array(a) -> np.ndarray:
-    return np.array(a, dtype=float)
 
 
 def _list(a) -> list:
     return np.asarray(a, dtype=float).tolist()
 
 
-def _candidate_of(c) -> PlanCandidate:
+def _candidate_dict(c) -> dict:
     r = c.range
-    rng = None if r is None else CandidateRange(int(r.l3_sign), int(r.base_elbow), int(r.tip_elbow),
-                                                float(r.s_min), float(r.s_max))
-    return PlanCandidate(_array(c.q), str(c.source), rng, bool(c.valid), bool(c.offered), c.reason)
-
-
-def _candidate_dict(c: PlanCandidate) -> dict:
-    r = None if c.range is None else dataclasses.asdict(c.range)
-    return {"q": _list(c.q), "source": c.source, "range": r, "valid": c.valid,
-            "offered": c.offered, "reason": c.reason}
+    rd = None if r is None else {"l3_sign": int(r.l3_sign), "base_elbow": int(r.base_elbow),
+                                 "tip_elbow": int(r.tip_elbow), "s_min": float(r.s_min),
+                                 "s_max": float(r.s_max)}
+    return {"q": _list(c.q), "source": str(c.source), "range": rd, "valid": bool(c.valid),
+            "offered": bool(c.offered), "reason": c.reason}
 
 
 # -- reading, key by key -------------------------------------------------------------
 
-def _parse(data: dict, path: Path) -> PlanFile:
-    arm = read_arm(data, path)
-    base_position, base_rpy = read_base(data, path)
-    target = block(data, "target", ("position", "direction"), path)
-    achieved = block(data, "achieved", ("position", "direction"), path)
-    start = floats(data["start"], "start", (6,), path)
-    status = text(data["status"], "status", path)
-    Q = joint_path(data["path"], "path", path, min_waypoints=2 if status == "solved" else 0)
-    check_starts_at(Q, start, "path", path)
-    check_within_limits(Q, arm, "path", path)
-    known = set(REQUIRED_KEYS) | {"reason"}
-    return PlanFile(
-        scene=text(data["scene"], "scene", path, optional=True), arm=arm,
-        base_position=base_position, base_rpy=base_rpy,
-        model=text(data["model"], "model", path), start=start,
-        target_name=text(target.get("name"), "target.name", path, optional=True),
-        target_position=floats(target["position"], "target.position", (3,), path),
-        target_direction=read_direction(target["direction"], "target.direction", path),
-        level=integer(data["level"], "level", path),
-        achieved_position=floats(achieved["position"], "achieved.position", (3,), path),
-        achieved_direction=floats(achieved["direction"], "achieved.direction", (3,), path),
-        status=status, reason=text(data.get("reason", ""), "reason", path),
-        planner=text(data["planner"], "planner", path),
-        strategy=text(data["strategy"], "strategy", path),
-        seed=integer(data["seed"], "seed", path, optional=True),
-        goal=None if data["goal"] is None else floats(data["goal"], "goal", (6,), path),
-        path=Q, path_raw=joint_path(data["path_raw"], "path_raw", path),
-        candidates=_read_candidates(data["candidates"], path),
-        statistics=_read_statistics(data["statistics"], path),
-        extra={k: v for k, v in data.items() if k not in known}, source=path)
+def _parse(data: dict, where, source: Path | None) -> Plan:
+    arm = read_arm(data, where)
+    base_position, base_rpy = read_base(data, where)
+    target = block(data, "target", ("position", "direction"), where)
+    achieved = block(data, "achieved", ("position", "direction"), where)
+    start = floats(data["start"], "start", (6,), where)
+    status = text(data["status"], "status", where)
+    if status not in STATUSES:
+        raise file_error(where, "status", f"must be one of {STATUSES}, got {status!r}")
+    Q = joint_path(data["path"], "path", where, min_waypoints=2 if status == "solved" else 0)
+    check_starts_at(Q, start, "path", where)
+    check_within_limits(Q, arm, "path", where)
+    edges, resolution = read_edges(data, where)
+    goal = None if data["goal"] is None else floats(data["goal"], "goal", (6,), where)
+    if status == "solved" and goal is None:
+        raise file_error(where, "goal", "must be the goal configuration of a solved plan")
+    known = set(REQUIRED_KEYS) | {"reason", "edges", "edge_resolution_rad", "min_clearance_m",
+                                  "scene_absolute"}
+    from tentacle.env.geometry import transform_from_pose
+
+    return Plan(
+        status=PlanStatus(status), reason=text(data.get("reason", ""), "reason", where),
+        path=Q, path_raw=joint_path(data["path_raw"], "path_raw", where), start=start,
+        goal=np.full(6, np.nan) if goal is None else goal,
+        level=integer(data["level"], "level", where),
+        target_name=text(target.get("name"), "target.name", where, optional=True),
+        target_position=floats(target["position"], "target.position", (3,), where),
+        target_direction=read_direction(target["direction"], "target.direction", where),
+        achieved_position=floats(achieved["position"], "achieved.position", (3,), where),
+        achieved_direction=floats(achieved["direction"], "achieved.direction", (3,), where),
+        candidates=_read_candidates(data["candidates"], where),
+        statistics=_read_statistics(data["statistics"], where),
+        planner=text(data["planner"], "planner", where),
+        strategy=text(data["strategy"], "strategy", where),
+        model=text(data["model"], "model", where), arm=arm,
+        T_world_base=transform_from_pose(base_position, base_rpy),
+        edges=edges, edge_resolution_rad=resolution,
+        min_clearance_m=read_clearance(data, where),
+        scene=text(data["scene"], "scene", where, optional=True),
+        scene_absolute=text(data.get("scene_absolute"), "scene_absolute", where, optional=True),
+        seed=integer(data["seed"], "seed", where, optional=True),
+        extra={k: v for k, v in data.items() if k not in known}, source=source)
 
 
 def _read_candidates(value, path) -> tuple:
@@ -468,7 +699,9 @@ def _read_candidates(value, path) -> tuple:
     return tuple(_read_candidate(c, f"candidates[{i}]", path) for i, c in enumerate(value))
 
 
-def _read_candidate(c, key: str, path) -> PlanCandidate:
+def _read_candidate(c, key: str, path):
+    from tentacle.planner.goals import GoalCandidate
+
     if not isinstance(c, dict) or "q" not in c or "source" not in c:
         raise file_error(path, key, "must be an object with 'q' and 'source'")
     r = c.get("range")
@@ -480,30 +713,33 @@ def _read_candidate(c, key: str, path) -> PlanCandidate:
         s = floats([r.get("s_min", math.nan), r.get("s_max", math.nan)], f"{key}.range.s", (2,), path)
         rng = CandidateRange(*(integer(r[k], f"{key}.range.{k}", path)
                                for k in ("l3_sign", "base_elbow", "tip_elbow")), *s.tolist())
-    return PlanCandidate(floats(c["q"], f"{key}.q", (6,), path), text(c["source"], f"{key}.source", path),
-                         rng, bool(c.get("valid", True)), bool(c.get("offered", False)),
+    return GoalCandidate(floats(c["q"], f"{key}.q", (6,), path),
+                         text(c["source"], f"{key}.source", path), rng,
+                         bool(c.get("valid", True)), bool(c.get("offered", False)),
                          text(c.get("reason"), f"{key}.reason", path, optional=True))
 
 
-def _read_statistics(value, path) -> dict:
+def _read_statistics(value, path) -> PlanStatistics:
     if not isinstance(value, dict):
         raise file_error(path, "statistics", "must be an object")
-    return dict(value)
+    try:
+        return PlanStatistics.from_dict(value)
+    except TypeError as exc:
+        raise file_error(path, "statistics", str(exc)) from None
 
 
 # -- the functions the planner has always exported ---------------------------------------
 
-def plan_to_dict(result, *, scene_path=None, plan_path=None, seed: int | None = None) -> dict:
-    """The ``tentacle.plan/1`` mapping of a ``PlanResult`` (see :meth:`PlanFile.from_result`)."""
-    return PlanFile.from_result(result, scene_path=scene_path, plan_path=plan_path,
-                                seed=seed).to_dict()
+def plan_to_dict(plan: Plan, *, scene_path=None, plan_path=None, seed: int | None = None) -> dict:
+    """The ``tentacle.plan/1`` mapping of ``plan`` as written at ``plan_path``."""
+    return plan.for_file(scene_path=scene_path, plan_path=plan_path, seed=seed).to_dict()
 
 
-def write_plan(result, path, *, scene_path=None, seed: int | None = None) -> Path:
-    """Write ``result`` as ``plan.json`` at ``path`` (atomically); returns the path."""
-    return PlanFile.from_result(result, scene_path=scene_path, plan_path=path, seed=seed).write(path)
+def write_plan(plan: Plan, path, *, scene_path=None, seed: int | None = None) -> Path:
+    """Write ``plan`` as ``plan.json`` at ``path`` (atomically); returns the path."""
+    return plan.for_file(scene_path=scene_path, plan_path=path, seed=seed).write(path)
 
 
-def read_plan(path) -> PlanFile:
-    """Read and check a ``tentacle.plan/1`` file (:meth:`PlanFile.read`)."""
-    return PlanFile.read(path)
+def read_plan(path) -> Plan:
+    """Read and check a ``tentacle.plan/1`` file (:meth:`Plan.read`)."""
+    return Plan.read(path)

@@ -12,14 +12,15 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from tentacle.core.errors import TentacleError, six_positive
 from tentacle.planner.goals import GoalCandidate, GoalSelection
-from tentacle.planner.plan import PlanResult, PlanStatus, path_is_valid, plan
+from tentacle.planner.plan import Plan, plan
+from tentacle.planner.tourfile import SkippedTarget, Tour, TourLeg
 from tentacle.planner.settings import LIMIT_SLACK_RAD, PlanSettings
 from tentacle.planner import tour_search
 
@@ -150,124 +151,6 @@ DEFAULT_TIME_MODEL = MoveTimeModel(np.tril(np.ones((6, 6))), (_MX64_V,) * 6,
 # ---------------------------------------------------------------------------------------
 
 
-@dataclass(frozen=True, eq=False)
-class TourLeg:
-    """One planned move of a tour, from the previous leg's end to a target.
-
-    Attributes
-    ----------
-    target : str
-    status : PlanStatus
-        ``SOLVED`` for every leg of a tour (failed attempts are not legs).
-    path : (K, 6) float, radians
-        Densely re-checked by ``plan()``; ``path[0]`` is the previous leg's ``path[-1]``.
-    goal : (6,) float, radians
-        The configuration chosen for the target (``path[-1]``).
-    branch : (l3_sign, base_elbow, tip_elbow) or None
-        The IK branch of ``goal`` (None for a level-2 pointing solution).
-    level : int
-        IK level of the target.
-    duration_s : float, seconds
-        The leg's duration under the tour's time model (rest to rest at every waypoint).
-    length_rad : float, radians
-        Joint-space length of the path.
-    attempts : int
-        Legs planned into this target (failures and superseded plans included).
-    plan : PlanResult
-        The ``plan()`` result of this leg.
-    """
-
-    target: str
-    status: PlanStatus
-    path: np.ndarray
-    goal: np.ndarray
-    branch: tuple | None
-    level: int
-    duration_s: float
-    length_rad: float
-    attempts: int
-    plan: PlanResult = field(repr=False)
-
-
-@dataclass(frozen=True)
-class SkippedTarget:
-    """A target the tour does not visit, and why (one line)."""
-
-    target: str
-    reason: str
-
-
-@dataclass(frozen=True, eq=False)
-class TourResult:
-    """The outcome of ``plan_tour``.
-
-    Attributes
-    ----------
-    scene : str
-        The scene's name.
-    start : (6,) float, radians
-        The scene's start; the first leg begins here.
-    order : tuple of str
-        The visited targets in visiting order (``legs[k].target == order[k]``).
-    legs : tuple of TourLeg
-    skipped : tuple of SkippedTarget
-    planner, strategy, order_mode : str
-        How it was planned (``order_mode`` is ``"optimise"`` or ``"given"``).
-    planning_time_s : float, seconds
-        The whole ``plan_tour`` call.
-    ompl_time_s : float, seconds
-        Time inside ``plan()`` (every leg attempt).
-    legs_planned : int
-        ``plan()`` calls, failed and superseded ones included.
-    length_rad : float, radians
-        Sum of the legs' joint-space lengths.
-    duration_s : float, seconds
-        Sum of the legs' durations under ``time_model`` (no dwell).
-    estimated_duration_s : float, seconds
-        The chosen tour's straight-line estimate before its legs were planned.
-    baseline_duration_s : float, seconds
-        Straight-line estimate of the baseline tour over the same visited targets: the
-        given order, each target at its valid IK midpoint nearest the previous
-        configuration (NaN if some target has no valid midpoint).
-    time_model : MoveTimeModel
-    T_world_base : (4, 4) float
-    model : str
-        The collision model the legs were checked with ("capsules", "carved").
-    """
-
-    scene: str
-    start: np.ndarray
-    order: tuple
-    legs: tuple
-    skipped: tuple
-    planner: str
-    strategy: str
-    order_mode: str
-    planning_time_s: float
-    ompl_time_s: float
-    legs_planned: int
-    length_rad: float
-    duration_s: float
-    estimated_duration_s: float
-    baseline_duration_s: float
-    time_model: MoveTimeModel
-    T_world_base: np.ndarray
-    arm: Any = field(repr=False, default=None)
-    model: str = "capsules"
-
-    @property
-    def complete(self) -> bool:
-        """Every requested target visited."""
-        return not self.skipped
-
-    @property
-    def path(self) -> np.ndarray:
-        """(K, 6) the whole tour as one polyline (each leg's first state dropped after the first)."""
-        if not self.legs:
-            return self.start[None, :].copy()
-        return np.concatenate([self.legs[0].path] + [leg.path[1:] for leg in self.legs[1:]])
-
-
 # ---------------------------------------------------------------------------------------
 # Inputs and candidates
 # ---------------------------------------------------------------------------------------
@@ -381,7 +264,7 @@ class _LegPlanner:
         self.sources, self.branches, self.ik_results = sources, branches, ik_results
         self.arm, self.checker = arm, checker
         self.kwargs, self.model = plan_kwargs, time_model
-        self.planned: dict[tuple[int, int], tuple[PlanResult, np.ndarray | None]] = {}
+        self.planned: dict[tuple[int, int], tuple[Plan, np.ndarray | None]] = {}
         self.straight: dict[tuple[int, int], bool] = {}  # straight motion free?
         self.screened: set[tuple[int, int]] = set()  # passed the coarse screen
         settings = plan_kwargs.get("settings") or PlanSettings()
@@ -392,7 +275,7 @@ class _LegPlanner:
         self.reasons: dict[int, str] = {}
         self.ompl_time_s = 0.0
 
-    def _plan(self, a: int, group: int, goal, time_limit_s: float) -> PlanResult:
+    def _plan(self, a: int, group: int, goal, time_limit_s: float) -> Plan:
         t0 = time.perf_counter()
         res = plan(self.scene, self.names[group], start=self.graph.Q[a], strategy=goal,
                    arm=self.arm, checker=self.checker, time_limit_s=time_limit_s, **self.kwargs)
@@ -403,7 +286,7 @@ class _LegPlanner:
             log.info("tour leg to %s failed: %s", self.names[group], self.reasons[group])
         return res
 
-    def _record(self, a: int, b: int, res: PlanResult) -> None:
+    def _record(self, a: int, b: int, res: Plan) -> None:
         path = res.path.copy()
         path[0], path[-1] = self.graph.Q[a], self.graph.Q[b]
         path = fewer_stops(path, self.arm, self.checker, self.resolution_rad,
@@ -467,6 +350,8 @@ def fewer_stops(path: np.ndarray, arm, checker, resolution_rad: float,
     -------
     (K', 6) float, K' <= K, same first and last waypoint
     """
+    from tentacle.env.paths import path_is_free
+
     if len(path) <= 2:
         return path
     keep, i = [0], 0
@@ -478,7 +363,7 @@ def fewer_stops(path: np.ndarray, arm, checker, resolution_rad: float,
         i = int(later[ok][-1]) if ok.any() else i + 1
         keep.append(i)
     short = path[keep]
-    if len(short) < len(path) and path_is_valid(short, arm, checker, dense_resolution_rad):
+    if len(short) < len(path) and path_is_free(short, checker, dense_resolution_rad):
         return short
     return path
 
@@ -695,7 +580,7 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
               time_limit_s: float = 1.0, rng: np.random.Generator | None = None,
               arm=None, checker=None, model: str = "capsules",
               time_model: MoveTimeModel | None = None,
-              settings: PlanSettings | None = None) -> TourResult:
+              settings: PlanSettings | None = None) -> Tour:
     """Visit the targets in one motion from the scene's start, order and configurations chosen.
 
     Parameters
@@ -727,7 +612,7 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
 
     Returns
     -------
-    TourResult
+    Tour
         Targets that cannot be reached or planned are skipped with a reason; never raises
         for them.
 
@@ -751,13 +636,18 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
         checker = env.CollisionChecker(scene, arm, model=model)
     time_model = DEFAULT_TIME_MODEL if time_model is None else time_model
     start = scene.start_array
+    from tentacle.env.paths import edges_label
+
+    dense = (settings or PlanSettings()).dense_resolution_rad
     head = dict(scene=scene.name, start=start, planner=planner, strategy=strategy,
                 order_mode=order, time_model=time_model, T_world_base=scene.T_world_base,
-                arm=arm, model=str(getattr(checker, "model", model)))
+                arm=arm, model=str(getattr(checker, "model", model)),
+                edges=edges_label(checker) if (settings or PlanSettings()).recheck == "motions"
+                else "sampled", edge_resolution_rad=float(dense))
 
     problem = _start_problem(arm, checker, start)
     if problem:
-        return TourResult(order=(), legs=(), skipped=tuple(SkippedTarget(n, problem) for n in names),
+        return Tour(order=(), legs=(), skipped=tuple(SkippedTarget(n, problem) for n in names),
                           planning_time_s=time.perf_counter() - t_total, ompl_time_s=0.0,
                           legs_planned=0, length_rad=0.0, duration_s=0.0,
                           estimated_duration_s=0.0, baseline_duration_s=float("nan"), **head)
@@ -777,12 +667,12 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
 
 
 def _result(head, names, cands, walk, estimate, legs: _LegPlanner, branches, baseline,
-            elapsed) -> TourResult:
+            elapsed) -> Tour:
     out, prev = [], 0
     for g, node in zip(walk.order, walk.nodes):
         res, path = legs.planned[prev, node]  # solved: the walk is done
-        out.append(TourLeg(names[g], res.status, path, path[-1].copy(), branches[node],
-                           cands[g].level, head["time_model"].path_time(path),
+        out.append(TourLeg(names[g], res.status, path, path[-1].copy(),
+                           head["time_model"].path_time(path), branches[node], cands[g].level,
                            float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))),
                            legs.attempts.get(g, 0), res))
         prev = node
@@ -791,7 +681,9 @@ def _result(head, names, cands, walk, estimate, legs: _LegPlanner, branches, bas
                     for g, c in enumerate(cands) if g not in visited)
     if skipped:
         log.info("tour skips %d of %d targets", len(skipped), len(names))
-    return TourResult(order=tuple(leg.target for leg in out), legs=tuple(out), skipped=skipped,
+    if any(leg.plan.edges != "certified" for leg in out):
+        head = {**head, "edges": "sampled"}
+    return Tour(order=tuple(leg.target for leg in out), legs=tuple(out), skipped=skipped,
                       planning_time_s=elapsed, ompl_time_s=legs.ompl_time_s,
                       legs_planned=sum(legs.attempts.values()),
                       length_rad=float(sum(leg.length_rad for leg in out)),

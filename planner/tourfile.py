@@ -1,4 +1,4 @@
-"""``tour.json``: a ``TourResult`` on disk, read by the executor, the viewer and the renderer.
+"""The tour: one frozen :class:`Tour`, what ``plan_tour`` returns and what ``tour.json`` holds.
 
 Schema ``tentacle.tour/1`` (JSON object; SI units, radians in the base frame)::
 
@@ -10,14 +10,18 @@ Schema ``tentacle.tour/1`` (JSON object; SI units, radians in the base frame)::
                     "branch": [l3_sign, base_elbow, tip_elbow] | null, "level": int,
                     "length_rad": rad}, ...]
     skipped       [{"target": str, "reason": str}, ...]
-    duration_s    s            sum of the legs' durations (the tour's time model, no dwell)
+    duration_s    s            sum of the legs' durations (no dwell)
 
 Added keys (the schema allows them; readers ignore what they do not know):
-``scene_file`` (the scene YAML relative to this file's folder, or null), ``arm``
-(``{"lengths", "limits"}`` as in ``tentacle.plan/1``), ``base`` (``{"position", "rpy"}``),
-``start`` ([6] rad), ``model`` (the collision model), ``planner``, ``strategy``,
-``order_mode``, ``seed``,
-``planning_time_s``, ``length_rad``, ``estimated_duration_s``, ``baseline_duration_s``.
+``scene_file`` (the scene YAML relative to this file's folder, or null),
+``scene_file_absolute`` (its absolute path when written: a copied file still finds it),
+``arm`` (``{"lengths", "limits"}`` as in ``tentacle.plan/1``), ``base``
+(``{"position", "rpy"}``), ``start`` ([6] rad), ``model`` (the collision model),
+``planner``, ``strategy``, ``order_mode``, ``seed``, ``planning_time_s``, ``ompl_time_s``,
+``legs_planned``, ``length_rad``, ``estimated_duration_s``, ``baseline_duration_s``,
+``edges`` ("certified" | "sampled": how the legs' edges were re-checked; "sampled" when
+absent), ``edge_resolution_rad`` and ``min_clearance_m`` (as in ``tentacle.plan/1``), and
+per leg ``attempts``.
 
 Checks on reading: the first leg begins at ``start``, each later leg where the previous one
 ends (``core.tolerances.PLAN_START_TOL_RAD``), every waypoint within the arm's joint limits,
@@ -31,7 +35,7 @@ from __future__ import annotations
 import json
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,19 +45,25 @@ from tentacle.core.files import write_text_atomic
 from tentacle.core.tolerances import PLAN_START_TOL_RAD
 from tentacle.planner.planfile import (
     PlanFileError,
+    PlanStatus,
     arm_dict,
     base_dict,
-    block,
+    check_scene_matches,
     check_starts_at,
     check_within_limits,
     file_error,
     floats,
     integer,
     joint_path,
+    optional_number,
     read_arm,
     read_base,
+    read_clearance,
+    read_edges,
     read_json_object,
     require_keys,
+    resolve_scene,
+    scene_absolute,
     scene_relative,
     text,
 )
@@ -63,46 +73,110 @@ log = logging.getLogger(__name__)
 TOUR_SCHEMA = "tentacle.tour/1"
 REQUIRED_KEYS = ("schema", "scene", "order", "legs", "skipped", "duration_s")
 _LEG_KEYS = ("target", "status", "path", "goal", "duration_s")
-_KNOWN = set(REQUIRED_KEYS) | {"scene_file", "arm", "base", "start", "model", "planner", "strategy",
-                               "order_mode", "seed", "planning_time_s", "length_rad",
-                               "estimated_duration_s", "baseline_duration_s"}
+_TIMES = ("planning_time_s", "ompl_time_s", "length_rad", "estimated_duration_s",
+          "baseline_duration_s")
+_KNOWN = set(REQUIRED_KEYS) | {"scene_file", "scene_file_absolute", "arm", "base", "start",
+                               "model", "planner", "strategy", "order_mode", "seed",
+                               "legs_planned", "edges", "edge_resolution_rad",
+                               "min_clearance_m", *_TIMES}
 
-__all__ = ["TOUR_SCHEMA", "PlanFileError", "TourFile", "TourFileLeg", "read_tour", "write_tour"]
+__all__ = ["TOUR_SCHEMA", "PlanFileError", "SkippedTarget", "Tour", "TourLeg", "read_tour",
+           "write_tour"]
 
 
 @dataclass(frozen=True, eq=False)
-class TourFileLeg:
-    """One leg of ``legs``: ``path`` (K, 6) and ``goal`` (6,) radians, ``duration_s`` seconds."""
+class TourLeg:
+    """One planned move of a tour, from the previous leg's end to a target (``legs[i]``).
+
+    Attributes
+    ----------
+    target : str
+    status : PlanStatus
+        ``SOLVED`` for every leg of a tour (failed attempts are not legs).
+    path : (K, 6) float, radians
+        Re-checked by ``plan()``; ``path[0]`` is the previous leg's ``path[-1]``.
+    goal : (6,) float, radians
+        The configuration chosen for the target (``path[-1]``).
+    duration_s : float, seconds
+        The leg's duration (rest to rest at every waypoint): the tour's time model, or the
+        executor's timing where the caller re-timed the tour (:meth:`Tour.with_durations`).
+    branch : (l3_sign, base_elbow, tip_elbow) or None
+        The IK branch of ``goal`` (None for a level-2 pointing solution).
+    level : int or None
+        IK level of the target.
+    length_rad : float or None, radians
+        Joint-space length of the path.
+    attempts : int or None
+        Legs planned into this target (failures and superseded plans included).
+    plan : planner.Plan or None
+        The ``plan()`` result of this leg (None when read from a file).
+    """
 
     target: str
-    status: str
+    status: PlanStatus
     path: np.ndarray
     goal: np.ndarray
     duration_s: float
     branch: tuple | None = None
     level: int | None = None
     length_rad: float | None = None
+    attempts: int | None = None
+    plan: Any = field(repr=False, default=None)
+
+
+@dataclass(frozen=True)
+class SkippedTarget:
+    """A target the tour does not visit, and why (one line)."""
+
+    target: str
+    reason: str
 
 
 @dataclass(frozen=True, eq=False)
-class TourFile:
-    """A ``tentacle.tour/1`` file (see the module docstring for the keys and units).
+class Tour:
+    """A tour: what ``plan_tour`` returns, ``tour.json`` holds and the viewer draws.
 
     Attributes
     ----------
-    scene : str, the scene's name
+    scene : str
+        The scene's name.
     order : tuple of str
-    legs : tuple of TourFileLeg
-    skipped : tuple of (target, reason)
+        The visited targets in visiting order (``legs[k].target == order[k]``).
+    legs : tuple of TourLeg
+    skipped : tuple of SkippedTarget
     duration_s : float, seconds
-    start : (6,) float, radians (``legs[0].path[0]`` when the file has no ``start``)
-    scene_file : str or None, as written (relative to the file's folder)
-    arm : ik.Arm (default ``ik.Arm()`` when the file has none)
-    base_position : (3,) float or None; base_rpy : (3,) float or None
-    model : str, the collision model of the legs' checks (default "capsules")
+        Sum of the legs' durations (no dwell).
+    start : (6,) float, radians
+        The scene's start; the first leg begins here.
+    arm : ik.Arm
+    T_world_base : (4, 4) float or None (an older file without ``base``)
+    model : str
+        The collision model the legs were checked with ("capsules", "carved").
     planner, strategy, order_mode : str or None
+        How it was planned (``order_mode`` is ``"optimise"`` or ``"given"``).
+    planning_time_s : float or None, seconds
+        The whole ``plan_tour`` call.
+    ompl_time_s : float or None, seconds
+        Time inside ``plan()`` (every leg attempt).
+    legs_planned : int or None
+        ``plan()`` calls, failed and superseded ones included.
+    length_rad : float or None, radians
+        Sum of the legs' joint-space lengths.
+    estimated_duration_s : float or None, seconds
+        The chosen tour's straight-line estimate before its legs were planned.
+    baseline_duration_s : float or None, seconds
+        Straight-line estimate of the baseline tour over the same visited targets: the
+        given order, each target at its valid IK midpoint nearest the previous
+        configuration (NaN, null in the file, if some target has no valid midpoint).
+    edges : {"certified", "sampled"}
+        How every leg's edges were re-checked ("certified" only if every leg's were).
+    edge_resolution_rad : float or None, radians
+    min_clearance_m : float or None, metres
+    time_model : planner.MoveTimeModel or None
+        The cost the tour was planned with (None when read from a file).
+    scene_file, scene_file_absolute : str or None
+        The scene file as written (relative to the file's folder; absolute).
     seed : int or None
-    planning_time_s, length_rad, estimated_duration_s, baseline_duration_s : float or None
     extra : dict, unknown keys (kept and written back)
     source : Path or None, the file it was read from
     """
@@ -113,29 +187,42 @@ class TourFile:
     skipped: tuple
     duration_s: float
     start: np.ndarray
-    scene_file: str | None = None
     arm: Any = None
-    base_position: np.ndarray | None = None
-    base_rpy: np.ndarray | None = None
+    T_world_base: np.ndarray | None = None
     model: str = "capsules"
     planner: str | None = None
     strategy: str | None = None
     order_mode: str | None = None
-    seed: int | None = None
     planning_time_s: float | None = None
+    ompl_time_s: float | None = None
+    legs_planned: int | None = None
     length_rad: float | None = None
     estimated_duration_s: float | None = None
     baseline_duration_s: float | None = None
-    extra: dict = field(default_factory=dict)
+    edges: str = "sampled"
+    edge_resolution_rad: float | None = None
+    min_clearance_m: float | None = None
+    time_model: Any = field(repr=False, default=None)
+    scene_file: str | None = None
+    scene_file_absolute: str | None = None
+    seed: int | None = None
+    extra: dict = field(default_factory=dict, repr=False)
     source: Path | None = None
 
     @property
+    def complete(self) -> bool:
+        """Every requested target visited."""
+        return not self.skipped
+
+    @property
+    def solved(self) -> bool:
+        """The tour has a leg to run."""
+        return bool(self.legs)
+
+    @property
     def scene_path(self) -> Path | None:
-        """The scene file resolved against the folder of :attr:`source` (None if unknown)."""
-        if not self.scene_file:
-            return None
-        folder = self.source.parent if self.source is not None else Path(".")
-        return (folder / self.scene_file).resolve()
+        """The scene file (``planfile.resolve_scene``; None if unknown)."""
+        return resolve_scene(self.scene_file, self.scene_file_absolute, self.source)
 
     @property
     def path(self) -> np.ndarray:
@@ -150,134 +237,152 @@ class TourFile:
         return np.cumsum([len(leg.path) - 1 for leg in self.legs]).astype(int)
 
     @property
-    def T_world_base(self) -> np.ndarray | None:
-        if self.base_position is None:
-            return None
-        from tentacle.env.geometry import transform_from_pose
+    def goals(self) -> np.ndarray:
+        """(n, 6) float, radians: the configuration reached at each target, in visiting order."""
+        return np.array([leg.goal for leg in self.legs], dtype=float).reshape(-1, 6)
 
-        return transform_from_pose(self.base_position, self.base_rpy)
+    @property
+    def numbers(self) -> dict[str, int]:
+        """Target name -> its place in the visiting order (1 first)."""
+        return {name: k for k, name in enumerate(self.order, start=1)}
 
-    def require_solved(self) -> "TourFile":
+    @property
+    def level(self) -> int:
+        """The lowest IK level of the legs (5 for a tour without levels)."""
+        levels = [leg.level for leg in self.legs if leg.level is not None]
+        return min(levels) if levels else 5
+
+    def require_solved(self) -> "Tour":
         """This tour, if it has a leg to execute; else a PlanFileError."""
         if not self.legs:
             raise file_error(self.source, "legs", "is empty: no target was visited, nothing "
                                                   "to execute")
         return self
 
-    def check_scene(self, scene) -> "TourFile":
-        """This tour if it belongs to ``scene`` (its start); else a PlanFileError."""
-        d = float(np.max(np.abs(np.asarray(scene.start_array) - self.start)))
-        if d > PLAN_START_TOL_RAD:
-            raise file_error(self.source, "start", f"is not the start of scene {scene.name!r} "
-                                                   f"(differs by {d:.3g} rad)")
+    def check_scene(self, scene) -> "Tour":
+        """This tour if it was made in ``scene`` (its start and base pose); else a
+        PlanFileError (``planfile.check_scene_matches``)."""
+        check_scene_matches(self.source, self.start, self.T_world_base, scene, "tour")
         return self
+
+    def with_durations(self, durations_s) -> "Tour":
+        """This tour with each leg's duration replaced (seconds, one per leg) and
+        ``duration_s`` their sum: the CLI gives the executor's timing of each leg, so that
+        what ``tentacle tour`` reports is what ``tentacle execute`` runs."""
+        d = [float(v) for v in durations_s]
+        if len(d) != len(self.legs) or not all(math.isfinite(v) and v >= 0 for v in d):
+            raise ValueError(f"durations_s must be {len(self.legs)} finite numbers >= 0, got {d}")
+        legs = tuple(replace(leg, duration_s=v) for leg, v in zip(self.legs, d))
+        return replace(self, legs=legs, duration_s=float(sum(d)))
+
+    def for_file(self, *, scene_path=None, tour_path=None, seed: int | None = None) -> "Tour":
+        """This tour as written at ``tour_path``: the scene relative to its folder (and
+        absolute), the seed recorded."""
+        return replace(self, scene_file=scene_relative(scene_path, tour_path),
+                       scene_file_absolute=scene_absolute(scene_path),
+                       seed=None if seed is None else int(seed))
 
     # -- files -----------------------------------------------------------------------
     @classmethod
-    def read(cls, path, scene=None) -> "TourFile":
+    def from_dict(cls, data: dict, source=None, scene=None) -> "Tour":
+        """Check a parsed ``tentacle.tour/1`` mapping (and, given ``scene``, its start)."""
+        where = source if source is not None else "<tour>"
+        if not isinstance(data, dict):
+            raise PlanFileError(f"{where}: a tour must be a JSON object")
+        if data.get("schema") != TOUR_SCHEMA:
+            raise file_error(where, "schema", f"must be {TOUR_SCHEMA!r}, got {data.get('schema')!r}")
+        require_keys(data, REQUIRED_KEYS, where)
+        tour = _parse(data, where, None if source is None else Path(source))
+        return tour if scene is None else tour.check_scene(scene)
+
+    @classmethod
+    def read(cls, path, scene=None) -> "Tour":
         """Read and check a ``tentacle.tour/1`` file (and, given ``scene``, its start)."""
         path = Path(path)
-        data = read_json_object(path, TOUR_SCHEMA)
-        require_keys(data, REQUIRED_KEYS, path)
-        tour = _parse(data, path)
-        return tour if scene is None else tour.check_scene(scene)
+        return cls.from_dict(read_json_object(path, TOUR_SCHEMA), path, scene)
 
     def to_dict(self) -> dict:
         out = {
             "schema": TOUR_SCHEMA, "scene": self.scene, "order": list(self.order),
             "legs": [_leg_dict(leg) for leg in self.legs],
-            "skipped": [{"target": t, "reason": r} for t, r in self.skipped],
+            "skipped": [{"target": s.target, "reason": s.reason} for s in self.skipped],
             "duration_s": float(self.duration_s),
             "scene_file": self.scene_file, "start": _list(self.start), "model": self.model,
             "planner": self.planner, "strategy": self.strategy, "order_mode": self.order_mode,
-            "seed": self.seed, "planning_time_s": _num(self.planning_time_s),
-            "length_rad": _num(self.length_rad),
-            "estimated_duration_s": _num(self.estimated_duration_s),
-            "baseline_duration_s": _num(self.baseline_duration_s),
+            "seed": self.seed, "legs_planned": self.legs_planned,
+            **{k: optional_number(getattr(self, k)) for k in _TIMES},
+            "edges": self.edges, "edge_resolution_rad": optional_number(self.edge_resolution_rad),
         }
+        if self.scene_file_absolute is not None:
+            out["scene_file_absolute"] = self.scene_file_absolute
+        if self.min_clearance_m is not None:
+            out["min_clearance_m"] = float(self.min_clearance_m)
         if self.arm is not None:
             out["arm"] = arm_dict(self.arm)
-        if self.base_position is not None:
-            out["base"] = {"position": _list(self.base_position), "rpy": _list(self.base_rpy)}
+        if self.T_world_base is not None:
+            out["base"] = base_dict(self.T_world_base)
         return {**out, **{k: v for k, v in self.extra.items() if k not in out}}
 
     def write(self, path) -> Path:
-        """Write the file atomically at ``path``; returns the path."""
+        """Write the file atomically at ``path`` as it is (see :meth:`for_file`)."""
         path = Path(path)
         write_text_atomic(path, json.dumps(self.to_dict(), indent=1, allow_nan=False) + "\n")
         log.info("wrote tour (%d legs, %d skipped) to %s", len(self.legs), len(self.skipped), path)
         return path
-
-    @classmethod
-    def from_result(cls, result, *, scene_path=None, tour_path=None,
-                    seed: int | None = None) -> "TourFile":
-        """The file of a ``planner.TourResult``; ``scene_path`` relative to ``tour_path``'s folder."""
-        base = base_dict(result.T_world_base)
-        legs = tuple(TourFileLeg(leg.target, str(leg.status), np.array(leg.path, float),
-                                 np.array(leg.goal, float), float(leg.duration_s),
-                                 None if leg.branch is None else tuple(int(v) for v in leg.branch),
-                                 int(leg.level), float(leg.length_rad)) for leg in result.legs)
-        return cls(scene=result.scene, order=tuple(result.order), legs=legs,
-                   skipped=tuple((s.target, s.reason) for s in result.skipped),
-                   duration_s=float(result.duration_s), start=np.array(result.start, float),
-                   scene_file=scene_relative(scene_path, tour_path), arm=result.arm,
-                   base_position=np.array(base["position"]), base_rpy=np.array(base["rpy"]),
-                   model=str(result.model), planner=result.planner, strategy=result.strategy,
-                   order_mode=result.order_mode, seed=None if seed is None else int(seed),
-                   planning_time_s=float(result.planning_time_s),
-                   length_rad=float(result.length_rad),
-                   estimated_duration_s=float(result.estimated_duration_s),
-                   baseline_duration_s=float(result.baseline_duration_s))
-
-
-def _num(x):
-    return None if x is None or not math.isfinite(x) else float(x)
 
 
 def _list(a) -> list:
     return np.asarray(a, dtype=float).tolist()
 
 
-def _leg_dict(leg: TourFileLeg) -> dict:
-    return {"target": leg.target, "status": leg.status, "path": _list(leg.path),
-            "goal": _list(leg.goal), "duration_s": float(leg.duration_s),
-            "branch": None if leg.branch is None else list(leg.branch),
-            "level": leg.level, "length_rad": _num(leg.length_rad)}
+def _leg_dict(leg: TourLeg) -> dict:
+    out = {"target": leg.target, "status": str(leg.status), "path": _list(leg.path),
+           "goal": _list(leg.goal), "duration_s": float(leg.duration_s),
+           "branch": None if leg.branch is None else [int(b) for b in leg.branch],
+           "level": None if leg.level is None else int(leg.level),
+           "length_rad": None if leg.length_rad is None else optional_number(leg.length_rad)}
+    if leg.attempts is not None:
+        out["attempts"] = int(leg.attempts)
+    return out
 
 
 # -- reading, key by key -------------------------------------------------------------
 
-def _parse(data: dict, path: Path) -> TourFile:
+def _parse(data: dict, where, source: Path | None) -> Tour:
+    from tentacle.env.geometry import transform_from_pose
     from tentacle.ik import Arm
 
-    arm = read_arm(data, path) if "arm" in data else Arm()
-    base = read_base(data, path) if "base" in data else (None, None)
-    legs = _read_legs(data["legs"], arm, path)
-    start = (floats(data["start"], "start", (6,), path) if data.get("start") is not None
+    arm = read_arm(data, where) if "arm" in data else Arm()
+    T = transform_from_pose(*read_base(data, where)) if "base" in data else None
+    legs = _read_legs(data["legs"], arm, where)
+    start = (floats(data["start"], "start", (6,), where) if data.get("start") is not None
              else legs[0].path[0] if legs else None)
     if start is None:
-        raise file_error(path, "start", "missing, and there is no leg to take it from")
-    _check_chain(legs, start, path)
-    order = _read_names(data["order"], "order", path)
+        raise file_error(where, "start", "missing, and there is no leg to take it from")
+    _check_chain(legs, start, where)
+    order = _read_names(data["order"], "order", where)
     if order != tuple(leg.target for leg in legs):
-        raise file_error(path, "order", "must list the legs' targets in the legs' order")
-    skipped = _read_skipped(data["skipped"], path)
-    both = set(order) & {t for t, _ in skipped}
+        raise file_error(where, "order", "must list the legs' targets in the legs' order")
+    skipped = _read_skipped(data["skipped"], where)
+    both = set(order) & {s.target for s in skipped}
     if both:
-        raise file_error(path, "skipped", f"names visited targets: {sorted(both)}")
-    return TourFile(
-        scene=text(data["scene"], "scene", path), order=order, legs=legs, skipped=skipped,
-        duration_s=_seconds(data["duration_s"], "duration_s", path), start=start,
-        scene_file=text(data.get("scene_file"), "scene_file", path, optional=True), arm=arm,
-        base_position=base[0], base_rpy=base[1],
-        model=text(data.get("model", "capsules"), "model", path),
-        planner=text(data.get("planner"), "planner", path, optional=True),
-        strategy=text(data.get("strategy"), "strategy", path, optional=True),
-        order_mode=text(data.get("order_mode"), "order_mode", path, optional=True),
-        seed=integer(data.get("seed"), "seed", path, optional=True),
-        **{k: _optional_seconds(data.get(k), k, path) for k in (
-            "planning_time_s", "length_rad", "estimated_duration_s", "baseline_duration_s")},
-        extra={k: v for k, v in data.items() if k not in _KNOWN}, source=path)
+        raise file_error(where, "skipped", f"names visited targets: {sorted(both)}")
+    edges, resolution = read_edges(data, where)
+    return Tour(
+        scene=text(data["scene"], "scene", where), order=order, legs=legs, skipped=skipped,
+        duration_s=_seconds(data["duration_s"], "duration_s", where), start=start, arm=arm,
+        T_world_base=T, model=text(data.get("model", "capsules"), "model", where),
+        planner=text(data.get("planner"), "planner", where, optional=True),
+        strategy=text(data.get("strategy"), "strategy", where, optional=True),
+        order_mode=text(data.get("order_mode"), "order_mode", where, optional=True),
+        legs_planned=integer(data.get("legs_planned"), "legs_planned", where, optional=True),
+        **{k: _optional_seconds(data.get(k), k, where) for k in _TIMES},
+        edges=edges, edge_resolution_rad=resolution, min_clearance_m=read_clearance(data, where),
+        scene_file=text(data.get("scene_file"), "scene_file", where, optional=True),
+        scene_file_absolute=text(data.get("scene_file_absolute"), "scene_file_absolute", where,
+                                 optional=True),
+        seed=integer(data.get("seed"), "seed", where, optional=True),
+        extra={k: v for k, v in data.items() if k not in _KNOWN}, source=source)
 
 
 def _read_names(value, key: str, path) -> tuple:
@@ -307,7 +412,7 @@ def _read_legs(value, arm, path) -> tuple:
     return tuple(_read_leg(leg, f"legs[{i}]", arm, path) for i, leg in enumerate(value))
 
 
-def _read_leg(leg, key: str, arm, path) -> TourFileLeg:
+def _read_leg(leg, key: str, arm, path) -> TourLeg:
     if not isinstance(leg, dict):
         raise file_error(path, key, "must be an object")
     require_keys(leg, _LEG_KEYS, f"{path}: {key}")
@@ -324,10 +429,11 @@ def _read_leg(leg, key: str, arm, path) -> TourFileLeg:
         if not isinstance(branch, list) or len(branch) != 3:
             raise file_error(path, f"{key}.branch", "must be null or [l3_sign, base_elbow, tip_elbow]")
         branch = tuple(integer(b, f"{key}.branch", path) for b in branch)
-    return TourFileLeg(text(leg["target"], f"{key}.target", path), status, Q, goal,
-                       _seconds(leg["duration_s"], f"{key}.duration_s", path), branch,
-                       integer(leg.get("level"), f"{key}.level", path, optional=True),
-                       _optional_seconds(leg.get("length_rad"), f"{key}.length_rad", path))
+    return TourLeg(text(leg["target"], f"{key}.target", path), PlanStatus(status), Q, goal,
+                   _seconds(leg["duration_s"], f"{key}.duration_s", path), branch,
+                   integer(leg.get("level"), f"{key}.level", path, optional=True),
+                   _optional_seconds(leg.get("length_rad"), f"{key}.length_rad", path),
+                   integer(leg.get("attempts"), f"{key}.attempts", path, optional=True))
 
 
 def _check_chain(legs, start, path) -> None:
@@ -349,18 +455,18 @@ def _read_skipped(value, path) -> tuple:
     for i, s in enumerate(value):
         if not isinstance(s, dict) or "target" not in s or "reason" not in s:
             raise file_error(path, f"skipped[{i}]", "must be an object with 'target' and 'reason'")
-        out.append((text(s["target"], f"skipped[{i}].target", path),
-                    text(s["reason"], f"skipped[{i}].reason", path)))
+        out.append(SkippedTarget(text(s["target"], f"skipped[{i}].target", path),
+                                 text(s["reason"], f"skipped[{i}].reason", path)))
     return tuple(out)
 
 
 # -- the functions, as the planner exports them for plans -----------------------------
 
-def write_tour(result, path, *, scene_path=None, seed: int | None = None) -> Path:
-    """Write a ``TourResult`` as ``tour.json`` at ``path`` (atomically); returns the path."""
-    return TourFile.from_result(result, scene_path=scene_path, tour_path=path, seed=seed).write(path)
+def write_tour(tour: Tour, path, *, scene_path=None, seed: int | None = None) -> Path:
+    """Write ``tour`` as ``tour.json`` at ``path`` (atomically); returns the path."""
+    return tour.for_file(scene_path=scene_path, tour_path=path, seed=seed).write(path)
 
 
-def read_tour(path, scene=None) -> TourFile:
-    """Read and check a ``tentacle.tour/1`` file (:meth:`TourFile.read`)."""
-    return TourFile.read(path, scene=scene)
+def read_tour(path, scene=None) -> Tour:
+    """Read and check a ``tentacle.tour/1`` file (:meth:`Tour.read`)."""
+    return Tour.read(path, scene=scene)

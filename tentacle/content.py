@@ -1,14 +1,14 @@
 """Loading what the viewer and the pictures show: a scene or plan file as world-frame geometry.
 
 Both ``tentacle view`` and ``tentacle render`` draw the same things from it: the scene, the
-IK of one target (``tentacle.ikview``), and a plan (``tentacle.planview``) with its timed
-path. Drawing code lives in ``tentacle.viewer`` (viser) and ``tentacle.pictures`` (matplotlib).
+IK of one target (``tentacle.ikview``), and a plan or tour (``planner.Plan``,
+``planner.Tour``, read directly; ``tentacle.planview`` words them) with its timed path. Drawing code lives in ``tentacle.viewer`` (viser) and ``tentacle.pictures`` (matplotlib).
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +17,7 @@ from tentacle.core.frames import apply_transform, pose_base_from_world, rotate, 
 from tentacle.branches import branch_label
 from tentacle.ikview import IKView, ik_view
 from tentacle.meshes import capsule_links
-from tentacle.planview import PlanView, goal_source
+from tentacle.planview import goal_source, title
 
 log = logging.getLogger(__name__)
 
@@ -39,9 +39,12 @@ class Content:
     targets : list of (name, position (3,), direction (3,)), world frame
     target_name : str or None, the target whose IK is shown
     ik : IKView or None
-    plan : PlanView or None
+    plan : planner.Plan or planner.Tour or None
     model : str, "capsules" or "carved"
     link_meshes : tuple of 7 (vertices, faces) in link frames, or None for capsules
+    trajectory : driver.Trajectory or None, the plan's path timed as the executor times it
+        (made by the loader so that drawing needs no timing law); None without a motion
+    goal_source : str or None, where the plan's goal came from ("midpoint of ...", ...)
     """
 
     source: Path
@@ -52,9 +55,20 @@ class Content:
     targets: list
     target_name: str | None
     ik: IKView | None
-    plan: PlanView | None
+    plan: object | None
     model: str
     link_meshes: tuple | None = field(default=None, repr=False)
+    trajectory: object | None = field(default=None, repr=False)
+    goal_source: str | None = None
+
+    @property
+    def numbers(self) -> dict[str, int]:
+        """A tour's targets by their place in the visiting order (empty for a plan)."""
+        return dict(getattr(self.plan, "numbers", None) or {})
+
+    def plan_title(self) -> str:
+        """One line naming the plan or tour (see ``tentacle.planview.title``)."""
+        return title(self.plan, self.trajectory, self.goal_source)
 
     @property
     def name(self) -> str:
@@ -85,25 +99,34 @@ def _scene_from(path):
     return env.Scene.load(path)
 
 
-def read_plan(path) -> PlanView:
-    """Read a ``tentacle.plan/1`` file (through ``planner.PlanFile``) and time its path.
-
-    Raises
-    ------
-    planner.PlanFileError (a ValueError)
-        Naming the file and the key.
-    """
-    from tentacle.planner.planfile import PlanFile
-
-    pf = PlanFile.read(path)
-    return PlanView(pf, timed_path(pf) if pf.solved else None, goal_source(pf))
-
-
-def timed_path(planfile):
-    """The plan's path timed as the executor would time it (exact mode, servo limits)."""
+def timed_path(motion):
+    """A plan's or tour's path timed as the executor would time it (exact mode, servo
+    limits; a tour leg after leg, stopping at every target, without the dwell), or None
+    when there is nothing to run."""
     from tentacle.driver import JointLimits, time_parameterize
+    from tentacle.planner import Tour
 
-    return time_parameterize(planfile.path, JointLimits.from_servos(planfile.arm), mode="exact")
+    if not motion.solved:
+        return None
+    limits = JointLimits.from_servos(motion.arm)
+    if isinstance(motion, Tour):
+        from tentacle.driver.tour_timing import time_tour
+
+        return time_tour([leg.path for leg in motion.legs], limits, "exact", dwell_s=0.0)
+    return time_parameterize(motion.path, limits, mode="exact")
+
+
+def _motion_scene(path, motion):
+    """The scene a plan or tour names, checked to be the one it was made in (or None)."""
+    scene_path = motion.scene_path
+    if scene_path is None:
+        return None
+    key = "scene_file" if hasattr(motion, "legs") else "scene"
+    if not scene_path.is_file():
+        raise ValueError(f"{path}: key {key!r}: no scene file at {scene_path}")
+    scene = _scene_from(scene_path)
+    motion.check_scene(scene)  # refuse to draw a plan in a scene it was not made in
+    return scene
 
 
 def load(path, target: str | None = None, links=None, carved: bool | None = None) -> Content:
@@ -132,35 +155,29 @@ def load(path, target: str | None = None, links=None, carved: bool | None = None
     if not path.is_file():
         raise ValueError(f"{path}: no such file")
     suffix = path.suffix.lower()
-    if suffix == ".json" and schema_of(path) == "tentacle.tour/1":
-        return _tour_content(path, target, links, carved)
     if suffix == ".json":
-        plan = read_plan(path)
-        scene = None
-        if plan.file.scene:
-            scene_path = path.parent / plan.file.scene
-            if not scene_path.is_file():
-                raise ValueError(f"{path}: key 'scene': no scene file at {scene_path}")
-            scene = _scene_from(scene_path)
-        return _plan_content(path, plan, scene, target, links, carved)
+        from tentacle.planner import Tour, read_motion
+
+        motion = read_motion(path)  # parsed once, read by its schema
+        scene = _motion_scene(path, motion)
+        if isinstance(motion, Tour):
+            return _tour_content(path, motion, scene, target, links, carved)
+        return _plan_content(path, motion, scene, target, links, carved)
     if suffix in (".yaml", ".yml"):
         return _scene_content(path, _scene_from(path), target, links, carved)
     raise ValueError(f"{path}: expected a scene (.yaml) or a plan (.json), "
                      f"got {suffix or 'no suffix'!r}")
 
 
-def from_plan(planfile, scene=None, links=None, carved: bool | None = None) -> Content:
-    """What is drawn of a plan held in memory (``planner.PlanFile``), in ``scene`` if given."""
-    plan = PlanView(planfile, timed_path(planfile) if planfile.solved else None,
-                    goal_source(planfile))
-    source = planfile.source or Path(f"{planfile.target_name or 'plan'}.json")
+def from_plan(plan, scene=None, links=None, carved: bool | None = None) -> Content:
+    """What is drawn of a plan held in memory (``planner.Plan``), in ``scene`` if given."""
+    source = plan.source or Path(f"{plan.target_name or 'plan'}.json")
     return _plan_content(source, plan, scene, None, links, carved)
 
 
-def _plan_content(path, plan: PlanView, scene, target, links, carved) -> Content:
-    pf = plan.file
-    tname = pf.target_name
-    tp, td = pf.target_position, pf.target_direction / np.linalg.norm(pf.target_direction)
+def _plan_content(path, plan, scene, target, links, carved) -> Content:
+    tname = plan.target_name
+    tp, td = plan.target_position, plan.target_direction / np.linalg.norm(plan.target_direction)
     if target is not None and target != tname:
         raise ValueError(f"{path}: the plan is for target {tname!r}, not {target!r}")
     targets = [(tname or "target", tp, td)]
@@ -168,48 +185,30 @@ def _plan_content(path, plan: PlanView, scene, target, links, carved) -> Content
         targets = _scene_targets(scene)
         if tname not in [x[0] for x in targets]:
             targets.append((tname or "target", tp, td))
-    view = ik_view(pf.arm, *pose_base_from_world(pf.T_world_base, tp, td), pf.T_world_base)
-    if plan.goal is not None and plan.goal_source is None:
-        plan = replace(plan, goal_source=f"a sample of {branch_label(_branch(pf.arm, plan.goal, view))}")
-    return _content(path, scene, pf.arm, pf.T_world_base, pf.start, targets, tname, view, plan,
-                    _want_carved(links, carved, plan.model), links)
+    T = plan.T_world_base
+    view = ik_view(plan.arm, *pose_base_from_world(T, tp, td), T)
+    source = goal_source(plan)
+    if plan.solved and source is None:
+        source = f"a sample of {branch_label(_branch(plan.arm, plan.goal, view))}"
+    return _content(path, scene, plan.arm, T, plan.start, targets, tname, view, plan,
+                    _want_carved(links, carved, plan.model), links,
+                    trajectory=timed_path(plan), goal_from=source)
 
 
-def schema_of(path) -> str | None:
-    """The ``schema`` key of a JSON file, or None (the file's reader then says what is wrong)."""
-    import json
-
-    try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return data.get("schema") if isinstance(data, dict) else None
-
-
-def _tour_content(path, target, links, carved) -> Content:
+def _tour_content(path, tour, scene, target, links, carved) -> Content:
     """A tour (``tentacle.tour/1``): its scene, every target numbered, the whole motion."""
-    from tentacle.tourview import read_tour_view
-
-    tour = read_tour_view(path)
-    tf = tour.file
     if target is not None:
         raise ValueError(f"{path}: a tour shows no single target's IK (drop --target)")
-    scene = None
-    if tf.scene_path is not None:
-        if not tf.scene_path.is_file():
-            raise ValueError(f"{path}: key 'scene_file': no scene file at {tf.scene_path}")
-        scene = _scene_from(tf.scene_path)
-        tf.check_scene(scene)
-    T = tf.T_world_base if tf.T_world_base is not None else (
+    T = tour.T_world_base if tour.T_world_base is not None else (
         scene.T_world_base if scene is not None else np.eye(4))
     if scene is not None:
         targets = _scene_targets(scene)
     else:  # where the legs end is where the targets are
-        p, d = tf.arm.fk(tour.stops)
+        p, d = tour.arm.fk(tour.goals)
         targets = [(n, world_from_base(T, pk), rotate(T, dk))
-                   for n, pk, dk in zip(tf.order, p, d)]
-    return _content(path, scene, tf.arm, T, tf.start, targets, None, None, tour,
-                    _want_carved(links, carved, tour.model), links)
+                   for n, pk, dk in zip(tour.order, p, d)]
+    return _content(path, scene, tour.arm, T, tour.start, targets, None, None, tour,
+                    _want_carved(links, carved, tour.model), links, trajectory=timed_path(tour))
 
 
 def _scene_content(path, scene, target, links, carved) -> Content:
@@ -245,13 +244,14 @@ def _want_carved(links, carved, model) -> bool:
     return bool(links) or (carved if carved is not None else model == "carved")
 
 
-def _content(path, scene, arm, T, start, targets, tname, view, plan, want_carved, links) -> Content:
+def _content(path, scene, arm, T, start, targets, tname, view, plan, want_carved, links,
+             trajectory=None, goal_from=None) -> Content:
     meshes = None
     if want_carved:
         from tentacle.env.carving import default_carved_meshes, load_carved_links
 
         meshes = tuple(load_carved_links(links)) if links else default_carved_meshes(arm)
-    log.info("loaded %s: %d targets, IK of %s, plan %s", path, len(targets), tname,
-             plan.status if plan else None)
+    log.info("loaded %s: %d targets, IK of %s, %s", path, len(targets), tname,
+             "no plan" if plan is None else "solved plan" if plan.solved else "unsolved plan")
     return Content(Path(path), scene, arm, T, start, targets, tname, view, plan,
-                   "carved" if want_carved else "capsules", meshes)
+                   "carved" if want_carved else "capsules", meshes, trajectory, goal_from)

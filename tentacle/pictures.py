@@ -17,6 +17,7 @@ from tentacle.core.frames import apply_transform
 from tentacle.branches import branch_color, branch_label
 from tentacle.content import Content
 from tentacle.ikview import LEVEL_TEXT
+from tentacle.planview import drawable, tip_trace
 
 log = logging.getLogger(__name__)
 
@@ -75,7 +76,7 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
             legend += _draw_ik(ax, content, pts)
         _draw_arm(ax, content.world_points(content.start), _START, label="start")
         pts.append(content.world_points(content.start))
-        if content.plan is not None and content.plan.solved:
+        if drawable(content.plan):
             _draw_plan(ax, content, pts)
         if content.model == "carved":
             legend += _draw_carved_links(ax, content)
@@ -94,13 +95,12 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
     return w, h
 
 
-def render_plan(result, scene, path, title: str | None = None) -> tuple[int, int]:
-    """Write the PNG of a ``planner.PlanResult`` planned in ``scene`` (``tentacle plan --png``):
+def render_plan(plan, scene, path, title: str | None = None) -> tuple[int, int]:
+    """Write the PNG of a ``planner.Plan`` planned in ``scene`` (``tentacle plan --png``):
     the same picture as ``tentacle render`` of its plan file."""
-    from tentacle.planner.planfile import PlanFile
     from tentacle.content import from_plan
 
-    return render(from_plan(PlanFile.from_result(result), scene), path, title=title)
+    return render(from_plan(plan, scene), path, title=title)
 
 
 def _draw_obstacles(ax, content: Content, pts: list) -> None:
@@ -159,12 +159,11 @@ def _draw_ik(ax, content: Content, pts: list) -> list:
 
 def _draw_plan(ax, content: Content, pts: list) -> None:
     """Snapshots of the arm along the timed path, the tip trace and the goal."""
-    plan = content.plan
-    traj = plan.trajectory
+    plan, traj = content.plan, content.trajectory
     Q, _, _ = traj.sample(np.linspace(0.0, traj.duration_s, 7)[1:-1])
     for q in Q:
         _draw_arm(ax, content.world_points(q), "0.35", lw=1.0, alpha=0.35, ms=0)
-    trace = plan.tip_trace(content.arm, content.T_world_base)
+    trace = tip_trace(traj, content.arm, content.T_world_base)
     ax.plot(*trace.T, color="tab:purple", lw=1.5, label="tip trace")
     P = content.world_points(plan.path[-1])
     _draw_arm(ax, P, _GOAL, label="goal")
@@ -177,7 +176,7 @@ def _draw_carved_links(ax, content: Content) -> list:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
     plan = content.plan
-    q_show = plan.path[-1] if (plan is not None and plan.solved) else content.start
+    q_show = plan.path[-1] if drawable(plan) else content.start
     for (V, F), Tk in zip(content.link_geometry(), content.link_poses(q_show)):
         W = apply_transform(Tk, V)
         ax.add_collection3d(Poly3DCollection(W[F], facecolor=(0.55, 0.35, 0.2, 0.35),
@@ -186,7 +185,7 @@ def _draw_carved_links(ax, content: Content) -> list:
 
 
 def _draw_targets(ax, content: Content, pts: list) -> None:
-    numbers = getattr(content.plan, "numbers", None) or {}  # a tour: the visiting order
+    numbers = content.numbers  # a tour: the visiting order
     for name, p, d in content.targets:
         shown = name == content.target_name
         L = 0.04 if shown else 0.03
@@ -206,5 +205,5 @@ def _title(content: Content) -> str:
         lines[0] += (f" - target {content.target_name}: IK level {LEVEL_TEXT.get(iv.level, iv.level)}, "
                      f"{len(iv.ghosts)} solutions, {len(iv.ranges)} ranges on L")
     if content.plan is not None:
-        lines.append(content.plan.title())
+        lines.append(content.plan_title())
     return "\n".join(lines)

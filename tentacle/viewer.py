@@ -18,6 +18,7 @@ import numpy as np
 from tentacle.branches import branch_color, branch_label
 from tentacle.content import Content
 from tentacle.ikview import LEVEL_TEXT
+from tentacle.planview import drawable, tip_trace
 
 log = logging.getLogger(__name__)
 
@@ -126,7 +127,7 @@ class Viewer:
                      axes_length=0.03, axes_radius=0.0015)
         sc.add_box("/scene/base/mount", dimensions=(0.03, 0.03, 0.01), color=(90, 90, 90),
                    position=(-c.arm.lengths[0], 0.0, -0.008))
-        numbers = getattr(c.plan, "numbers", None) or {}  # a tour: the visiting order
+        numbers = c.numbers  # a tour: the visiting order
         for name, p, d in c.targets:
             shown = name == c.target_name
             L = 0.04 if shown else 0.03
@@ -206,11 +207,11 @@ class Viewer:
         c, plan, sc, gui = self.content, self.content.plan, self.server.scene, self.server.gui
         folder = gui.add_folder("Plan")
         with folder:
-            gui.add_markdown(f"{plan.title()}; collision model `{c.model}`")
-            if not plan.solved:
+            gui.add_markdown(f"{c.plan_title()}; collision model `{c.model}`")
+            if not drawable(plan):
                 return
-            traj = plan.trajectory
-            trace = plan.tip_trace(c.arm, c.T_world_base)
+            traj = c.trajectory
+            trace = tip_trace(traj, c.arm, c.T_world_base)
             sc.add_line_segments("/plan/tip_trace", np.stack([trace[:-1], trace[1:]], axis=1),
                                  _TRACE_RGB, thickness=0.0015)
             self.goal_arm = _ArmNodes(sc, c, "/plan/goal_arm", _GOAL_RGB, opacity=0.35)
@@ -243,7 +244,7 @@ class Viewer:
 
     def set_time(self, t: float) -> np.ndarray:
         """Pose the plan's arm at time ``t`` seconds of the trajectory; returns q (6,)."""
-        q, _, _ = self.content.plan.trajectory.sample(float(t))
+        q, _, _ = self.content.trajectory.sample(float(t))
         self.plan_arm.set_q(q)
         return q
 
@@ -253,7 +254,7 @@ class Viewer:
 
     def _play_loop(self) -> None:
         dt = 1.0 / PLAY_RATE_HZ
-        duration = self.content.plan.trajectory.duration_s
+        duration = self.content.trajectory.duration_s
         while not self._stop.is_set():
             if not self._playing.wait(timeout=0.2):
                 continue

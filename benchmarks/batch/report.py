@@ -130,7 +130,7 @@ def certified_problems(config: BenchConfig, out: Path) -> set[tuple[str, str]]:
     for spec in config.scenes:
         path = Path(spec.file) if spec.file is not None else out / SCENES_DIR / f"{spec.key}.yaml"
         try:
-            scene = env.Scene.load(path, check_witnesses=False)
+            scene = env.Scene.load(path)
         except env.SceneError as exc:
             log.warning("scene %s unreadable, its problems count as uncertified: %s",
                         spec.key, exc)

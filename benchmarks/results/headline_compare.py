@@ -24,7 +24,7 @@ def _rows(out: Path) -> list[dict]:
     rows = list(csv.DictReader(open(out / "runs.csv")))
     cert = set()
     for p in sorted((out / "scenes").glob("*.yaml")):
-        s = env.Scene.load(p, check_witnesses=False)
+        s = env.Scene.load(p)
         cert |= {(p.stem, t.name) for t in s.targets if t.witness is not None}
     for r in rows:
         r["certified"] = (r["scene"], r["target"]) in cert

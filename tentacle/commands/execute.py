@@ -11,14 +11,9 @@ from __future__ import annotations
 import math
 import sys
 
-from tentacle.core.tolerances import PLAN_START_TOL_RAD
 from tentacle.commands.args import CommandInputError, joint_vector, number, rate_hz
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
-# The plan's start counts as its scene's start within this joint distance (radians), and its
-# base pose as the scene's within this on every entry of the 4x4 transform (metres, unitless).
-START_MATCH_TOL_RAD = PLAN_START_TOL_RAD
-BASE_MATCH_TOL = 1e-6
 # A tour holds still this long at each target by default (seconds): the inspection image.
 DWELL_S = 0.5
 # Plain progress lines (not a TTY) are printed this often (seconds of motion).
@@ -73,19 +68,12 @@ def _load_scene(plan, no_scene_check: bool):
 
 def _check_plan_matches(plan, scene) -> None:
     """The plan was made in this scene: same start, same base pose (the scene may have changed)."""
-    import numpy as np
+    from tentacle.planner import PlanFileError
 
-    gap = float(np.max(np.abs(plan.start - scene.start_array)))
-    if gap > START_MATCH_TOL_RAD:
-        raise CommandInputError(
-            f"the plan's start differs from its scene's start by {math.degrees(gap):.3f} deg "
-            f"({plan.scene_path}): the scene changed since planning; plan again")
-    T = plan.T_world_base if plan.T_world_base is not None else scene.T_world_base  # a tour may omit it
-    moved = float(np.max(np.abs(T - scene.T_world_base)))
-    if moved > BASE_MATCH_TOL:
-        raise CommandInputError(
-            f"the plan's base pose is not its scene's ({plan.scene_path}): the scene changed since "
-            "planning; plan again")
+    try:
+        plan.check_scene(scene)
+    except PlanFileError as exc:
+        raise CommandInputError(str(exc)) from None
 
 
 def _scene_checker(plan, args):
@@ -106,17 +94,14 @@ def _scene_checker(plan, args):
 
 
 def _read_motion(path, args):
-    """The plan (``PlanFile``) or tour (``TourFile``) to execute, by the file's schema; a tour's
+    """The plan or tour to execute (``planner.read_motion``: the file parsed once); a tour's
     legs chain and keep the joint limits (checked by its reader) before anything moves."""
-    from tentacle.planner.planfile import PlanFile
-    from tentacle.planner.tourfile import TOUR_SCHEMA, TourFile
-    from tentacle.content import schema_of
+    from tentacle.planner import Tour, read_motion
 
-    if schema_of(path) == TOUR_SCHEMA:
-        return TourFile.read(path).require_solved()
-    if args.dwell is not None:
+    motion = read_motion(path)
+    if args.dwell is not None and not isinstance(motion, Tour):
         raise CommandInputError("--dwell: only a tour (tentacle.tour/1) holds at its targets")
-    return PlanFile.read(path).require_solved()
+    return motion.require_solved()
 
 
 def _timed_tour(tour, limits, args, checker):
@@ -126,16 +111,17 @@ def _timed_tour(tour, limits, args, checker):
     paths = [leg.path for leg in tour.legs]
     valid = checker.is_valid_many if args.mode == "blended" else None
     traj = time_tour(paths, limits, args.mode, args.rate, dwell, is_valid_many=valid)
+    held = len(paths) * math.ceil(dwell * args.rate - 1e-9) / args.rate  # as time_tour holds
     print(f"tour: {len(paths)} legs ({args.mode}), {dwell:g} s at each target: "
-          f"{traj.duration_s:.2f} s")
+          f"{traj.duration_s:.2f} s ({traj.duration_s - held:.2f} s of motion)")
     return traj
 
 
 def _timed(plan, limits, args, checker):
     from tentacle.driver import time_parameterize
-    from tentacle.planner.tourfile import TourFile
+    from tentacle.planner import Tour
 
-    if isinstance(plan, TourFile):
+    if isinstance(plan, Tour):
         return _timed_tour(plan, limits, args, checker)
     exact = time_parameterize(plan.path, limits, "exact", args.rate)
     if args.mode == "exact":
@@ -159,13 +145,12 @@ def _calibration(args):
 def _dry_run(traj, calibration, checker, args, settings) -> int:
     import numpy as np
 
-    from tentacle.driver import Transmission, check_collisions, check_trajectory
+    from tentacle.driver import Transmission, preflight
     from tentacle.driver.control_table import control_table
 
-    if checker is not None:  # what driver.execute re-checks before moving: the same verdict
-        check_collisions(traj, checker, settings.check_resolution_rad)
+    # driver.execute's own pre-flight, without the arm's position: the same verdict
     tr = Transmission().with_offsets(calibration.offsets_rad if calibration else np.zeros(6))
-    check_trajectory(traj, tr, control_table(args.protocol).multi_turn_range, args.ids, settings.motor_limits)
+    preflight(traj, tr, control_table(args.protocol).multi_turn_range, args.ids, settings, checker)
     scene = "collision-free in its scene" if checker is not None else "NOT checked for collisions"
     print(f"dry run: {len(traj.times_s)} goals at {args.rate:g} Hz within every joint and motor limit, "
           f"{scene}; nothing sent")

@@ -97,6 +97,18 @@ def _write(result, scene, out, png, args) -> None:
             planner.write_plan(result, tmp, scene_path=args.scene, seed=args.seed)  # same folder as out
 
 
+def warn_if_sampled(motion, what: str = "path") -> None:
+    """One line on stderr when a path's edges were only sampled, not certified."""
+    import sys
+
+    if motion.edges == "sampled":
+        res = (f" at {motion.edge_resolution_rad:g} rad" if motion.edge_resolution_rad
+               else "")
+        print(f"warning: the {what}'s edges were only sampled{res}, not certified "
+              f"(collision model {motion.model!r}): a thin obstacle between two samples is "
+              "not seen", file=sys.stderr)
+
+
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
@@ -108,6 +120,7 @@ def run(args: argparse.Namespace) -> int:
     params = _params(args.param)
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
+    checker = env.CollisionChecker(scene, arm, model=args.model)  # the command's one checker
     if args.target is not None:
         target = args.target
         if target not in {t.name for t in scene.targets}:
@@ -119,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
 
     def one(target):
         return planner.plan(scene, target, planner=args.planner, strategy=args.strategy,
-                            time_limit_s=args.time, rng=rng, arm=arm, model=args.model,
+                            time_limit_s=args.time, rng=rng, arm=arm, checker=checker,
                             settings=settings, planner_params=params)
 
     if args.all:
@@ -132,7 +145,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name}: solved, level {result.level}, {result.planner}/{result.strategy}, "
               f"{len(result.path)} waypoints, {s.path_length_rad:.3f} rad "
               f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
-              f"{s.goals_offered} goals offered -> {args.out}")
+              f"{s.goals_offered} goals offered, edges {result.edges} -> {args.out}")
+        warn_if_sampled(result)
     if args.png:
         print(f"picture -> {args.png}")
     if not result.solved:
@@ -155,15 +169,19 @@ def _run_all(args, scene, one) -> int:
     out = Path(args.out)
     png = Path(args.png) if args.png else None
     print(f"{'target':18s} {'level':>5s} {'strategy':11s} {'status':13s} {'plan ms':>8s} "
-          f"{'length rad':>10s}")
-    solved = 0
+          f"{'length rad':>10s} {'edges':9s}")
+    solved, sampled = 0, None
     for t in scene.targets:
         r = one(t.name)
+        if r.solved and r.edges == "sampled":
+            sampled = r
         _write(r, scene, out.with_name(f"{out.stem}-{t.name}.json"),
                png.with_name(f"{png.stem}-{t.name}.png") if png else None, args)
         solved += r.solved
         length = f"{r.statistics.path_length_rad:10.3f}" if r.solved else f"{'-':>10s}"
         print(f"{t.name:18s} {r.level:>5d} {r.strategy:11s} {r.status!s:13s} "
-              f"{r.statistics.planning_time_s * 1e3:8.1f} {length}")
+              f"{r.statistics.planning_time_s * 1e3:8.1f} {length} {r.edges if r.solved else '-':9s}")
     print(f"{solved}/{len(scene.targets)} solved")
+    if sampled is not None:
+        warn_if_sampled(sampled, "paths")
     return 0 if solved == len(scene.targets) else 2

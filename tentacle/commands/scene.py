@@ -75,9 +75,11 @@ def _generate(args, arm) -> int:
     if args.no_certify:
         params["certify"] = False
     scene = env.generate(args.family, args.seed, arm=arm, n_targets=args.targets, **params)
+    checker = env.CollisionChecker(scene, arm)  # the command's one checker, of its arm
+    env.check_witnesses(scene, checker, source=args.out)  # what is written is certified
     with contextlib.ExitStack() as stack:  # the scene and its picture: both or neither
         if args.png:
-            witnesses = env.verify_scene(scene, arm)
+            witnesses = _solutions(scene, checker)
             env.render_scene(scene, stack.enter_context(atomic_path(args.png)), arm,
                              [q for q in witnesses.values() if q is not None])
         with atomic_path(args.out) as tmp:
@@ -92,44 +94,53 @@ def _generate(args, arm) -> int:
     return 0
 
 
+def _solutions(scene, checker) -> dict:
+    """``{target name: a collision-free IK solution (6,) or None}`` by the command's checker
+    (the last state of the target's witness when it has one)."""
+    from tentacle.env.families import target_witness
+
+    return {t.name: target_witness(checker, scene, t.name) for t in scene.targets}
+
+
 def _show(args, scene, arm) -> int:
     from tentacle import env
     from tentacle.core.files import atomic_path
 
     qs = []
-    if not args.no_solutions and _start_problem(scene, arm) is None:
-        qs = [q for q in env.verify_scene(scene, arm).values() if q is not None]
+    checker = env.CollisionChecker(scene, arm)
+    if not args.no_solutions and _start_problem(scene, checker) is None:
+        qs = [q for q in _solutions(scene, checker).values() if q is not None]
     with atomic_path(args.out) as tmp:
         env.render_scene(scene, tmp, arm, qs)
     print(f"picture of {scene.name} -> {args.out}")
     return 0
 
 
-def _start_problem(scene, arm) -> str | None:
+def _start_problem(scene, checker) -> str | None:
     """Why the scene's start configuration is not valid (limits or collision), or None."""
     import numpy as np
 
-    from tentacle import env
-
-    q, lim = scene.start_array, arm.limits_array
+    q, lim = scene.start_array, checker.arm.limits_array
     out = np.flatnonzero(np.abs(q) > lim)
     if out.size:
         j = int(out[0])
         return (f"start joint {j + 1} = {math.degrees(q[j]):.1f} deg is outside its limit "
                 f"+-{math.degrees(lim[j]):.1f} deg")
-    if not env.CollisionChecker(scene, arm).is_valid(q):
+    if not checker.is_valid(q):
         return "the start configuration collides (with an object or the arm itself)"
     return None
 
 
-def _check(scene, arm) -> int:
+def _check(args, scene, arm) -> int:
     from tentacle import env
 
-    problem = _start_problem(scene, arm)
+    checker = env.CollisionChecker(scene, arm)  # the command's one checker, of its arm
+    problem = _start_problem(scene, checker)
     if problem is not None:
         print(f"{scene.name}: start NOT valid: {problem}")
         return 2
-    witnesses = env.verify_scene(scene, arm)
+    env.check_witnesses(scene, checker, source=args.scene)  # SceneError: one line, exit 1
+    witnesses = _solutions(scene, checker)
     bad = [name for name, q in witnesses.items() if q is None]
     for name, q in witnesses.items():
         state = "ok" if q is not None else "NO collision-free IK solution"
@@ -148,4 +159,4 @@ def run(args) -> int:
     scene = env.Scene.load(args.scene)
     if args.scene_command == "show":
         return _show(args, scene, arm)
-    return _check(scene, arm)
+    return _check(args, scene, arm)

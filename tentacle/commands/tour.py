@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 
 from tentacle.commands.args import CommandInputError, duration_s, output_file, seed
+from tentacle.commands.plan import warn_if_sampled
 
 MODELS = ("capsules", "carved")
 
@@ -69,6 +70,20 @@ def _check_choices(args) -> None:
                                 f"one of {list(planner.tour.TOUR_STRATEGIES)}")
 
 
+def executor_timed(tour):
+    """The tour with each leg's duration as ``tentacle execute`` times it (exact mode, the
+    servo limits, the default control rate): the table and ``tour.json`` say what runs.
+
+    The planner's time model is the straight-line cost it searches with; the executor also
+    rounds every segment up to whole control periods, which is where they differ.
+    """
+    from tentacle.driver import JointLimits, time_parameterize
+
+    limits = JointLimits.from_servos(tour.arm)
+    return tour.with_durations([time_parameterize(leg.path, limits, "exact").duration_s
+                                for leg in tour.legs])
+
+
 def time_model(arm):
     """The tour's cost model from the servos' limits, in the executor's timing space."""
     from tentacle.driver import JointLimits
@@ -89,12 +104,16 @@ def run(args: argparse.Namespace) -> int:
     targets = parse_targets(args.targets)
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
+    checker = env.CollisionChecker(scene, arm, model=args.model)  # the command's one checker
     result = planner.plan_tour(scene, targets, planner=args.planner,
                                strategy=args.strategy, order=args.order, time_limit_s=args.time,
-                               rng=np.random.default_rng(args.seed), arm=arm, model=args.model,
+                               rng=np.random.default_rng(args.seed), arm=arm, checker=checker,
                                time_model=time_model(arm))
+    result = executor_timed(result)
     _write(result, args)
     print_table(result)
+    if result.legs:
+        warn_if_sampled(result, "tour")
     print(f"tour -> {args.out}")
     if args.png:
         print(f"picture -> {args.png}")
@@ -135,7 +154,8 @@ def print_table(result) -> None:
         print(f" - {s.target:18s} skipped: {s.reason}")
     n = len(result.legs) + len(result.skipped)
     print(f"visited {len(result.legs)}/{n} targets ({result.order_mode} order, "
-          f"{result.strategy}, {result.planner}): {result.duration_s:.2f} s of motion, "
+          f"{result.strategy}, {result.planner}, edges {result.edges}): "
+          f"{result.duration_s:.2f} s of motion, "
           f"{result.length_rad:.2f} rad, planned in {result.planning_time_s:.2f} s "
           f"({result.legs_planned} legs planned)")
     print(f"straight-line estimate: this tour {result.estimated_duration_s:.2f} s, baseline "

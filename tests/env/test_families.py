@@ -232,7 +232,9 @@ def test_certified_scene_round_trips_and_revalidates(tmp_path):
     s.save(tmp_path / "s.yaml")
     loaded = env.Scene.load(tmp_path / "s.yaml")
     assert loaded == s
-    check_witnesses(loaded)
+    from tentacle.ik import Arm
+
+    check_witnesses(loaded, env.CollisionChecker(loaded, Arm()))
 
 
 def test_cli_generate_check_show(tmp_path, capsys):

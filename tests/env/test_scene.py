@@ -204,6 +204,16 @@ def test_malformed_witness_names_target_and_state(tmp_path, bad, words):
         assert w in msg
 
 
+def _certify(path):
+    """Load (data only) and certify the witnesses with a checker of the default arm."""
+    from tentacle import env
+    from tentacle.ik import Arm
+
+    scene = Scene.load(path)
+    env.check_witnesses(scene, env.CollisionChecker(scene, Arm()), source=str(path))
+    return scene
+
+
 def test_colliding_witness_names_first_bad_state(tmp_path):
     s = _certified(tmp_path)
     W = [list(q) for q in s.targets[0].witness]
@@ -211,21 +221,21 @@ def test_colliding_witness_names_first_bad_state(tmp_path):
     W.insert(1, [0.0] * 6)
     p = _write_with_witness(tmp_path, s, W)
     with pytest.raises(SceneError, match=r"target 'hidden-\d+': witness state 1 collides"):
-        Scene.load(p)
-    # Skipping the check loads it.
-    assert Scene.load(p, check_witnesses=False).targets[0].witness[1] == (0.0,) * 6
+        _certify(p)
+    # Loading alone reads the data and checks nothing that needs a collision model.
+    assert Scene.load(p).targets[0].witness[1] == (0.0,) * 6
 
 
 def test_witness_must_start_at_start_and_reach_the_target(tmp_path):
     s = _certified(tmp_path)
     W = [list(q) for q in s.targets[0].witness]
     with pytest.raises(SceneError, match="state 0 is not the scene's start"):
-        Scene.load(_write_with_witness(tmp_path, s, W[1:] if len(W) > 1 else [[0.1] * 6]))
+        _certify(_write_with_witness(tmp_path, s, W[1:] if len(W) > 1 else [[0.1] * 6]))
     with pytest.raises(SceneError, match="does not reach the target"):
-        Scene.load(_write_with_witness(tmp_path, s, W[:-1] if len(W) > 2 else W[:1]))
+        _certify(_write_with_witness(tmp_path, s, W[:-1] if len(W) > 2 else W[:1]))
     far = W + [[v + 0.5 for v in W[-1]]]
     with pytest.raises(SceneError, match="does not reach the target|outside"):
-        Scene.load(_write_with_witness(tmp_path, s, far))
+        _certify(_write_with_witness(tmp_path, s, far))
 
 
 def test_replacing_start_or_objects_drops_witnesses(tmp_path):

@@ -43,6 +43,7 @@ class BoxChecker:
     model = "joint-boxes"
 
     def __init__(self, arm, boxes=()):
+        self.arm = arm
         self.limits = np.asarray(arm.limits, dtype=float)
         self.boxes = [(np.asarray(lo, float), np.asarray(hi, float)) for lo, hi in boxes]
         self.states_checked = 0

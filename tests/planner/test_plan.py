@@ -215,8 +215,6 @@ def test_the_motions_recheck_passes_nothing_the_dense_states_recheck_rejects():
     """The default re-check (certified motions) is at least as strict as dense states."""
     from tentacle import env
     from tentacle import ik
-    from tentacle.planner import path_is_valid
-
     arm = ik.Arm()
     scene = env.Scene.load("examples/scenes/shelf-01.yaml")
     checker = env.CollisionChecker(scene, arm)
@@ -226,8 +224,8 @@ def test_the_motions_recheck_passes_nothing_the_dense_states_recheck_rejects():
         P = scene.start_array + np.cumsum(rng.uniform(-0.6, 0.6, (3, 6)), axis=0)
         lim = np.asarray(arm.limits)
         P = np.clip(np.vstack([scene.start_array, P]), -lim, lim)
-        by_motions = path_is_valid(P, arm, checker, 0.005, method="motions")
-        by_states = path_is_valid(P, arm, checker, 0.005, method="states")
+        by_motions = env.path_is_free(P, checker, 0.005, method="motions")
+        by_states = env.path_is_free(P, checker, 0.005, method="states")
         assert not (by_motions and not by_states), P
         verdicts.append(by_motions)
     assert 0 < sum(verdicts) < len(verdicts)  # both verdicts occur: the test can fail

@@ -1,5 +1,5 @@
 """plan.json: the documented keys, a round trip, relative scene paths, and every rejection
-that the executor's and the viewer's readers made before they went through PlanFile."""
+that the executor's and the viewer's readers made before they went through Plan."""
 
 from __future__ import annotations
 
@@ -12,11 +12,13 @@ import pytest
 
 from tentacle.core.errors import TentacleError
 from tentacle.core.tolerances import PLAN_START_TOL_RAD
-from tentacle.planner import SCHEMA, PlanFile, PlanFileError, PlanSettings, plan, read_plan, write_plan
+from tentacle.planner import SCHEMA, Plan, PlanFileError, PlanSettings, plan, read_plan, write_plan
 
 KEYS = {"schema", "scene", "arm", "base", "model", "start", "target", "level", "achieved",
         "status", "reason", "planner", "strategy", "seed", "goal", "path", "path_raw",
-        "candidates", "statistics"}
+        "candidates", "statistics",
+        # added keys of issues 21 (how the edges were checked) and 22 (a copied plan finds its scene)
+        "edges", "edge_resolution_rad", "scene_absolute"}
 STAT_KEYS = {"planning_time_s", "simplification_time_s", "ik_time_s", "collision_checks",
              "goals_offered", "goals_valid", "path_length_raw_rad", "path_length_rad"}
 EXAMPLE = Path(__file__).parents[1] / "driver" / "data" / "example_plan.json"
@@ -46,7 +48,7 @@ def test_written_plan_has_the_schema_keys_and_round_trips(solved, tmp_path, clut
         assert set(c) == {"q", "source", "range", "valid", "offered", "reason"}
         assert c["source"] in ("midpoint", "range", "numeric")
     back = read_plan(out)
-    assert isinstance(back, PlanFile) and back.solved
+    assert isinstance(back, Plan) and back.solved
     np.testing.assert_array_equal(back.path, solved.path)
     np.testing.assert_array_equal(back.start, solved.start)
     np.testing.assert_array_equal(back.goal, solved.goal)
@@ -66,7 +68,7 @@ def test_unknown_keys_are_kept(tmp_path):
     data["tour"] = {"future": 1}
     f = tmp_path / "p.json"
     f.write_text(json.dumps(data))
-    p = PlanFile.read(f)
+    p = Plan.read(f)
     assert p.extra == {"tour": {"future": 1}}
     p.write(tmp_path / "q.json")
     assert json.loads((tmp_path / "q.json").read_text())["tour"] == {"future": 1}
@@ -81,7 +83,7 @@ def test_unsolved_plan_is_written_with_empty_path(arm, tmp_path):
     r = plan(scene, "t", checker=checker, arm=arm, rng=np.random.default_rng(0))
     out = write_plan(r, tmp_path / "p.json")
     back = read_plan(out)
-    assert back.status == "invalid_start" and back.goal is None and back.reason
+    assert back.status == "invalid_start" and np.all(np.isnan(back.goal)) and back.reason
     assert back.path.shape == (0, 6)
     with pytest.raises(PlanFileError, match="key 'status': is 'invalid_start'"):
         back.require_solved()
@@ -130,7 +132,7 @@ START = [0.10, -0.20, 0.15, 0.05, 0.10, -0.05]
 ])
 def test_every_bad_key_is_named(tmp_path, changes, match):
     with pytest.raises(PlanFileError, match=match):
-        PlanFile.read(_variant(tmp_path, **changes))
+        Plan.read(_variant(tmp_path, **changes))
 
 
 @pytest.mark.parametrize("key", ["start", "goal", "path", "path_raw"])
@@ -142,11 +144,11 @@ def test_non_finite_numbers_are_refused(tmp_path, key):
     f = tmp_path / "p.json"
     f.write_text(json.dumps(data))  # json writes NaN as a bare NaN token
     with pytest.raises(PlanFileError, match="NaN is not a number a plan may hold"):
-        PlanFile.read(f)
+        Plan.read(f)
     data[key] = np.where(np.isnan(value), 1e400, value).tolist()  # inf, as 1e400
     f.write_text(json.dumps(data).replace("Infinity", "1e400"))
     with pytest.raises(PlanFileError, match=f"key '{key}': contains non-finite values"):
-        PlanFile.read(f)
+        Plan.read(f)
 
 
 def test_one_start_tolerance(tmp_path):
@@ -156,10 +158,10 @@ def test_one_start_tolerance(tmp_path):
         f = tmp_path / "p.json"
         f.write_text(json.dumps(data))
         if ok:
-            PlanFile.read(f)
+            Plan.read(f)
         else:
             with pytest.raises(PlanFileError, match="does not begin at 'start'"):
-                PlanFile.read(f)
+                Plan.read(f)
 
 
 @pytest.mark.parametrize("text, match", [
@@ -183,10 +185,10 @@ def test_binary_and_missing_files(tmp_path):
 
 
 def test_a_failing_write_keeps_the_old_file(tmp_path):
-    p = PlanFile.read(EXAMPLE)
+    p = Plan.read(EXAMPLE)
     f = tmp_path / "p.json"
     f.write_text("old")
-    bad = PlanFile(**{**p.__dict__, "statistics": {"x": object()}})
+    bad = Plan(**{**p.__dict__, "extra": {"x": object()}})
     with pytest.raises(TypeError):
         bad.write(f)
     assert f.read_text() == "old" and [x.name for x in tmp_path.iterdir()] == ["p.json"]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tentacle import env
-from tentacle.planner import PlanFileError, TOUR_SCHEMA, TourFile, plan_tour, read_tour, write_tour
+from tentacle.planner import PlanFileError, TOUR_SCHEMA, Tour, plan_tour, read_tour, write_tour
 
 
 @pytest.fixture(scope="module")
@@ -69,9 +69,9 @@ def _minimal(start=(0.0,) * 6):
 def test_minimal_file_with_only_the_fixed_keys_reads(tmp_path):
     p = tmp_path / "t.json"
     p.write_text(json.dumps(_minimal()))
-    tf = TourFile.read(p)
+    tf = Tour.read(p)
     np.testing.assert_array_equal(tf.start, np.zeros(6))
-    assert tf.skipped == (("z", "no collision-free IK configuration"),)
+    assert [(s.target, s.reason) for s in tf.skipped] == [("z", "no collision-free IK configuration")]
     assert tf.arm is not None and tf.scene_path is None
 
 
@@ -113,7 +113,7 @@ def test_malformed_files_are_refused_naming_the_key(tmp_path, edit, key):
     p = tmp_path / "t.json"
     p.write_text(json.dumps(data))
     with pytest.raises(PlanFileError) as exc:
-        TourFile.read(p)
+        Tour.read(p)
     msg = str(exc.value)
     assert f"'{key}'" in msg and str(p) in msg and "\n" not in msg
     assert isinstance(exc.value, ValueError)
@@ -125,7 +125,7 @@ def test_unreadable_files_are_refused(tmp_path, text):
     p = tmp_path / "t.json"
     p.write_text(text)
     with pytest.raises(PlanFileError):
-        TourFile.read(p)
+        Tour.read(p)
 
 
 def test_a_tour_of_another_start_is_not_the_scenes(tmp_path, planned):
@@ -133,4 +133,4 @@ def test_a_tour_of_another_start_is_not_the_scenes(tmp_path, planned):
     p = tmp_path / "t.json"
     p.write_text(json.dumps(_minimal()))
     with pytest.raises(PlanFileError, match="not the start of scene"):
-        TourFile.read(p, scene=scene)
+        Tour.read(p, scene=scene)

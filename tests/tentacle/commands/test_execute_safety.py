@@ -15,7 +15,7 @@ import yaml
 
 from tentacle import env
 from tentacle import planner
-from tentacle.planner.planfile import PlanFile
+from tentacle.planner.planfile import Plan
 from tentacle.cli import main
 
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
@@ -62,7 +62,7 @@ def test_every_family_executes_on_the_simulated_bus(tmp_path, capsys, family):
 
 def _colliding_copy(plan_file, tmp_path):
     """The plan with waypoint 1 moved into an obstacle (within the joint limits)."""
-    pf = PlanFile.read(plan_file)
+    pf = Plan.read(plan_file)
     checker = env.CollisionChecker(env.Scene.load(str(pf.scene_path)), pf.arm)
     rng = np.random.default_rng(0)
     data = json.loads(plan_file.read_text())
@@ -123,7 +123,7 @@ def test_a_changed_scene_is_refused(shelf_plan, tmp_path, capsys):
 
 def test_sim_start_elsewhere_exercises_the_checked_approach(shelf_plan, capsys):
     plan, _ = shelf_plan
-    pf = PlanFile.read(plan)
+    pf = Plan.read(plan)
     q = ",".join(f"{v:.9f}" for v in pf.path[1])  # the approach retraces the planner's first segment
     rc, out, err = _run(capsys, "execute", str(plan), "--port", "sim", "--sim-start", q)
     assert rc == 0, out + err

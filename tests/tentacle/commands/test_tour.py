@@ -109,13 +109,13 @@ def test_the_tour_plays_leg_after_leg_stopping_at_each_target(tour_file):
     from tests.tentacle.cdp import free_port
 
     c = load(tour_file)
-    tf = c.plan.file
+    tf = c.plan  # the Tour itself
     v = Viewer(c, host="127.0.0.1", port=free_port())
     try:
         names = set(v.node_names())
         assert {f"/scene/targets/{n}" for n in tf.order} <= names
         assert "/plan/tip_trace" in names and v.time_slider is not None
-        times = c.plan.trajectory.waypoint_times_s
+        times = c.trajectory.waypoint_times_s
         for leg, stop in zip(tf.legs, tf.stops):
             np.testing.assert_allclose(v.set_time(times[stop]), leg.goal, atol=1e-9)
     finally:
