@@ -29,7 +29,7 @@ def register(subparsers) -> None:
     add_bus_arguments(p)
     p.add_argument("--mode", choices=("exact", "blended"), default="exact",
                    help="exact: stop at every waypoint; blended: pass through them (re-checked)")
-    p.add_argument("--rate", type=rate_hz, default=100.0, help="control rate in Hz, (0, 1000] (default 100)")
+    p.add_argument("--rate", type=number(1.0, 1000.0, unit="Hz"), default=100.0, help="control rate in Hz, [1, 1000] (default 100)")
     p.add_argument("--read-rate", type=rate_hz, default=25.0, help="read-back rate in Hz, (0, 1000] (default 25)")
     p.add_argument("--dry-run", action="store_true", help="time and check the motion, send nothing")
     p.add_argument("--no-approach", action="store_true", help="refuse if the arm is not at the plan's start")
