@@ -263,14 +263,18 @@ def scene_absolute(scene_path) -> str | None:
 def resolve_scene(relative: str | None, absolute: str | None, source) -> Path | None:
     """The scene file of a plan or tour: ``relative`` to the folder of ``source`` (the file
     read), else ``absolute``, else ``relative`` to the working directory; the first that
-    exists, or the first candidate when none does (its error then names it)."""
+    exists, or the first candidate when none does (its error then names it).
+
+    ``absolute`` is where the writer found the scene; it stands in only for the same file
+    (same name as ``relative``): a hand-edited ``relative`` names the scene meant.
+    """
     if not relative and not absolute:
         return None
     candidates = []
     if relative:
         folder = Path(source).parent if source is not None else Path(".")
         candidates.append((folder / relative).resolve())
-    if absolute:
+    if absolute and (not relative or Path(absolute).name == Path(relative).name):
         candidates.append(Path(absolute))
     if relative and source is not None:
         candidates.append(Path(relative).resolve())
@@ -294,9 +298,10 @@ def check_scene_matches(source, start, T_world_base, scene, what: str = "plan") 
     """
     gap = float(np.max(np.abs(np.asarray(scene.start_array, float) - np.asarray(start, float))))
     if gap > PLAN_START_TOL_RAD:
-        raise file_error(source, "start", f"is not the start of scene {scene.name!r} (differs by "
-                                          f"{math.degrees(gap):.3f} deg): the {what} was made in "
-                                          "another scene, or the scene changed since; plan again")
+        raise file_error(source, "start", f"is not the start of scene {scene.name!r}: it differs "
+                                          f"from its scene's start by {math.degrees(gap):.3f} deg; "
+                                          f"the {what} was made in another scene, or the scene "
+                                          "changed since; plan again")
     if T_world_base is not None:
         moved = float(np.max(np.abs(np.asarray(T_world_base, float) - scene.T_world_base)))
         if moved > BASE_MATCH_TOL:

@@ -82,7 +82,7 @@ class PlanSettings:
     numeric_attempts : int
         Random restarts of the numeric (least-squares) baseline before giving up.
     recheck : str
-        How the returned path is re-checked (``planner.path_is_valid``): ``"motions"``
+        How the returned path is re-checked (``env.path_is_free``): ``"motions"``
         (default) checks every segment with the checker's motion check, certified whole by
         the compiled capsule checker and sampled at ``dense_resolution_rad`` by the others;
         ``"states"`` checks every state of the path densified at ``dense_resolution_rad``

@@ -8,7 +8,7 @@ from tentacle.commands.args import CommandInputError, tcp_port
 
 def add_content_arguments(p) -> None:
     """The file, --target and the carved-link flags, shared with ``tentacle render``."""
-    p.add_argument("file", help="a plan (plan.json) or a scene (SCENE.yaml)")
+    p.add_argument("file", help="a plan (plan.json), a tour (tour.json) or a scene (SCENE.yaml)")
     p.add_argument("--target", metavar="NAME",
                    help="scene target whose IK branches are shown (default: the plan's "
                    "target, else the scene's first)")
@@ -61,7 +61,7 @@ def run(args) -> int:
     if content.ik is not None:
         what += f" (IK level {content.ik.level}, {len(content.ik.ghosts)} solutions)"
     if content.plan is not None:
-        what += f", plan {content.plan.status}"
+        what += f", {content.plan_title()}"
     print(f"viewing {content.name}: {what}")
     print(f"open {viewer.url}  (Ctrl-C to stop)", flush=True)
     try:

@@ -192,3 +192,21 @@ def test_a_failing_write_keeps_the_old_file(tmp_path):
     with pytest.raises(TypeError):
         bad.write(f)
     assert f.read_text() == "old" and [x.name for x in tmp_path.iterdir()] == ["p.json"]
+
+
+def test_the_scene_is_found_beside_the_file_then_where_it_was_then_from_here(tmp_path, monkeypatch):
+    from tentacle.planner.planfile import resolve_scene
+
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    scene = tmp_path / "a" / "s.yaml"
+    scene.write_text("x")
+    plan = tmp_path / "b" / "p.json"  # relative "../a/s.yaml" holds from b/
+    assert resolve_scene("../a/s.yaml", None, plan) == scene.resolve()
+    moved = tmp_path / "b" / "c" / "p.json"  # copied one folder deeper: relative broken
+    assert resolve_scene("../a/s.yaml", str(scene), moved) == scene
+    # a hand-edited relative path names another scene: the old absolute one does not stand in
+    assert resolve_scene("../a/other.yaml", str(scene), moved) == (moved.parent / "../a/other.yaml").resolve()
+    monkeypatch.chdir(tmp_path / "b")  # an old file (no absolute path), run from where it holds
+    assert resolve_scene("../a/s.yaml", None, moved) == scene.resolve()
+    assert resolve_scene(None, None, moved) is None
