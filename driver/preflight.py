@@ -18,7 +18,8 @@ from typing import TYPE_CHECKING, Callable
 import numpy as np
 
 from tentacle.driver.errors import DriverError, DriverInputError
-from tentacle.driver.limits import LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples, check_motor_samples
+from tentacle.driver.limits import (LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples,
+                                    check_motor_samples)
 from tentacle.driver.timing import Trajectory, time_parameterize
 from tentacle.driver.transmission import Transmission, ticks_from_angle
 

@@ -2,7 +2,8 @@
 
 ``find_witness`` is the generator's own offline planner, a plain bidirectional RRT-Connect
 over the checker (no OMPL, so it is independent of every planner the benchmarks time), and
-``witness_error`` is the dense re-check that a stored witness must pass (issue 12, item 3).
+``witness_error`` is the re-check (``env.path_is_free``) that a stored witness must pass
+(issue 12, item 3), made by :func:`check_witnesses` with the caller's checker.
 """
 
 from __future__ import annotations
@@ -168,7 +169,7 @@ def find_witness(checker, start, goals, rng: np.random.Generator,
     path = _shortcut(path, checker, rng)
     bad = first_invalid_state(checker, path, WITNESS_RESOLUTION_RAD)
     if bad is not None:  # a state slipped between the RRT's edge checks: not a witness
-        log.info("witness candidate failed the dense re-check at state %d", bad)
+        log.info("witness candidate failed the re-check at state %d", bad)
         return None
     return path
 
@@ -191,7 +192,8 @@ def witness_error(checker, scene, target_name: str, path) -> str | None:
     """Why ``path`` is not a witness of ``target_name`` in ``scene``, or None if it is.
 
     A witness starts at the scene's start, ends at a configuration whose tool pose is the
-    target's (position and direction, level 5) and is valid when re-checked densely.
+    target's (position and direction, level 5) and is valid when re-checked
+    (``env.path_is_free``).
     """
     arm = checker.arm
     path = np.atleast_2d(np.asarray(path, float))

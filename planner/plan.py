@@ -386,7 +386,7 @@ def _simplified(q: _Query, problem, goal, stats) -> tuple[np.ndarray, np.ndarray
 
 
 def _recheck(q: _Query, run: _Run, path, raw):
-    """Dense re-check of the simplified path, falling back to the raw one.
+    """Re-check of the simplified path (``env.path_is_free``), falling back to the raw one.
     Returns (ok, path, raw), both anchored at the start."""
     t0 = time.perf_counter()
     path = _anchor(path, q.start)
@@ -398,7 +398,7 @@ def _recheck(q: _Query, run: _Run, path, raw):
     ok = valid(path)
     if not ok:
         run.stats["simplified_rejected"] = True
-        log.warning("simplified path failed the dense re-check; returning the raw path")
+        log.warning("simplified path failed the re-check; returning the raw path")
         path = raw
         ok = valid(path)
     run.stats["validation_time_s"] = time.perf_counter() - t0
@@ -412,7 +412,7 @@ def _anchor(Q: np.ndarray, start: np.ndarray) -> np.ndarray:
 
     OMPL copies can round the start; AORRTC (OMPL 2.0.1) reports a zero-length path
     ``[goal, goal]`` when the straight edge from the start is free, so a missing start
-    is put back in front. The dense re-check that follows validates the result.
+    is put back in front. The re-check that follows validates the result.
     """
     Q = np.array(Q, dtype=float)
     if np.allclose(Q[0], start, atol=1e-9, rtol=0):

@@ -22,7 +22,8 @@ Schema ``tentacle.plan/1`` (JSON object; SI units, radians, world frame unless s
     strategy      str          goal-selection strategy ("all-ranges", ...)
     seed          int | null   the seed the plan was made with (null: unseeded)
     goal          [6] rad | null   the goal configuration reached (null unless solved)
-    path          [[6] rad, ...]   simplified, densely re-checked path, start to goal ([] unless solved)
+    path          [[6] rad, ...]   simplified path, re-checked (env.path_is_free), start to goal
+                                   ([] unless solved)
     path_raw      [[6] rad, ...]   the planner's path before simplification
     candidates    [{"q": [6] rad, "source": "midpoint" | "range" | "numeric",
                     "range": {"l3_sign": int, "base_elbow": int, "tip_elbow": int,

@@ -146,9 +146,8 @@ DEFAULT_TIME_MODEL = MoveTimeModel(np.tril(np.ones((6, 6))), (_MX64_V,) * 6,
                                    (_MX64_V / 0.4,) * 6, (_MX64_V / 0.4 / 0.2,) * 6)
 
 
-# ---------------------------------------------------------------------------------------
-# Results
-# ---------------------------------------------------------------------------------------
+# The result, planner.Tour (with its legs and skipped targets), is the tour.json type: see
+# planner.tourfile.
 
 
 # ---------------------------------------------------------------------------------------
@@ -638,12 +637,12 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
     start = scene.start_array
     from tentacle.env.paths import edges_label
 
-    dense = (settings or PlanSettings()).dense_resolution_rad
+    leg_settings = settings or PlanSettings()
     head = dict(scene=scene.name, start=start, planner=planner, strategy=strategy,
                 order_mode=order, time_model=time_model, T_world_base=scene.T_world_base,
                 arm=arm, model=str(getattr(checker, "model", model)),
-                edges=edges_label(checker) if (settings or PlanSettings()).recheck == "motions"
-                else "sampled", edge_resolution_rad=float(dense))
+                edges=edges_label(checker) if leg_settings.recheck == "motions" else "sampled",
+                edge_resolution_rad=float(leg_settings.dense_resolution_rad))
 
     problem = _start_problem(arm, checker, start)
     if problem:

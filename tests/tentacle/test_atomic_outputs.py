@@ -20,7 +20,7 @@ def _fail(*args, **kwargs):
 @pytest.mark.parametrize("argv, target", [
     (["plan", SCENE, "--target", "cell01-back", "--seed", "1", "--out", "p.json", "--png", "p.png"],
      "tentacle.pictures.render_plan"),
-    (["scene", "generate", "shelf", "--seed", "1", "-o", "s.yaml", "--png", "s.png"], "env.render_scene"),
+    (["scene", "generate", "shelf", "--seed", "1", "-o", "s.yaml", "--png", "s.png"], "tentacle.env.render_scene"),
     (["track", SCENE, "--target", "cell01-back", "--duration", "0.5", "--out", "t.csv", "--png", "t.png"],
      "tentacle.commands.track._plot"),
 ])
