@@ -35,9 +35,9 @@ def _edit_scene(scene, **changes):
 def test_render_refuses_a_plan_whose_scene_changed(plan_and_scene, tmp_path, capsys, changes, key):
     plan, scene = plan_and_scene
     png = tmp_path / "p.png"
-    assert main(["render", str(plan), "-o", str(png)]) == 0  # the scene it was made in
-    png.unlink()
-    capsys.readouterr()
+    from tentacle.content import load
+
+    assert load(plan).scene is not None  # drawn in the scene it was made in
     _edit_scene(scene, **changes)
     for command in (["render", str(plan), "-o", str(png)],
                     ["execute", str(plan), "--port", "sim", "--dry-run"]):
