@@ -30,7 +30,7 @@ def _rows(out: Path) -> list[dict]:
     scenes = out / "scenes" if (out / "scenes").is_dir() else SHARED_SCENES
     cert = set()
     for p in sorted(scenes.glob("*.yaml")):
-        s = env.Scene.load(p, check_witnesses=False)
+        s = env.Scene.load(p)
         cert |= {(p.stem, t.name) for t in s.targets if t.witness is not None}
     for r in rows:
         r["certified"] = (r["scene"], r["target"]) in cert
