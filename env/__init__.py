@@ -1,5 +1,9 @@
 """env: inspection scenes, the arm's collision geometry and compiled collision checking."""
 
+from tentacle.env import jitcache
+
+jitcache.refresh()  # before the jitted modules are imported: their cache is keyed on all of them
+
 from tentacle.env.carving import CarvedLink, CarvedLinks, carve_links, load_carved_links
 from tentacle.env.collision import CheckerStats, CollisionChecker, NaiveChecker, motion_fractions
 from tentacle.env.errors import SceneError

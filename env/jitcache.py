@@ -1,0 +1,19 @@
+"""The collision kernels' numba cache, keyed on all their sources (``tentacle.core.jitcache``).
+
+``fastcheck`` compiles ``narrowphase``'s functions in, ``broadphase`` too: an edit of any
+of these files must recompile every kernel of the group. A module whose functions a kernel
+compiles in is one more name in ``JIT_MODULES``. ``env/__init__.py`` calls :func:`refresh`
+before it imports them.
+"""
+
+from __future__ import annotations
+
+from tentacle.core import jitcache
+
+JIT_MODULES = ("narrowphase", "broadphase", "links", "fastcheck")
+COLD_COMPILE_S = 50.0  # the whole group, once, on the 2-core development machine
+
+
+def refresh() -> jitcache.SourceGroup:
+    """Key the collision kernels' cache on every env source they compile in."""
+    return jitcache.key_on_sources("collision kernels", __file__, JIT_MODULES, COLD_COMPILE_S)
