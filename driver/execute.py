@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import logging
 import math
-import time
 from dataclasses import dataclass, field
 from typing import Callable, Protocol
 
@@ -20,6 +19,7 @@ import numpy as np
 import ruckig
 
 from tentacle.driver.calibration import Calibration
+from tentacle.driver.clock import WALL_CLOCK, Clock
 from tentacle.driver.errors import DriverError, DriverInputError
 from tentacle.driver.limits import LIMIT_ATOL, LIMIT_RTOL, MotorLimits, check_joint_samples, check_motor_samples
 from tentacle.driver.ruckig_input import OK as RUCKIG_OK
@@ -120,7 +120,7 @@ class ExecutionResult:
     duration_s : float, the trajectory's duration
     n_cycles : int, goal packets sent
     n_late_cycles : int, cycles sent more than half a period after their deadline
-    achieved_rate_hz : float, cycles per second of wall-clock streaming
+    achieved_rate_hz : float, cycles per second of streaming, on the execution's clock
     jitter_std_s, jitter_max_s : float, send time minus scheduled time (std and max)
     n_reads : int, present-position reads during streaming
     tracking_error_max_rad, tracking_error_rms_rad : (6,) float, joint-space |read - commanded|
@@ -305,19 +305,19 @@ def _read_back(bus, tr: Transmission, q_cmd: np.ndarray, limit: float | None, st
 
 
 def _stream(bus, tr: Transmission, phase: str, traj: Trajectory, settings: ExecuteSettings, st: _Stream,
-            progress: Callable[[ExecutionProgress], None] | None) -> None:
+            progress: Callable[[ExecutionProgress], None] | None, clock: Clock) -> None:
     t, q, qd, qdd = traj.samples()
     ticks = ticks_from_angle(tr.motor_from_joint(q))
     period = 1.0 / traj.rate_hz
     read_every = max(1, int(round(traj.rate_hz / settings.read_rate_hz)))
     st.traj = traj
-    t0 = time.perf_counter()
+    t0 = clock.now()
     for k in range(t.shape[0]):
         deadline = t0 + k * period
-        now = time.perf_counter()
+        now = clock.now()
         if deadline > now:
-            time.sleep(deadline - now)
-        sent = time.perf_counter()
+            clock.sleep(deadline - now)
+        sent = clock.now()
         bus.write_goals(ticks[k])
         st.last_cmd = (q[k], qd[k], qdd[k])
         late = sent - deadline
@@ -332,7 +332,7 @@ def _stream(bus, tr: Transmission, phase: str, traj: Trajectory, settings: Execu
                                            traj.n_segments, err))
 
 
-def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory | None) -> None:
+def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory | None, clock: Clock) -> None:
     """Stop smoothly from the last commanded state with ruckig's online mode (velocity to 0),
     in the coordinates the trajectory was timed in (the servos' limits are at the motors)."""
     if st.last_cmd is None or traj is None:
@@ -345,7 +345,7 @@ def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory | None) -> None:
     out = ruckig.OutputParameter(6)
     pos = np.array(traj.limits.position_rad)
     log.info("braking from joint speeds %s rad/s", np.round(qd, 3).tolist())
-    t_next = time.perf_counter()
+    t_next = clock.now()
     for _ in range(int(10.0 / dt)):  # bounded: braking from the limits takes well under 10 s
         res = otg.update(inp, out)
         if res not in RUCKIG_OK:
@@ -353,7 +353,7 @@ def _brake(bus, tr: Transmission, st: _Stream, traj: Trajectory | None) -> None:
             return
         target = np.clip(space.joint_from(np.array(out.new_position)), -pos, pos)
         t_next += dt
-        time.sleep(max(0.0, t_next - time.perf_counter()))
+        clock.sleep(t_next - clock.now())
         bus.write_goals(ticks_from_angle(tr.motor_from_joint(target)))
         out.pass_to_input(inp)
         if res == ruckig.Result.Finished:
@@ -377,6 +377,7 @@ def execute(
     settings: ExecuteSettings | None = None,
     checker: MotionChecker | None = None,
     progress: Callable[[ExecutionProgress], None] | None = None,
+    clock: Clock = WALL_CLOCK,
 ) -> ExecutionResult:
     """Run a trajectory on the servos, after checking all of it.
 
@@ -397,6 +398,9 @@ def execute(
         unless ``settings.require_scene_check`` is False.
     progress : callable, optional
         Called with an :class:`ExecutionProgress` at every read-back (the library never prints).
+    clock : driver.clock.Clock
+        What the stream is timed by: the wall clock (default), or a simulated bus's clock in
+        virtual time (``SimulatedBus.clock()``), which advances the simulation instead of waiting.
 
     Returns
     -------
@@ -422,22 +426,23 @@ def execute(
         check_trajectory(approach, tr, bus.tick_range, bus.config.ids, settings.motor_limits)
         motions.insert(0, ("approach", approach))
     _check_scene(motions, checker, settings)
-    return _run(motions, bus, tr, settings, progress)
+    return _run(motions, bus, tr, settings, progress, clock)
 
 
-def _run(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progress) -> ExecutionResult:
+def _run(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progress,
+         clock: Clock) -> ExecutionResult:
     """Stream every motion; brake on Ctrl-C, react to a fault; then settle and measure."""
     st = _Stream()
     status = "completed"
     bus.set_torque(True)
     try:
         for phase, traj in motions:
-            _stream(bus, tr, phase, traj, settings, st, progress)
+            _stream(bus, tr, phase, traj, settings, st, progress, clock)
     except KeyboardInterrupt:
         log.warning("interrupted: braking")
         status = "interrupted"
         try:
-            _brake(bus, tr, st, st.traj)
+            _brake(bus, tr, st, st.traj, clock)
         except (KeyboardInterrupt, DriverError) as exc:
             log.warning("braking aborted (%s)", type(exc).__name__)
         _react(bus, settings.on_fault)
@@ -448,12 +453,12 @@ def _run(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progre
         except DriverError as exc2:  # the bus may be gone altogether
             log.error("reaction failed: %s", exc2)
         raise
-    final_q, final_err = _final_pose(bus, tr, status, motions[-1][1], settings, st)
+    final_q, final_err = _final_pose(bus, tr, status, motions[-1][1], settings, st, clock)
     return _result(status, motions, st, final_q, final_err)
 
 
 def _final_pose(bus, tr: Transmission, status: str, trajectory: Trajectory, settings: ExecuteSettings,
-                st: _Stream) -> tuple[np.ndarray, np.ndarray]:
+                st: _Stream, clock: Clock) -> tuple[np.ndarray, np.ndarray]:
     """Where the arm ended (read back) and its error to the goal (NaN when interrupted)."""
     if status != "completed":
         try:
@@ -462,7 +467,7 @@ def _final_pose(bus, tr: Transmission, status: str, trajectory: Trajectory, sett
             log.warning("cannot read the final pose (%s): reporting the last goal", exc)
             last = st.last_cmd[0] if st.last_cmd is not None else np.full(6, np.nan)
             return np.array(last, dtype=float), np.full(6, np.nan)
-    time.sleep(settings.settle_s)
+    clock.sleep(settings.settle_s)
     final_q = joint_positions(bus, tr)
     if settings.at_end == "release":
         bus.set_torque(False)

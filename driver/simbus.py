@@ -66,6 +66,9 @@ class SimulatedBusConfig:
     speed_rpm : float, the servos' top speed (no-load 63 rpm of the MX-64 at 12 V)
     position_gain_per_s : float, bandwidth of the servo's first-order position loop
     model_number : int or None, report another model (to test the driver's model check)
+    virtual_time : bool, the servos move only when the bus's clock (``SimulatedBus.clock()``)
+        sleeps, by the time it sleeps, instead of with the wall clock: a simulated run takes
+        the time of its computation and its servo motion is the same at any machine load
     """
 
     protocol: int = 2
@@ -74,6 +77,7 @@ class SimulatedBusConfig:
     speed_rpm: float = NO_LOAD_RPM
     position_gain_per_s: float = POSITION_GAIN_PER_S
     model_number: int | None = None
+    virtual_time: bool = False
 
     def __post_init__(self):
         if self.protocol not in (1, 2):
@@ -396,10 +400,22 @@ class _Server:
         self.packets = 0
 
     def tick(self) -> None:
+        if self.cfg.virtual_time:  # the servos move only in advance()
+            return
         now = time.monotonic()
         dt, self.last = now - self.last, now
+        self._step(dt)
+
+    def _step(self, dt: float) -> None:
         for s in self.servos.values():
             s.step(dt)
+
+    def advance(self, duration_s: float) -> None:
+        """Virtual time: move the servos by ``duration_s``, in steps no longer than a poll
+        (the wall-clock server steps at least that often)."""
+        n = max(1, math.ceil(duration_s / _POLL_S))
+        for _ in range(n):
+            self._step(duration_s / n)
 
     def send(self, data: bytes | None) -> None:
         if data:
@@ -514,6 +530,11 @@ class _Server:
 
     def control(self, msg: tuple):
         kind = msg[0]
+        if kind == "advance":
+            if not self.cfg.virtual_time:
+                raise ValueError("advance needs a bus in virtual time")
+            self.advance(float(msg[1]))
+            return None
         if kind == "inject":
             _, i, fault, count = msg
             if i not in self.servos:
@@ -559,6 +580,11 @@ def _serve(conn, config: SimulatedBusConfig) -> None:
                 for pkt in server.decoder.feed(data):
                     server.handle(pkt)
             if ctl in ready:
+                # Packets written before the message are answered first: a state read after
+                # a write sees it (the pty and the socket are separate channels).
+                while select.select([master], [], [], 0.0)[0]:
+                    for pkt in server.decoder.feed(os.read(master, 4096)):
+                        server.handle(pkt)
                 try:
                     msg = conn.recv()
                 except EOFError:
@@ -656,6 +682,14 @@ class SimulatedBus:
         """Per servo: present and goal ticks, torque, mode, injected faults."""
         return self._call("state")
 
+    def clock(self) -> "SimulatedClock":
+        """The clock of a bus in virtual time (a fresh one, starting at 0 s), for
+        ``driver.execute(..., clock=...)``: its ``sleep`` moves the simulated servos."""
+        if not self.config.virtual_time:
+            raise ValueError("a simulated bus has its own clock only in virtual time "
+                             "(SimulatedBusConfig(virtual_time=True))")
+        return SimulatedClock(self)
+
     def close(self) -> None:
         """Stop the server process."""
         if self._conn is not None:
@@ -680,6 +714,23 @@ class SimulatedBus:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class SimulatedClock:
+    """Virtual time of a simulated bus (``driver.clock.Clock``): ``sleep`` advances the
+    servos by the duration at once, ``now`` is the time slept so far."""
+
+    def __init__(self, bus: SimulatedBus):
+        self._bus = bus
+        self._t = 0.0
+
+    def now(self) -> float:
+        return self._t
+
+    def sleep(self, duration_s: float) -> None:
+        if duration_s > 0.0:
+            self._t += duration_s
+            self._bus._call("advance", float(duration_s))
 
 
 def _main(argv: list[str]) -> None:

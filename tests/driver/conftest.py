@@ -67,8 +67,48 @@ def limits(plan):
 
 @pytest.fixture(scope="module", params=[1, 2], ids=["protocol1", "protocol2"])
 def sim(request):
+    """A simulated bus in real time (its servos move with the wall clock)."""
     with SimulatedBus(protocol=request.param) as s:
         yield s
+
+
+def virtual_sim(protocol: int):
+    """A simulated bus in virtual time: its servos move only when ``clock`` sleeps. A test
+    module runs on it with a ``sim`` fixture of its own that yields from this."""
+    with SimulatedBus(protocol=protocol, virtual_time=True) as s:
+        yield s
+
+
+@pytest.fixture
+def clock(sim):
+    """The bus's virtual clock, from 0 s (``execute(..., clock=clock)`` does not sleep)."""
+    return sim.clock()
+
+
+def ctrl_c():
+    """What the Ctrl-C signal does in the sleeping main thread."""
+    raise KeyboardInterrupt
+
+
+class EventClock:
+    """A clock that runs ``events`` ((time_s, callable)) once it has slept past their time:
+    faults injected or Ctrl-C pressed at a given moment of a run, without real time."""
+
+    def __init__(self, clock, events):
+        self._clock = clock
+        self._events = sorted(events, key=lambda e: e[0])
+        self._t0 = clock.now()
+        self.fired = 0
+
+    def now(self) -> float:
+        return self._clock.now()
+
+    def sleep(self, duration_s: float) -> None:
+        self._clock.sleep(duration_s)
+        while self._events and self._events[0][0] <= self.now() - self._t0:
+            _, fn = self._events.pop(0)
+            self.fired += 1
+            fn()
 
 
 @pytest.fixture
