@@ -53,7 +53,7 @@ class SourceGroup:
 
 _GROUPS: dict[Path, SourceGroup] = {}  # resolved source file -> its group
 _STAMPS: dict[tuple, str] = {}  # (group name, files' (mtime, size)) -> stamp
-_NOTICE = {"shown": False}
+_NOTICE = {"shown": False, "compiled": 0}
 
 
 def key_on_sources(name: str, package_file: str, modules: Sequence[str],
@@ -84,6 +84,11 @@ def key_on_sources(name: str, package_file: str, modules: Sequence[str],
     for f in group.files:
         _GROUPS[f] = group
     return group
+
+
+def compile_count() -> int:
+    """How many functions of the groups this process compiled (cache misses) so far."""
+    return _NOTICE["compiled"]
 
 
 def group_of(path: str | os.PathLike) -> SourceGroup | None:
@@ -163,16 +168,19 @@ class _CompileNotice(event.Listener):
             self._t0 = time.perf_counter()
             self._group = None
         self._depth += 1
-        if self._group is None and not _NOTICE["shown"]:
-            py_func = getattr(event.data.get("dispatcher"), "py_func", None)
-            file = getattr(getattr(py_func, "__code__", None), "co_filename", None)
-            group = group_of(file) if file else None
-            if group is not None:
-                self._group = group
+        py_func = getattr(event.data.get("dispatcher"), "py_func", None)
+        file = getattr(getattr(py_func, "__code__", None), "co_filename", None)
+        group = group_of(file) if file else None
+        if group is None:
+            return
+        _NOTICE["compiled"] += 1
+        if self._group is None:
+            self._group = group
+            if not _NOTICE["shown"]:
                 _NOTICE["shown"] = True
-                where = cache_dir_of(file)
-                log.warning("compiling tentacle's %s (cold numba cache): about %.0f s, once; "
-                            "cache in %s", group.name, group.cold_compile_s, where)
+                budget = sum({g.name: g.cold_compile_s for g in _GROUPS.values()}.values())
+                log.warning("compiling tentacle's %s (cold numba cache): up to about %.0f s, once; "
+                            "cache in %s", group.name, budget, cache_dir_of(file))
 
     def on_end(self, event):
         self._depth -= 1

@@ -104,3 +104,23 @@ def test_a_group_stamp_follows_every_file(tmp_path):
     assert group.stamp() != s0
     with pytest.raises(FileNotFoundError, match="missing"):
         jitcache.key_on_sources("test group", str(tmp_path / "a.py"), ("a", "missing"), 1.0)
+
+
+def _run_probe(cache_dir: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(cache_dir))
+    env.pop("NUMBA_DISABLE_JIT", None)
+    script = "import logging; logging.basicConfig(format='%(message)s')\n" + PROBE
+    return subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True,
+                          timeout=300)
+
+
+def test_a_cold_cache_says_so_once_on_stderr(tmp_path):
+    cold = _run_probe(tmp_path)
+    assert cold.returncode == 0, cold.stderr
+    lines = [ln for ln in cold.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, cold.stderr
+    assert "compiling tentacle's collision kernels (cold numba cache)" in lines[0]
+    assert "s, once" in lines[0] and str(tmp_path) in lines[0]  # how long, and where the cache is
+    warm = _run_probe(tmp_path)
+    assert warm.returncode == 0 and warm.stderr.strip() == ""
+    assert json.loads(warm.stdout.splitlines()[-1])["hits"] == 1

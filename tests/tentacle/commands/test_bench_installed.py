@@ -25,7 +25,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[3]
 PACKAGES = ("core", "ik", "env", "planner", "driver", "tentacle", "benchmarks")
-#: Bound of every step (seconds): pip, the first numba compile of the IK, a small batch.
+#: Bound of every step (seconds): pip, the warm-up (a compile if a kernel is not cached), a small batch.
 STEP_TIMEOUT_S = 900
 #: What a run may end as when it did not crash (the trial's own statuses).
 OWN_REASONS = {"solved", "no_goal", "timeout", "invalid_path", "invalid_start"}
@@ -46,9 +46,31 @@ CONFIG = {
 
 
 def _clean_env() -> dict:
-    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    # no NUMBA_CACHE_DIR either: the installed copy keeps its cache in its own __pycache__
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "NUMBA_CACHE_DIR")}
     env["PYTHONNOUSERSITE"] = "1"
     return env
+
+
+def _copy_warm_cache(purelib: Path) -> int:
+    """Warm the checkout's numba cache (``tentacle warmup``) and copy it into the install.
+
+    The cache is keyed on the sources' contents (``core.jitcache``), which the install has
+    byte for byte, so its kernels load instead of compiling (minutes on a shared machine).
+    """
+    subprocess.run([sys.executable, "-c", "from tentacle.cli import main; raise SystemExit(main(['warmup']))"],
+                   check=True, capture_output=True, timeout=STEP_TIMEOUT_S)
+    from tentacle.core import jitcache
+
+    n = 0
+    for pkg in ("ik", "env"):
+        src = jitcache.cache_dir_of(ROOT / pkg / "__init__.py")
+        dst = purelib / "tentacle" / pkg / "__pycache__"
+        dst.mkdir(exist_ok=True)
+        for f in src.glob("*.nb[ic]"):
+            shutil.copy2(f, dst / f.name)
+            n += 1
+    return n
 
 
 def _run(cmd, cwd, **kw) -> subprocess.CompletedProcess:
@@ -75,7 +97,9 @@ def installed(tmp_path_factory):
     purelib = Path(_run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                         cwd=tmp).stdout.strip())
     # the running environment's packages serve as the dependencies (and pip, setuptools)
-    (purelib / "zz-dependencies.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    # (every site-packages on sys.path: a venv may itself reach its packages through a .pth)
+    dirs = dict.fromkeys(site.getsitepackages() + [p for p in sys.path if p.endswith("site-packages")])
+    (purelib / "zz-dependencies.pth").write_text("\n".join(dirs) + "\n")
     # pip builds the wheel in its own isolated environment, with the build backend from PyPI
     _run([py, "-m", "pip", "install", "-q", "--no-deps", src], cwd=tmp)
     work = tmp / "elsewhere"
@@ -86,9 +110,10 @@ def installed(tmp_path_factory):
                             cwd=work).stdout)
     for f in where:  # the installed copy, not the checkout nor an editable finder
         assert Path(f).is_relative_to(purelib), where
-    # first IK call of a fresh install compiles the kernels (numba caches them on disk)
-    _run([py, "-c", "from tentacle import ik; a = ik.Arm(); ik.solve(a, [0.12, 0.10, 0.08], [0, 0, 1]); "
-          "ik.solve(a, [0.5, 0.5, 0.5], [0, 0, 1])"], cwd=work)
+    assert _copy_warm_cache(purelib) > 0
+    warm = _run([venv / "bin" / "tentacle", "warmup"], cwd=work)
+    assert warm.stdout.count("loaded from the cache") == 2, warm.stdout  # reused, not compiled
+    assert "compiling" not in warm.stderr, warm.stderr
     cfg = work / "small.yaml"
     cfg.write_text(yaml.safe_dump(CONFIG))
     return py, venv / "bin" / "tentacle", work, cfg
