@@ -13,6 +13,14 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[dev]'
 	touch $(STAMP)
 
+# The demo uses the viewer extra (its last line suggests `tentacle view`), not the test tools.
+DEMO_STAMP := $(VENV)/.demo-stamp
+$(DEMO_STAMP): pyproject.toml
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[viewer]'
+	touch $(DEMO_STAMP)
+
 # Debian packages the tests use: Chromium for the viewer's browser test.
 sysdeps:
 	@command -v chromium >/dev/null 2>&1 || { \
@@ -25,10 +33,12 @@ sysdeps:
 test: $(STAMP) sysdeps
 	$(PY) -m pytest -q
 
-# Solve one pose, generate a scene, plan every target, draw one plan and execute it on
-# the simulated servo bus (both through the real Dynamixel SDK).
-demo: $(STAMP)
+# Compile the kernels first (about a minute, once; then a second), solve one pose, generate
+# a scene, plan every target, draw one plan and execute it on the simulated servo bus
+# (through the real Dynamixel SDK).
+demo: $(DEMO_STAMP)
 	mkdir -p $(DEMO)
+	$(VENV)/bin/tentacle warmup
 	$(VENV)/bin/tentacle ik 0.12 0.10 0.08 0 0 1
 	$(VENV)/bin/tentacle scene generate clutter --seed 1 -o $(DEMO)/clutter.yaml
 	$(VENV)/bin/tentacle plan $(DEMO)/clutter.yaml --all --seed 1 --out $(DEMO)/plan.json

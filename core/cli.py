@@ -18,6 +18,9 @@ from tentacle.core.errors import TentacleError
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_NOT_ACHIEVED, EXIT_BUG, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 
+#: Modules of the optional extras (pyproject.toml) -> the extra that installs them.
+EXTRAS = {"viser": "viewer", "dask": "bench", "distributed": "bench"}
+
 
 class ArgumentParser(argparse.ArgumentParser):
     """argparse with usage errors in one line and exit code 1 (2 means "valid, not achieved").
@@ -33,6 +36,12 @@ def _one_line(exc: BaseException) -> str:
     return " ".join(str(exc).split()) or type(exc).__name__
 
 
+def _missing_extra(exc: BaseException) -> str | None:
+    if isinstance(exc, ModuleNotFoundError) and exc.name:
+        return EXTRAS.get(exc.name.split(".")[0])
+    return None
+
+
 def run_command(prog: str, func: Callable, args, verbose: bool = False) -> int:
     """Call ``func(args)`` and turn what it raises into the exit code and one line.
 
@@ -44,8 +53,8 @@ def run_command(prog: str, func: Callable, args, verbose: bool = False) -> int:
     verbose : log at INFO level instead of WARNING
 
     Bad input raises a ``TentacleError`` (or an ``OSError`` for a file or device the user
-    named): one line, exit 1. Anything else is a bug of the toolkit: its traceback is printed
-    with a line saying so, exit 3.
+    named): one line, exit 1, as is a missing optional extra (the line names the pip install).
+    Anything else is a bug of the toolkit: its traceback is printed with a line saying so, exit 3.
     """
     logging.basicConfig(level=logging.INFO if verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
@@ -57,7 +66,12 @@ def run_command(prog: str, func: Callable, args, verbose: bool = False) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-    except Exception:  # noqa: BLE001: anything else is ours to fix
+    except Exception as exc:  # noqa: BLE001: anything else is ours to fix
+        extra = _missing_extra(exc)
+        if extra is not None:  # an optional extra of this command is not installed
+            print(f"{prog}: error: this needs {exc.name}, which is not installed: "
+                  f"pip install 'tentacle[{extra}]'", file=sys.stderr)
+            return EXIT_BAD_INPUT
         traceback.print_exc()
         print(f"{prog}: internal error: this is a bug in tentacle, please report it with the "
               "traceback above", file=sys.stderr)

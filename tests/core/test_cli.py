@@ -41,3 +41,22 @@ def test_usage_errors_are_one_line_and_exit_1(capsys):
         p.parse_args(["--n", "x"])
     assert exc.value.code == 1
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("module, extra", [("viser", "viewer"), ("distributed", "bench"), ("dask.array", "bench")])
+def test_a_missing_extra_names_its_install_in_one_line(module, extra, capsys):
+    def command(args):
+        raise ModuleNotFoundError(f"No module named '{module}'", name=module)
+
+    assert run_command("tentacle x", command, None) == 1
+    err = capsys.readouterr().err
+    assert err.strip().splitlines() == [f"tentacle x: error: this needs {module}, which is not installed: "
+                                        f"pip install 'tentacle[{extra}]'"]
+
+
+def test_a_missing_required_module_is_a_bug(capsys):
+    def command(args):
+        raise ModuleNotFoundError("No module named 'numba'", name="numba")
+
+    assert run_command("tentacle x", command, None) == 3
+    assert "internal error" in capsys.readouterr().err
