@@ -118,16 +118,17 @@ def _fcl_geometry(kind, p):
     return fcl.Capsule(p[0], 2 * p[1])
 
 
-def _fcl_capsule(a, b, r):
-    """An FCL capsule object on the world segment a-b."""
-    L = np.linalg.norm(b - a)
-    z = (b - a) / L
+def _capsule_frames(A, B):
+    """Frames of capsules on the world segments A[n]-B[n] (axis z along the segment), for all
+    n at once: rotations (N, 3, 3), centres (N, 3), lengths (N,). The per-pair numpy calls
+    cost more than FCL itself."""
+    L = np.linalg.norm(B - A, axis=1)
+    z = (B - A) / L[:, None]
     x = np.cross(z, [1.0, 0, 0])
-    if np.linalg.norm(x) < 1e-6:
-        x = np.cross(z, [0, 1.0, 0])
-    x /= np.linalg.norm(x)
-    R = np.stack([x, np.cross(z, x), z], axis=1)
-    return fcl.CollisionObject(fcl.Capsule(r, L), fcl.Transform(R, 0.5 * (a + b)))
+    near = np.linalg.norm(x, axis=1) < 1e-6
+    x[near] = np.cross(z[near], [0, 1.0, 0])
+    x /= np.linalg.norm(x, axis=1)[:, None]
+    return np.stack([x, np.cross(z, x), z], axis=2), 0.5 * (A + B), L
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
@@ -139,12 +140,25 @@ def test_compiled_collision_agrees_with_fcl(kind):
     Bw = np.einsum("nij,nj->ni", R, B) + t
     request = fcl.CollisionRequest(gjk_solver_type=fcl.GJKSolverType.GST_LIBCCD)
     wrong = []
-    for n in range(len(A)):
-        if np.linalg.norm(B[n] - A[n]) < 1e-9:
-            continue  # FCL capsules need a length; the compiled path takes points too
+    long_enough = np.linalg.norm(B - A, axis=1) >= 1e-9  # FCL capsules need a length
+    Rc, c, L = _capsule_frames(Aw[long_enough], Bw[long_enough])
+    for m, n in enumerate(np.flatnonzero(long_enough)):
         obj = fcl.CollisionObject(_fcl_geometry(kind, P[n]), fcl.Transform(R[n], t[n]))
-        hit = fcl.collide(_fcl_capsule(Aw[n], Bw[n], RADIUS_M), obj, request,
-                          fcl.CollisionResult()) > 0
+        capsule = fcl.CollisionObject(fcl.Capsule(RADIUS_M, L[m]), fcl.Transform(Rc[m], c[m]))
+        hit = fcl.collide(capsule, obj, request, fcl.CollisionResult()) > 0
         if hit != (d[n] <= 0) and abs(ref[n]) > CONTACT_BAND_M:
             wrong.append((n, ref[n]))
     assert not wrong, f"{kind}: {len(wrong)} answers differ from FCL, e.g. {wrong[:5]}"
+
+
+def test_batched_capsule_frames_match_one_by_one():
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(50, 3))
+    B = A + rng.normal(size=(50, 3))
+    B[0] = A[0] + [2.0, 0.0, 0.0]  # along x: the fallback axis
+    R, c, L = _capsule_frames(A, B)
+    for n in range(len(A)):
+        z = (B[n] - A[n]) / np.linalg.norm(B[n] - A[n])
+        assert np.allclose(R[n].T @ R[n], np.eye(3), atol=1e-12) and np.isclose(np.linalg.det(R[n]), 1.0)
+        assert np.allclose(R[n][:, 2], z, atol=1e-12)
+        assert np.allclose(c[n], 0.5 * (A[n] + B[n])) and np.isclose(L[n], np.linalg.norm(B[n] - A[n]))
