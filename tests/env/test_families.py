@@ -11,6 +11,7 @@ from tentacle.env.links import DEFAULT_RADIUS_M
 from tentacle.env.scene import Box, Cylinder, Sphere
 from tentacle.env.witness import check_witnesses
 from tentacle.ik import Arm
+from tests.conftest import generated_scene
 
 SEEDS = (0, 1)
 #: Families whose certification is quick enough to run for several seeds in the tests.
@@ -112,7 +113,7 @@ def test_generated_scenes_keep_their_margins(family):
 def test_slow_families_certify(family):
     """One certified scene of each family whose witness search takes seconds."""
     arm = Arm()
-    scene = generate(family, 1, arm=arm)
+    scene = generated_scene(family, 1, arm=arm)  # the scene other tests use too, made once
     assert all(t.witness is not None for t in scene.targets)
     for q in end_states(scene).values():
         assert_margins(scene, arm, q)

@@ -9,6 +9,7 @@ from tentacle.env.geometry import rotation_from_rpy
 from tentacle.ik.errors import TentacleError
 
 import trimesh
+from tests.conftest import generated_scene
 
 
 def _full_scene(tmp_path):
@@ -162,7 +163,7 @@ def test_code_constructed_objects_normalise():
 def _certified(tmp_path):
     from tentacle import env
 
-    s = env.generate("occluded", 1)
+    s = generated_scene("occluded", 1)
     assert s.targets[0].witness is not None
     return s
 

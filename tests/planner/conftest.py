@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from tentacle import ik
+from tests.conftest import generated_scene
 
 
 @pytest.fixture(scope="session")
@@ -18,7 +19,7 @@ def clutter(arm):
     """(scene, checker) of a clutter scene whose targets RRTConnect solves quickly."""
     from tentacle import env
 
-    scene = env.generate("clutter", 0)
+    scene = generated_scene("clutter", 0)
     return scene, env.CollisionChecker(scene, arm)
 
 

@@ -13,13 +13,14 @@ from tentacle import env
 from tentacle import planner
 from tentacle.ik import Arm
 from tentacle.planner.plan import densify
+from tests.conftest import generated_scene
 
 ARM = Arm()
 
 
 @pytest.mark.parametrize("family", list(env.FAMILIES))
 def test_family_plans_are_densely_valid(family):
-    scene = env.generate(family, 0, arm=ARM)
+    scene = generated_scene(family, 0, arm=ARM)
     checker = env.CollisionChecker(scene, ARM)
     assert checker.backend == "compiled"
     r = planner.plan(scene, scene.targets[0].name, time_limit_s=10.0,
@@ -35,7 +36,7 @@ def test_family_plans_are_densely_valid(family):
 
 
 def test_plan_builds_the_backend_it_is_asked_for():
-    scene = env.generate("clutter", 1, arm=ARM)
+    scene = generated_scene("clutter", 1, arm=ARM)
     fast = planner.plan(scene, scene.targets[0].name, time_limit_s=10.0,
                         rng=np.random.default_rng(1), arm=ARM)
     old = planner.plan(scene, scene.targets[0].name, time_limit_s=10.0,

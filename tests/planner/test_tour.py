@@ -15,6 +15,7 @@ from tentacle.core.profiles import rest_to_rest_time_s
 from tentacle.planner import DEFAULT_TIME_MODEL, MoveTimeModel, TourError, plan_tour
 from tentacle.planner.settings import DEFAULT_RESOLUTION_RAD
 from tentacle.planner.tour import RANGE_FRACTIONS
+from tests.conftest import generated_scene
 
 RECHECK_RESOLUTION_RAD = DEFAULT_RESOLUTION_RAD / 8
 POSE_TOL = 1e-6
@@ -22,7 +23,7 @@ POSE_TOL = 1e-6
 
 @pytest.fixture(scope="module")
 def scene5(arm):
-    scene = env.generate("clutter", 0, n_targets=5)
+    scene = generated_scene("clutter", 0, n_targets=5)
     return scene, env.CollisionChecker(scene, arm)
 
 

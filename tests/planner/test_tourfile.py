@@ -9,11 +9,12 @@ import pytest
 
 from tentacle import env
 from tentacle.planner import PlanFileError, TOUR_SCHEMA, TourFile, plan_tour, read_tour, write_tour
+from tests.conftest import generated_scene
 
 
 @pytest.fixture(scope="module")
 def planned(arm, tmp_path_factory):
-    scene = env.generate("clutter", 0, n_targets=3)
+    scene = generated_scene("clutter", 0, n_targets=3)
     folder = tmp_path_factory.mktemp("tour")
     scene_path = folder / "scene.yaml"
     scene.save(scene_path)

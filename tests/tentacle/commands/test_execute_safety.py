@@ -17,13 +17,14 @@ from tentacle import env
 from tentacle import planner
 from tentacle.planner.planfile import PlanFile
 from tentacle.cli import main
+from tests.conftest import generated_scene
 
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
 
 
 def _plan_in(tmp_path, family: str, seed: int = 1):
     """A solved plan (and its scene file) of a generated scene of ``family``."""
-    scene = env.generate(family, seed)
+    scene = generated_scene(family, seed)
     scene_file = tmp_path / f"{family}.yaml"
     scene.save(scene_file)
     for target in scene.targets:
