@@ -192,7 +192,8 @@ def test_many_objects_agree_with_naive(n_objects):
 
 
 def test_scene_meshes_go_to_fcl_and_agree_with_naive():
-    trimesh = pytest.importorskip("trimesh")
+    import trimesh  # a required dependency: missing, the test fails (never skips)
+
     base = random_scene(np.random.default_rng(4), n=12)
     ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
     mesh = Mesh("part", (0.15, 0.05, 0.05), (0.3, 0.2, 0.1), file="part.stl",

@@ -20,7 +20,7 @@ from tentacle.env.geometry import (
 )
 from tentacle.env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE, object_distance_many
 
-fcl = pytest.importorskip("fcl")
+import fcl  # noqa: E402  (a required dependency: missing, the module fails, never skips)
 
 N_PAIRS = 100_000
 RADIUS_M = 0.008
