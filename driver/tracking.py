@@ -23,6 +23,7 @@ import ruckig
 
 from tentacle import ik
 from tentacle.core.frames import angle_between, horizontal, pose_base_from_world
+from tentacle.driver.clock import WALL_CLOCK, Clock
 from tentacle.driver.errors import DriverError
 from tentacle.driver.guidance import GuidanceSettings, GuidanceTracker
 from tentacle.driver.handmotion import BaseMotion
@@ -187,7 +188,7 @@ class TrackingResult:
     records : structured array of ``RECORD_DTYPE``, one row per cycle
     summary : TrackingSummary
     rate_hz : float
-    realtime : bool, cycles were paced by the wall clock (a bus was driven)
+    realtime : bool, cycles were paced by the clock (a bus was driven)
     """
 
     status: str
@@ -417,7 +418,7 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
           settings: TrackSettings | None = None, checker=None, q0=None,
           bus=None, calibration=None, transmission: Transmission | None = None,
           on_cycle: Callable[[np.void], None] | None = None,
-          space: str = DEFAULT_SPACE) -> TrackingResult:
+          space: str = DEFAULT_SPACE, clock: Clock = WALL_CLOCK) -> TrackingResult:
     """Keep the tool on ``target`` while the base follows ``base_motion``.
 
     Parameters
@@ -448,6 +449,9 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
     space : {"motor", "joint"}
         Where ruckig's online mode runs: at the motors under the servos' limits (default)
         or under the old per-joint box (see :func:`driver.timing.time_parameterize`).
+    clock : driver.clock.Clock
+        What a run with a bus is paced by: the wall clock (default), or a simulated bus's
+        virtual clock (``SimulatedBus.clock()``), which moves the simulation instead of waiting.
 
     Returns
     -------
@@ -470,7 +474,8 @@ def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
     if bus is not None:
         tr, q0 = _connect(bus, calibration, tr)
     loop = _Loop(arm, target, base_motion, rate_hz, limits, settings, moved, q0, space)
-    records, status, n_late = _run_cycles(loop, base_motion.start_s, duration_s, rate_hz, bus, tr, on_cycle)
+    records, status, n_late = _run_cycles(loop, base_motion.start_s, duration_s, rate_hz, bus, tr, on_cycle,
+                                          clock)
     summary = summarize(records, rate_hz, n_late)
     log.info("tracked %.2f s: %.2f s at level 5, p99 cycle %.2f ms", summary.duration_s,
              summary.time_at_level_s[5], 1e3 * summary.cycle_compute_s["p99"])
@@ -515,9 +520,9 @@ def _connect(bus, calibration, tr: Transmission):
 
 
 def _run_cycles(loop: _Loop, t0: float, duration_s: float, rate_hz: float, bus, tr: Transmission,
-                on_cycle):
-    """Run the cycles (paced by the wall clock with a bus); returns the records, the status
-    and the number of late cycles."""
+                on_cycle, clock: Clock):
+    """Run the cycles (paced by ``clock`` with a bus); returns the records, the status and
+    the number of late cycles."""
     n = int(math.floor(duration_s * rate_hz + 1e-9)) + 1
     records = np.zeros(n, dtype=RECORD_DTYPE)
     status = "completed"
@@ -525,17 +530,17 @@ def _run_cycles(loop: _Loop, t0: float, duration_s: float, rate_hz: float, bus, 
     k = 0
     if bus is not None:
         bus.set_torque(True)
-    wall0 = time.perf_counter()
+    wall0 = clock.now()
     try:
         for k in range(n):
             if bus is not None:
                 deadline = wall0 + k * loop.dt
-                now = time.perf_counter()
+                now = clock.now()
                 if deadline > now:
-                    time.sleep(deadline - now)
+                    clock.sleep(deadline - now)
                 elif now - deadline > 0.5 * loop.dt:
                     n_late += 1
-                t = t0 + (time.perf_counter() - wall0)
+                t = t0 + (clock.now() - wall0)
             else:
                 t = t0 + k * loop.dt
             loop.cycle(t, records[k])

@@ -278,18 +278,19 @@ def test_bad_arguments():
 
 def test_tracking_on_the_simulated_bus_end_to_end():
     scene = free_scene()
-    with SimulatedBus(protocol=2) as sim:
+    with SimulatedBus(protocol=2, virtual_time=True) as sim:
         with ServoBus(sim.port, protocol=2, retries=3) as bus:
             bus.connect()
             cal = calibrate(bus)
             motion = synthetic_hand_motion(np.eye(4), 0.6, np.random.default_rng(4),
                                            HandMotionSettings(moves_per_s=0.0))
-            r = track(scene, "t", motion, rate_hz=200, bus=bus, calibration=cal)
+            r = track(scene, "t", motion, rate_hz=200, bus=bus, calibration=cal, clock=sim.clock())
             state = sim.state()
     assert r.realtime and r.status == "completed"
     assert len(r.records) == 121
-    # times are wall-clock: increasing, spanning about the duration
-    assert np.all(np.diff(r.records["time_s"]) > 0.0)
+    # times are the clock's: one period apart (virtual time never runs late), over the duration
+    np.testing.assert_allclose(np.diff(r.records["time_s"]), 1.0 / 200, rtol=1e-9)
+    assert r.summary.n_late_cycles == 0
     # the arm started at its zero pose (what the servos read) and ruckig moved it from there
     np.testing.assert_allclose(r.records["q"][0], 0.0, atol=0.01)
     assert all(s["torque"] for s in state.values())
