@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
-from numba.core import caching, event
+from numba.core import caching, config, event
 
 # numba >= 0.61 names it CacheImpl; before, _CacheImpl (its locator list is the hook we use)
 _CacheImpl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl")
@@ -194,3 +194,6 @@ def _install() -> None:
         return
     _CacheImpl._locator_classes.insert(0, _GroupLocator)
     event.register("numba:compile", _CompileNotice())
+    if getattr(config, "CACHE_LOCATOR_CLASSES", None):  # numba then ignores the list above
+        log.warning("NUMBA_CACHE_LOCATOR_CLASSES is set: tentacle's kernels are cached on their "
+                    "own file only and can run stale code after an edit of another")

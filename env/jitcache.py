@@ -1,8 +1,9 @@
 """The collision kernels' numba cache, keyed on all their sources (``tentacle.core.jitcache``).
 
-``fastcheck`` compiles ``narrowphase``'s functions in, ``broadphase`` too: an edit of any
-of these files must recompile every kernel of the group. A module whose functions a kernel
-compiles in is one more name in ``JIT_MODULES``. ``env/__init__.py`` calls :func:`refresh`
+``fastcheck`` compiles ``narrowphase``'s functions in, ``broadphase`` too, and numba freezes
+the constants of ``tolerances`` into them: an edit of any of these files must recompile every
+kernel of the group. A module whose functions or constants a kernel compiles in is one more
+name in ``JIT_MODULES``. ``env/__init__.py`` calls :func:`refresh`
 before it imports them.
 """
 
@@ -10,7 +11,7 @@ from __future__ import annotations
 
 from tentacle.core import jitcache
 
-JIT_MODULES = ("narrowphase", "broadphase", "links", "fastcheck")
+JIT_MODULES = ("tolerances", "narrowphase", "broadphase", "links", "fastcheck")
 COLD_COMPILE_S = 50.0  # the whole group, once, on the 2-core development machine
 
 

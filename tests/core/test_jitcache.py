@@ -124,3 +124,26 @@ def test_a_cold_cache_says_so_once_on_stderr(tmp_path):
     warm = _run_probe(tmp_path)
     assert warm.returncode == 0 and warm.stderr.strip() == ""
     assert json.loads(warm.stdout.splitlines()[-1])["hits"] == 1
+
+
+#: Sibling modules a jitted module may import without being in its group: nothing of them is
+#: compiled into a kernel (scene: the object classes, used by the Python side only).
+NOT_COMPILED_IN = {"env": {"scene"}, "ik": set()}
+
+
+def test_what_a_jitted_module_imports_from_its_package_is_in_its_group():
+    """A constant or function imported from a sibling is frozen into the kernels: the sibling
+    must be in the group, or an edit of it would leave them stale."""
+    import re
+
+    for pkg, exempt in NOT_COMPILED_IN.items():
+        for f in sorted((ROOT / pkg).glob("*.py")):
+            group = jitcache.group_of(f)
+            if group is None or f.name == "jitcache.py":
+                continue
+            names = set(re.findall(rf"^from tentacle\.{pkg}\.(\w+) import", f.read_text(), re.M))
+            names |= {m for line in re.findall(rf"^from tentacle\.{pkg} import (.+)$", f.read_text(), re.M)
+                      for m in re.split(r"[,\s]+", line) if m}
+            for name in names - exempt:
+                assert (ROOT / pkg / f"{name}.py").resolve() in group.files, \
+                    f"{pkg}/{f.name} imports {name}, which is not in its group"
