@@ -42,15 +42,19 @@ def _argv(name: str, out: str) -> list[str]:
     return [sys.executable, "-c", code] + [a.format(out=out) for a in COMMANDS[name]]
 
 
-def import_times(stderr: str) -> dict[str, float]:
-    """Cumulative import time (s) of each top-level import in ``-X importtime`` output."""
+def import_times(stderr: str) -> tuple[dict[str, float], float]:
+    """Cumulative import time (s) of each module in ``-X importtime`` output, and the total
+    of the outermost imports (those numba makes lazily at its first kernel included)."""
     out: dict[str, float] = {}
+    total = 0.0
     for line in stderr.splitlines():
         m = _LINE.match(line)
         if m:
-            name, cumulative_us = m.group(4), int(m.group(2))
-            out[name] = max(out.get(name, 0.0), cumulative_us * 1e-6)
-    return out
+            name, cumulative_s = m.group(4), int(m.group(2)) * 1e-6
+            out[name] = max(out.get(name, 0.0), cumulative_s)
+            if len(m.group(3)) == 1:  # one space: an outermost import
+                total += cumulative_s
+    return out, total
 
 
 def trial(name: str, out: str) -> dict:
@@ -63,9 +67,8 @@ def trial(name: str, out: str) -> dict:
 def evidence(name: str, out: str) -> dict:
     r = subprocess.run([sys.executable, "-X", "importtime"] + _argv(name, out)[1:],
                        capture_output=True, text=True)
-    times = import_times(r.stderr)
-    row = {"command": name, "imports_total_s": round(sum(
-        v for k, v in times.items() if "." not in k), 4)}
+    times, total = import_times(r.stderr)
+    row = {"command": name, "imports_total_s": round(total, 4)}
     for m in MODULES:
         row[f"import_{m.replace('.', '_')}_s"] = round(times[m], 4) if m in times else ""
     return row
