@@ -444,8 +444,9 @@ class CollisionChecker(_CheckerBase):
         self._fc = fc
         self._arm_f = self._pack_arm(self._T_world_base)
         if self.model == "capsules":
-            self._exact = fc.pack_objects(objs, prims)
-            self._mesh = fc.pack_objects(objs, meshes, meshes_as_boxes=True) if meshes else None
+            # h1-mesh hook: meshes are compiled and certified too (env.meshphase).
+            self._exact = fc.pack_objects(objs, range(len(objs)))
+            self._mesh = None
         else:  # carved links: every pair needing a narrow phase goes to FCL
             self._exact = None
             self._mesh = fc.pack_objects(objs, range(len(objs)), meshes_as_boxes=True)

@@ -31,7 +31,8 @@ import math
 import numba
 import numpy as np
 
-from tentacle.env.narrowphase import object_distance, seg_point_dist, seg_seg_dist
+from tentacle.env.meshphase import MESH_STACK, point_inside, seg_mesh_dist
+from tentacle.env.narrowphase import MESH, object_distance, seg_point_dist, seg_seg_dist
 
 N_LINKS = 7
 N_PAIRS = 15  # links at least two apart
@@ -63,6 +64,10 @@ A_SIZE = 138
 
 FREE = -1.0
 BAD_INPUT = -2.0
+#: The scene BVH's stack entries come first in a state check's stack; the mesh narrow
+#: phase, called inside that traversal, uses the ``MESH_STACK`` entries from here on.
+MESH_STACK_BASE = 128
+_BELOW_ONE = 1.0 - 2.0 ** -53
 
 
 def pack_arm(lengths, limits, segments, radii, T_world_base, floor_m: float,
@@ -189,13 +194,16 @@ def _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, k):
 
 
 @numba.njit(cache=True, _nrt=False)
-def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, stack, gstack, al,
-                        bl, brk):
+def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+                        mnode_i, stack, gstack, al, bl, brk, inside):
     """Clearance of the capsule A[k]-B[k] (radius r) to the nearest scene object.
 
     Exact when it is at most ``limit``; otherwise a lower bound of it above ``limit``
     (objects and nodes farther than that are not examined). Returns at once at <= 0.
-    Nodes are compared by squared box gaps, kept on ``gstack`` beside ``stack``.
+    Nodes are compared by squared box gaps, kept on ``gstack`` beside ``stack`` (entries
+    from ``MESH_STACK_BASE`` on are the mesh narrow phase's). A mesh's clearance is that
+    to its triangles (``env.meshphase``); when ``inside`` is set, a link whose axis end
+    A[k] lies inside a closed mesh also collides (0), whatever its distance to the surface.
     """
     lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
     hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
@@ -220,6 +228,24 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, stack, 
                 # bounding sphere of the object (about its origin) first
                 lb = seg_point_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
                                     obj_f[j, 9], obj_f[j, 10], obj_f[j, 11]) - obj_f[j, 15] - r
+                if obj_k[j, 0] == MESH:
+                    # Never pruned while the axis end is in the mesh's box (lb < 0 there):
+                    # a link inside a solid is far from its surface.
+                    if lb > best:
+                        pruned = min(pruned, lb)
+                        continue
+                    d = seg_mesh_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
+                                      obj_k[j, 2], tri_f, mnode_f, mnode_i, best + r, stack,
+                                      gstack, MESH_STACK_BASE, al, bl, brk) - r
+                    if d > 0.0 and inside and obj_k[j, 3] == 1 and point_inside(
+                            A[k, 0], A[k, 1], A[k, 2], obj_k[j, 2], tri_f, mnode_f, mnode_i,
+                            stack, MESH_STACK_BASE):
+                        d = 0.0
+                    if d <= 0.0:
+                        return d
+                    found = min(found, d)
+                    best = min(best, d)
+                    continue
                 if lb > best:
                     pruned = min(pruned, lb)
                     continue
@@ -277,11 +303,12 @@ def _pair_distance(A, B, arm_f, i, j, cutoff):
 
 
 @numba.njit(cache=True, _nrt=False)
-def _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk):
+def _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk):
     endpoints(q, arm_f, A, B)
     for k in range(N_LINKS - 1, -1, -1):  # the tip moves most: test it first
         if link_scene_distance(A, B, k, arm_f[A_RAD + k], 0.0, obj_f, obj_k, node_f,
-                               node_i, stack, gstack, al, bl, brk) <= 0.0:
+                               node_i, tri_f, mnode_f, mnode_i, stack, gstack, al, bl, brk,
+                               True) <= 0.0:
             return False
     for p in range(N_PAIRS):
         i, j = _pair(p)
@@ -305,8 +332,10 @@ def _code(q, arm_f):
 @numba.njit(cache=True, inline="always")
 def _scratch():
     """Scratch arrays of a state check: link capsule ends A, B (7, 3); the BVH stack and
-    its squared gaps; two object-frame points; 8 break parameters of a narrow phase."""
-    return (np.empty((7, 3)), np.empty((7, 3)), np.empty(128, np.int64), np.empty(128),
+    its squared gaps (then the mesh narrow phase's); two object-frame points; 8 break
+    parameters of a narrow phase."""
+    n = MESH_STACK_BASE + MESH_STACK
+    return (np.empty((7, 3)), np.empty((7, 3)), np.empty(n, np.int64), np.empty(n),
             np.empty(3), np.empty(3), np.empty(8))
 
 
@@ -319,18 +348,18 @@ def _edge_scratch():
 
 
 @numba.njit(cache=True)
-def state_code(q, arm_f, obj_f, obj_k, node_f, node_i):
+def state_code(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i):
     """0 valid, 1 invalid (limits or collision), 2 not finite, for one (6,) state."""
     c = _code(q, arm_f)
     if c >= 0:
         return c
     A, B, stack, gstack, al, bl, brk = _scratch()
-    free = _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk)
+    free = _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk)
     return 0 if free else 1
 
 
 @numba.njit(cache=True, _nrt=False)
-def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstack, al, bl, brk, q):
+def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out, A, B, stack, gstack, al, bl, brk, q):
     for n in range(Q.shape[0]):
         for i in range(6):
             q[i] = Q[n, i]
@@ -338,16 +367,16 @@ def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstac
         if c >= 0:
             out[n] = c
         else:
-            out[n] = 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+            out[n] = 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
                                       al, bl, brk) else 1
 
 
 @numba.njit(cache=True)
-def states_codes(Q, arm_f, obj_f, obj_k, node_f, node_i, out):
+def states_codes(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out):
     """:func:`state_code` of every row of Q (N, 6) into out (N,) int8."""
     A, B, stack, gstack, al, bl, brk = _scratch()
     q = np.empty(6)
-    _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, out, A, B, stack, gstack, al, bl, brk, q)
+    _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out, A, B, stack, gstack, al, bl, brk, q)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -449,7 +478,11 @@ def local_step(e, d, A, B, dq, arm_f, bound):
 
 @numba.njit(cache=True, _nrt=False)
 def _limit_fraction(q0, q1, arm_f):
-    """Largest s in [0, 1] with q(s) within the limits (q0 within them); 1 if q1 is."""
+    """Largest s in [0, 1) with q(s) within the limits, for q0 within them and q1 outside.
+
+    Below 1 even where the division rounds to 1 (q1 an ulp outside a limit): the end of
+    such an edge is invalid, so the edge must never be reported free.
+    """
     s = 1.0
     for i in range(6):
         m = arm_f[A_LIM + i]
@@ -457,11 +490,11 @@ def _limit_fraction(q0, q1, arm_f):
             d = q1[i] - q0[i]
             side = m if q1[i] > 0.0 else -m
             s = min(s, (side - q0[i]) / d)
-    return max(s, 0.0)
+    return min(max(s, 0.0), _BELOW_ONE)
 
 
 @numba.njit(cache=True, _nrt=False)
-def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk, q,
+def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk, q,
           dq, bound, front, counts):
     """First fraction of q0 -> q1 not proven valid, FREE (-1) if all of it is, BAD_INPUT
     if not finite; counts[0] += evaluated states."""
@@ -510,8 +543,11 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
                 # Objects beyond what this link can reach in the rest of the edge do not
                 # matter.
                 reach = bound[k] * (s_end - s) + floor
+                # A link outside every solid mesh at s = 0 stays outside while its
+                # clearance certifies it (it cannot cross a surface): inside tests at 0 only.
                 d = link_scene_distance(A, B, k, arm_f[A_RAD + k], reach, obj_f, obj_k,
-                                        node_f, node_i, stack, gstack, al, bl, brk)
+                                        node_f, node_i, tri_f, mnode_f, mnode_i, stack,
+                                        gstack, al, bl, brk, s == 0.0)
             else:
                 i, j = _pair(k - N_LINKS)
                 d = _pair_distance(A, B, arm_f, i, j, math.inf)
@@ -523,7 +559,7 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, 
 
 
 @numba.njit(cache=True)
-def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
+def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts):
     """Certified check of one straight joint motion (see the module docstring).
 
     Returns the first fraction s in [0, 1] not proven valid (collision within the floor,
@@ -532,13 +568,13 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
     """
     A, B, stack, gstack, al, bl, brk = _scratch()
     q, dq, bound, front = _edge_scratch()
-    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
+    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk,
                  q, dq,
                  bound, front, counts)
 
 
 @numba.njit(cache=True, _nrt=False)
-def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
                  al, bl, brk, q, counts):
     """Whether a state of q0 -> q1 collides among 2^k - 1 interior samples no farther
     apart than ``spacing`` (largest joint step), visited coarse to fine (0.5, then 0.25 and
@@ -557,7 +593,7 @@ def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, A, B, sta
             for i in range(6):
                 q[i] = q0[i] + s * (q1[i] - q0[i])
             counts[0] += 1
-            if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al,
+            if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al,
                                bl, brk):
                 return True
         step = half
@@ -565,7 +601,7 @@ def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, A, B, sta
 
 
 @numba.njit(cache=True)
-def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
+def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts):
     """Whether the edge q0 -> q1 is proven valid (:func:`edge_kernel` == FREE). A planner's
     rejected extensions mostly collide at their end or well inside, so the end state q1 is
     tested exactly first, then states sampled coarse to fine at ``arm_f[A_PRE]`` spacing
@@ -577,44 +613,44 @@ def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, counts):
     if c1 == 2 or c0 == 2:
         return -1
     counts[0] += 1
-    if c1 == 1 or not _state_free(q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+    if c1 == 1 or not _state_free(q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
                                   al, bl, brk):
         return 0
     q, dq, bound, front = _edge_scratch()
     if arm_f[A_PRE] > 0.0 and c0 < 0 and _samples_hit(
-            q0, q1, arm_f[A_PRE], arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack,
+            q0, q1, arm_f[A_PRE], arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
             al, bl, brk, q, counts):
         return 0
-    s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl, brk,
+    s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk,
               q, dq, bound, front, counts)
     return 1 if s == FREE else 0
 
 
 @numba.njit(cache=True, _nrt=False)
-def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,
+def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts, out, A, B, stack,
                 gstack, al, bl, brk, q, dq, bound, front, q0, q1):
     for m in range(Q0.shape[0]):
         for i in range(6):
             q0[i] = Q0[m, i]
             q1[i] = Q1[m, i]
-        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, A, B, stack, gstack, al, bl,
+        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl,
                        brk,
                        q, dq, bound, front, counts)
 
 
 @numba.njit(cache=True)
-def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out):
+def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts, out):
     """:func:`edge_kernel` for every row of Q0, Q1 (M, 6) into out (M,)."""
     A, B, stack, gstack, al, bl, brk = _scratch()
     q, dq, bound, front = _edge_scratch()
     q0 = np.empty(6)
     q1 = np.empty(6)
-    _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, counts, out, A, B, stack,
+    _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts, out, A, B, stack,
                 gstack, al, bl, brk, q, dq, bound, front, q0, q1)
 
 
 @numba.njit(cache=True)
-def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i):
+def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i):
     """Smallest clearance (m) of the links to the scene and of the self pairs at q;
     <= 0 when something touches (not a penetration depth)."""
     A, B, stack, gstack, al, bl, brk = _scratch()
@@ -622,7 +658,8 @@ def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i):
     best = math.inf
     for k in range(N_LINKS):
         d = link_scene_distance(A, B, k, arm_f[A_RAD + k], best, obj_f, obj_k, node_f,
-                                node_i, stack, gstack, al, bl, brk)
+                                node_i, tri_f, mnode_f, mnode_i, stack, gstack, al, bl, brk,
+                                True)
         best = min(best, d)
     for p in range(N_PAIRS):
         i, j = _pair(p)
@@ -631,7 +668,7 @@ def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i):
 
 
 @numba.njit(cache=True)
-def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, margin, ok, sc, pc):
+def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, margin, ok, sc, pc):
     """Pairs that a narrow phase must decide, for links whose true shapes lie inside
     their capsules (carved meshes) and objects inside their packed shapes (meshes as
     their boxes): ``sc[n, link, object]`` where the capsule comes within ``margin`` of the
@@ -692,27 +729,40 @@ def _bounding_radius(kind, p) -> float:
 def pack_objects(objects, indices, meshes_as_boxes: bool = False):
     """The kernels' view of ``objects[i] for i in indices``, in BVH order.
 
-    Returns ``(obj_f (J, 16), obj_k (J, 2), node_f (K, 6), node_i (K, 3))``: per object its
-    world rotation (row-major, 0:9), origin (9:12) and parameters (12:15); its type code
-    and index in ``objects``; its bounding radius (15); the hierarchy (``env.bvh``).
-    Meshes are packed as their bounding boxes (``meshes_as_boxes``, for candidate searches
-    only) or rejected.
+    Returns ``(obj_f (J, 16), obj_k (J, 4), node_f (K, 6), node_i (K, 3), tri_f, mnode_f,
+    mnode_i)``: per object its world rotation (row-major, 0:9), origin (9:12) and
+    parameters (12:15); its type code, index in ``objects``, and for a mesh its BVH root in
+    ``mnode_*`` and 1 if it is closed (a solid); its bounding radius (15); the hierarchy
+    (``env.bvh``); the meshes' triangles and trees (``env.meshphase.pack_meshes``). A
+    mesh is placed as its world box (identity rotation, box half extents as parameters),
+    or is that box (``meshes_as_boxes``, for candidate searches).
     """
     from tentacle.env.bvh import build_hierarchy
+    from tentacle.env.meshphase import pack_meshes
     from tentacle.env.narrowphase import BOX, CAPSULE, CYLINDER, SPHERE
     from tentacle.env.scene import Box, Capsule, Cylinder, Mesh, Sphere
 
     J = len(indices)
     obj_f = np.zeros((J, 16))
-    obj_k = np.zeros((J, 2), dtype=np.int64)
+    obj_k = np.zeros((J, 4), dtype=np.int64)
     lo = np.zeros((J, 3))
     hi = np.zeros((J, 3))
+    mesh_at = [n for n, i in enumerate(indices)
+               if isinstance(objects[i], Mesh) and not meshes_as_boxes]
+    tri_f, mnode_f, mnode_i, info = pack_meshes([objects[indices[n]] for n in mesh_at])
+    mesh_info = dict(zip(mesh_at, info))
     for n, i in enumerate(indices):
         o = objects[i]
         T = o.T_world_object
         R, t = T[:3, :3], T[:3, 3].copy()
         c, h = o.local_bounds()
-        if isinstance(o, Box):
+        if n in mesh_info:
+            root, closed, mlo, mhi = mesh_info[n]
+            R, t, c = np.eye(3), 0.5 * (mlo + mhi), np.zeros(3)
+            h = 0.5 * (mhi - mlo)
+            kind, p = MESH, h
+            obj_k[n, 2:] = (root, int(closed))
+        elif isinstance(o, Box):
             kind, p = BOX, 0.5 * np.asarray(o.size)
         elif isinstance(o, Sphere):
             kind, p = SPHERE, (o.radius, 0.0, 0.0)
@@ -720,7 +770,7 @@ def pack_objects(objects, indices, meshes_as_boxes: bool = False):
             kind, p = CYLINDER, (o.radius, 0.5 * o.length, 0.0)
         elif isinstance(o, Capsule):
             kind, p = CAPSULE, (o.radius, 0.5 * o.length, 0.0)
-        elif isinstance(o, Mesh) and meshes_as_boxes:
+        elif isinstance(o, Mesh):
             kind, p = BOX, np.asarray(h)
             t = t + R @ np.asarray(c)
             c = np.zeros(3)
@@ -729,12 +779,12 @@ def pack_objects(objects, indices, meshes_as_boxes: bool = False):
         obj_f[n, 0:9] = R.reshape(9)
         obj_f[n, 9:12] = t
         obj_f[n, 12:15] = p
-        obj_f[n, 15] = _bounding_radius(kind, p)
-        obj_k[n] = (kind, i)
+        obj_f[n, 15] = _bounding_radius(BOX if kind == MESH else kind, p)
+        obj_k[n, :2] = (kind, i)
         centre = R @ np.asarray(c) + t
         half = np.abs(R) @ np.asarray(h)
         lo[n], hi[n] = centre - half, centre + half
     tree = build_hierarchy(lo, hi)
     order = tree.order
     return (np.ascontiguousarray(obj_f[order]), np.ascontiguousarray(obj_k[order]),
-            tree.node_f, tree.node_i)
+            tree.node_f, tree.node_i, tri_f, mnode_f, mnode_i)

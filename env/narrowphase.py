@@ -17,8 +17,9 @@ import numpy as np
 
 from tentacle.env.tolerances import PARALLEL_EPS
 
-#: Object type codes of the compiled scene (``env.fastcheck``).
-BOX, SPHERE, CYLINDER, CAPSULE = 0, 1, 2, 3
+#: Object type codes of the compiled scene (``env.fastcheck``); MESH objects are decided
+#: by ``env.meshphase``, never by :func:`object_distance`.
+BOX, SPHERE, CYLINDER, CAPSULE, MESH = 0, 1, 2, 3, 4
 
 _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 #: Golden-section steps on the one piece of a segment-cylinder distance with no closed

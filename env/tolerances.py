@@ -43,3 +43,8 @@ CA_MAX_EVALUATIONS = 20_000
 #: edge free). Measured on recorded cavity and shelf planning edges, 0.2 rad was the
 #: fastest of 0.05-0.8 (benchmarks/RESULTS.md); 0 turns the samples off.
 EDGE_PRECHECK_RAD = 0.2
+
+#: A triangle whose doubled area |e1 x e2| is at most this times its longest edge squared
+#: (height below 1e-9 of its length) is degenerate: the mesh narrow phase checks it as its
+#: three edges, which lie within that height of all its points.
+DEGENERATE_TRIANGLE_REL = 1e-9

@@ -191,8 +191,9 @@ def test_many_objects_agree_with_naive(n_objects):
         assert np.array_equal(a, NaiveChecker(scene, ARM).is_valid_many(Q))
 
 
-def test_scene_meshes_go_to_fcl_and_agree_with_naive():
-    trimesh = pytest.importorskip("trimesh")
+def test_scene_meshes_are_compiled_and_agree_with_naive():
+    import trimesh
+
     base = random_scene(np.random.default_rng(4), n=12)
     ball = trimesh.creation.icosphere(subdivisions=3, radius=0.03)
     mesh = Mesh("part", (0.15, 0.05, 0.05), (0.3, 0.2, 0.1), file="part.stl",
@@ -211,7 +212,7 @@ def test_scene_meshes_go_to_fcl_and_agree_with_naive():
     assert np.all(np.isnan(b[np.isnan(a)]))
     both = ~np.isnan(b)
     assert np.all(a[both] <= b[both] + 1e-12)
-    assert fast.stats.fcl_calls > 0
+    assert fast.stats.fcl_calls == 0
 
 
 def test_is_valid_many_with_a_base_pose_leaves_the_checker_alone():
