@@ -503,6 +503,12 @@ def load_mesh_file(path: Path, where: _Where | None = None) -> tuple[np.ndarray,
         raise where.err("file", f"no triangle mesh in {path}")
     vertices = np.asarray(mesh.vertices, dtype=float)
     faces = np.asarray(mesh.faces, dtype=np.int64)
+    from tentacle.env.meshphase import validate_mesh  # h1-mesh: one line per bad mesh
+
+    try:
+        validate_mesh(path, vertices, faces)
+    except SceneError as exc:
+        raise where.err("file", str(exc)) from None
     if len(faces) == 0 or len(vertices) < 3:
         raise where.err("file", f"degenerate mesh (no triangles) in {path}")
     if not np.all(np.isfinite(vertices)):
