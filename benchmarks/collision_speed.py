@@ -3,7 +3,10 @@
 Run: ``python -m benchmarks.collision_speed [--seeds 0 1 2] [--objects 10 50 200 1000]
 [--out FILE.csv]``. Scenes are the clutter family with ``--objects`` random objects (plus
 the inspected ones), one with a >= 20,000-triangle trimesh mesh added, and the carved link
-model at 50 objects. Both backends get the same inputs in the same run; the FCL backend a
+model at 50 objects. Mesh rows (issue 21): a 100,000-triangle part in the 50-object scene
+against the same scene with the part's bounding box (a primitive) instead, both compiled
+(``cost_vs_box``: batched states, and certified free edges passing within 20 mm of the
+part), and the time to pack a ~1M-triangle mesh. Both backends get the same inputs in the same run; the FCL backend a
 share of them (``--fcl-fraction``, it is slow). With capsules, the compiled checker also
 runs as ``compiled-one-per-state`` (``sync_fraction=0``: certified edges evaluate one
 element per state, the rule before the synchronised advancement). One row per (scene, model, query, backend):
@@ -128,6 +131,108 @@ def measure(scene, arm, model: str, args, rng) -> list[dict]:
     return rows
 
 
+def big_part(major_sections: int = 500, minor_sections: int = 100):
+    """A 2 * 500 * 100 = 100,000-triangle torus part (trimesh), metres."""
+    import trimesh
+
+    return trimesh.creation.torus(major_radius=0.06, minor_radius=0.015,
+                                  major_sections=major_sections, minor_sections=minor_sections)
+
+
+def _part_and_box(scene, part):
+    """``scene`` plus ``part`` in the workspace, and ``scene`` plus the part's bounding box
+    (a primitive of the same pose) instead."""
+    from tentacle import env
+
+    T = scene.T_world_base
+    pos = tuple(T[:3, :3] @ np.array([0.14, -0.1, 0.07]) + T[:3, 3])
+    rpy = (0.4, 0.3, 0.0)
+    lo, hi = part.bounds
+    mesh = env.Mesh("part", pos, rpy, file="part.stl", vertices=np.asarray(part.vertices) -
+                    0.5 * (lo + hi), faces=np.asarray(part.faces))
+    box = env.Box("part", pos, rpy, size=tuple(hi - lo))
+    return (scene.replace(objects=scene.objects + (mesh,), name=scene.name + "+part100k"),
+            scene.replace(objects=scene.objects + (box,), name=scene.name + "+partbox"))
+
+
+def measure_part(scene, arm, args, rng) -> list[dict]:
+    """A 100k-triangle part against its bounding box (issue 21 targets): batched state
+    checks on the same states, and certified free ``--edge-rad`` edges passing within
+    20 mm of the part (median microseconds per ``check_motion``), compiled only."""
+    from tentacle import env
+
+    part = big_part()
+    with_part, with_box = _part_and_box(scene, part)
+    t0 = time.perf_counter()
+    chk = {"mesh": env.CollisionChecker(with_part, arm)}
+    build_s = time.perf_counter() - t0
+    chk["box"] = env.CollisionChecker(with_box, arm)
+    alone = env.CollisionChecker(env.Scene("part", objects=with_part.objects[-1:],
+                                           base_position=scene.base_position,
+                                           base_rpy=scene.base_rpy), arm)
+    lim = arm.limits_array
+    Q = rng.uniform(-lim, lim, size=(args.states, 6))
+    valid = chk["mesh"].is_valid_many(Q)
+    starts = Q[valid][: 20 * args.edges]
+    d = rng.normal(size=starts.shape)
+    d *= args.edge_rad / np.abs(d).max(axis=1, keepdims=True)
+    ends = np.clip(starts + d, -lim, lim)
+    free = np.isnan(chk["mesh"].check_motions(starts, ends))
+    near = np.array([min(alone.clearance(a + s * (b - a)) for s in np.linspace(0, 1, 9))
+                     < 0.02 for a, b in zip(starts, ends)])
+    E = [(a, b) for a, b in zip(starts[free & near], ends[free & near])][: args.edges]
+    rows = []
+    load = round(os.getloadavg()[0], 2)
+    res = {}
+    for name, c in chk.items():
+        c.is_valid_many(Q[:8])
+        t = _best_time(lambda: c.is_valid_many(Q), args.repeats)
+        us = _median_call_us(c.check_motion, E) if E else float("nan")
+        res[name] = (t, us, float(np.mean([c.check_motion(a, b) is None for a, b in E]))
+                     if E else float("nan"))
+    for name, (t, us, frac) in res.items():
+        base_t, base_us, _ = res["box"]
+        rows.append({"scene": scene.name + "+part100k", "n_objects": len(scene.objects) + 1,
+                     "model": "capsules", "query": "states", "backend": f"compiled-{name}",
+                     "rate_per_s": round(len(Q) / t, 1), "us_per_query": round(1e6 * t / len(Q), 3),
+                     "speedup_vs_fcl": "", "valid_fraction": round(float(valid.mean()), 3),
+                     "load_1min": load, "cost_vs_box": round(t / base_t, 2)})
+        rows.append({"scene": scene.name + "+part100k", "n_objects": len(scene.objects) + 1,
+                     "model": "capsules", "query": f"edge_free_near_part({len(E)})",
+                     "backend": f"compiled-{name}", "rate_per_s": round(1e6 / us, 1),
+                     "us_per_query": round(us, 3), "speedup_vs_fcl": "",
+                     "valid_fraction": round(frac, 3), "load_1min": load,
+                     "cost_vs_box": round(us / base_us, 2)})
+    rows.append({"scene": scene.name + "+part100k", "n_objects": len(scene.objects) + 1,
+                 "model": "capsules", "query": "checker_setup_s", "backend": "compiled-mesh",
+                 "rate_per_s": "", "us_per_query": round(1e6 * build_s, 1), "speedup_vs_fcl": "",
+                 "valid_fraction": "", "load_1min": load, "cost_vs_box": ""})
+    return rows
+
+
+def mesh_build_rows(n_triangles: int = 1_000_000) -> list[dict]:
+    """Seconds to pack a ~1M-triangle mesh for the compiled checker (BVH build and
+    watertightness), best of 3 after a warm-up."""
+    import trimesh
+
+    from tentacle import env
+    from tentacle.env.meshphase import build_mesh_tree, pack_meshes
+
+    sub = int(np.ceil(np.log(n_triangles / 20) / np.log(4)))
+    ball = trimesh.creation.icosphere(subdivisions=sub, radius=0.05)
+    m = env.Mesh("ball", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), file="ball.stl",
+                 vertices=np.asarray(ball.vertices), faces=np.asarray(ball.faces))
+    tri = m.vertices[m.faces]
+    build_mesh_tree(tri[:64])
+    t_tree = _best_time(lambda: build_mesh_tree(tri), 3)
+    t_pack = _best_time(lambda: pack_meshes([m]), 3)
+    load = round(os.getloadavg()[0], 2)
+    return [{"scene": f"icosphere{len(m.faces)}", "n_objects": 1, "model": "", "query": q,
+             "backend": "compiled", "rate_per_s": "", "us_per_query": round(1e6 * t, 1),
+             "speedup_vs_fcl": "", "valid_fraction": "", "load_1min": load, "cost_vs_box": ""}
+            for q, t in (("mesh_bvh_build", t_tree), ("mesh_pack_with_watertight", t_pack))]
+
+
 def main(argv=None) -> int:
     from tentacle import env
     from tentacle.ik import Arm
@@ -143,13 +248,20 @@ def main(argv=None) -> int:
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--no-mesh", action="store_true", help="skip the mesh scene")
     ap.add_argument("--no-carved", action="store_true", help="skip the carved model")
+    ap.add_argument("--no-part", action="store_true",
+                    help="skip the 100k-triangle part against its bounding box")
+    ap.add_argument("--only-mesh", action="store_true",
+                    help="only the mesh rows: the part against its box and the 1M build")
     ap.add_argument("--out", default="benchmarks/results/collision_speed.csv")
     args = ap.parse_args(argv)
 
     arm = Arm()
-    rows = []
+    rows = [] if args.no_part else mesh_build_rows()
     for seed in args.seeds:
-        for n in args.objects:
+        if not args.no_part:
+            scene = env.generate("clutter", seed, arm=arm, n_objects=50, certify=False)
+            rows += measure_part(scene, arm, args, np.random.default_rng(4000 + seed))
+        for n in ([] if args.only_mesh else args.objects):
             scene = env.generate("clutter", seed, arm=arm, n_objects=n, certify=False)
             rng = np.random.default_rng(1000 + seed)
             rows += measure(scene, arm, "capsules", args, rng)
@@ -159,6 +271,8 @@ def main(argv=None) -> int:
                 rows += measure(with_mesh(scene).replace(name=scene.name + "+mesh"), arm,
                                 "capsules", args, np.random.default_rng(3000 + seed))
             print(f"seed {seed}, {n} objects done", flush=True)
+    for r in rows:
+        r.setdefault("cost_vs_box", "")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as fh:
@@ -166,7 +280,7 @@ def main(argv=None) -> int:
         w.writeheader()
         w.writerows(rows)
     cols = ["scene", "n_objects", "model", "query", "backend", "rate_per_s", "us_per_query",
-            "speedup_vs_fcl", "valid_fraction", "load_1min"]
+            "speedup_vs_fcl", "valid_fraction", "load_1min", "cost_vs_box"]
     print(" ".join(f"{c:>14}" for c in cols))
     for r in rows:
         print(" ".join(f"{str(r[c]):>14}" for c in cols))

@@ -33,6 +33,7 @@ import numpy as np
 
 from tentacle.env.meshphase import MESH_STACK, point_inside, seg_mesh_dist
 from tentacle.env.narrowphase import MESH, object_distance, seg_point_dist, seg_seg_dist
+from tentacle.env.tolerances import MESH_CA_SLACK
 
 N_LINKS = 7
 N_PAIRS = 15  # links at least two apart
@@ -195,7 +196,7 @@ def _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, k):
 
 @numba.njit(cache=True, _nrt=False)
 def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
-                        mnode_i, stack, gstack, al, bl, brk, inside):
+                        mnode_i, stack, gstack, al, bl, brk, inside, slack):
     """Clearance of the capsule A[k]-B[k] (radius r) to the nearest scene object.
 
     Exact when it is at most ``limit``; otherwise a lower bound of it above ``limit``
@@ -204,6 +205,8 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
     from ``MESH_STACK_BASE`` on are the mesh narrow phase's). A mesh's clearance is that
     to its triangles (``env.meshphase``); when ``inside`` is set, a link whose axis end
     A[k] lies inside a closed mesh also collides (0), whatever its distance to the surface.
+    With ``slack`` > 1 a mesh's clearance may be a lower bound down to 1 / slack of it
+    (``env.meshphase.seg_mesh_dist``): enough for an advancement step.
     """
     lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
     hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
@@ -235,8 +238,8 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
                         pruned = min(pruned, lb)
                         continue
                     d = seg_mesh_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
-                                      obj_k[j, 2], tri_f, mnode_f, mnode_i, best + r, stack,
-                                      gstack, MESH_STACK_BASE, al, bl, brk) - r
+                                      obj_k[j, 2], tri_f, mnode_f, mnode_i, best + r, slack,
+                                      stack, gstack, MESH_STACK_BASE, al, bl, brk) - r
                     if d > 0.0 and inside and obj_k[j, 3] == 1 and point_inside(
                             A[k, 0], A[k, 1], A[k, 2], obj_k[j, 2], tri_f, mnode_f, mnode_i,
                             stack, MESH_STACK_BASE):
@@ -308,7 +311,7 @@ def _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
     for k in range(N_LINKS - 1, -1, -1):  # the tip moves most: test it first
         if link_scene_distance(A, B, k, arm_f[A_RAD + k], 0.0, obj_f, obj_k, node_f,
                                node_i, tri_f, mnode_f, mnode_i, stack, gstack, al, bl, brk,
-                               True) <= 0.0:
+                               True, 1.0) <= 0.0:
             return False
     for p in range(N_PAIRS):
         i, j = _pair(p)
@@ -547,7 +550,13 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, 
                 # clearance certifies it (it cannot cross a surface): inside tests at 0 only.
                 d = link_scene_distance(A, B, k, arm_f[A_RAD + k], reach, obj_f, obj_k,
                                         node_f, node_i, tri_f, mnode_f, mnode_i, stack,
-                                        gstack, al, bl, brk, s == 0.0)
+                                        gstack, al, bl, brk, s == 0.0, MESH_CA_SLACK)
+                if 0.0 < d <= floor and tri_f.shape[0] > 0:
+                    # a mesh's slack bound may fall below the floor where the exact
+                    # clearance does not: only the exact one decides a collision
+                    d = link_scene_distance(A, B, k, arm_f[A_RAD + k], reach, obj_f, obj_k,
+                                            node_f, node_i, tri_f, mnode_f, mnode_i, stack,
+                                            gstack, al, bl, brk, s == 0.0, 1.0)
             else:
                 i, j = _pair(k - N_LINKS)
                 d = _pair_distance(A, B, arm_f, i, j, math.inf)
@@ -659,7 +668,7 @@ def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnod
     for k in range(N_LINKS):
         d = link_scene_distance(A, B, k, arm_f[A_RAD + k], best, obj_f, obj_k, node_f,
                                 node_i, tri_f, mnode_f, mnode_i, stack, gstack, al, bl, brk,
-                                True)
+                                True, 1.0)
         best = min(best, d)
     for p in range(N_PAIRS):
         i, j = _pair(p)

@@ -52,11 +52,11 @@ _RAY_EDGE_EPS = 1e-9
 
 
 def _refresh_cache() -> None:
-    """numba keys a cached kernel on its own file only: drop the cached code of this module
-    and of ``env.fastcheck`` (which compile in ``env.narrowphase``) when any of the three
-    sources changed, so a cache never runs stale code (STYLE.md, compiled code)."""
+    """numba keys a cached kernel on its own file only: drop the cached code of the env
+    kernels (which compile in each other and the constants of ``env.tolerances``) when any
+    of these sources changed, so a cache never runs stale code (STYLE.md, compiled code)."""
     here = Path(__file__).parent
-    names = ("narrowphase", "meshphase", "fastcheck")
+    names = ("tolerances", "narrowphase", "meshphase", "fastcheck")
     digest = hashlib.sha256()
     for name in names:
         digest.update((here / f"{name}.py").read_bytes())
@@ -158,11 +158,14 @@ def _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
 
 
 @numba.njit(cache=True, _nrt=False)
-def seg_mesh_dist(ax, ay, az, bx, by, bz, root, tri_f, mnode_f, mnode_i, limit, stack,
+def seg_mesh_dist(ax, ay, az, bx, by, bz, root, tri_f, mnode_f, mnode_i, limit, slack, stack,
                   gstack, base, c, u, brk):
     """Distance from segment a-b to the triangles of the mesh whose BVH starts at ``root``.
 
-    Exact when it is at most ``limit``; otherwise a lower bound of it above ``limit``.
+    Exact when it is at most ``limit`` and ``slack`` is 1; otherwise a lower bound of it,
+    above ``limit`` or at least (exact distance) / ``slack``: nodes are skipped once their
+    box is within ``slack`` of the nearest triangle found (a certified advancement needs a
+    lower bound only, and a near one costs far fewer nodes).
     Returns at once at 0. ``stack`` (int) and ``gstack`` hold ``MESH_STACK`` entries from
     ``base`` on, ``c``, ``u`` 3 floats and ``brk`` 8 (scratch).
     """
@@ -173,13 +176,13 @@ def seg_mesh_dist(ax, ay, az, bx, by, bz, root, tri_f, mnode_f, mnode_i, limit, 
     pruned = math.inf
     stack[base] = root
     gstack[base] = _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
-                              root, limit, c, u, brk)
+                              root, limit / slack, c, u, brk)
     top = base + 1
     while top > base:
         top -= 1
         nd = stack[top]
         g = gstack[top]
-        if g > best:
+        if g * slack > best:
             pruned = min(pruned, g)
             continue
         cnt = mnode_i[nd, 1]
@@ -194,21 +197,21 @@ def seg_mesh_dist(ax, ay, az, bx, by, bz, root, tri_f, mnode_f, mnode_i, limit, 
             left = nd + 1
             right = mnode_i[nd, 2]
             gl = _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
-                               left, best, c, u, brk)
+                               left, best / slack, c, u, brk)
             gr = _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
-                               right, best, c, u, brk)
+                               right, best / slack, c, u, brk)
             # push the farther child first: the nearer one tightens ``best`` sooner
             if gl > gr:
                 first, g_first, second, g_second = left, gl, right, gr
             else:
                 first, g_first, second, g_second = right, gr, left, gl
-            if g_first > best:
+            if g_first * slack > best:
                 pruned = min(pruned, g_first)
             else:
                 stack[top] = first
                 gstack[top] = g_first
                 top += 1
-            if g_second > best:
+            if g_second * slack > best:
                 pruned = min(pruned, g_second)
             else:
                 stack[top] = second
@@ -483,11 +486,21 @@ def validate_mesh(path, vertices, faces) -> None:
                     path, bad)
 
 
-def is_closed(vertices, faces) -> bool:
-    """Whether the mesh is watertight (trimesh's ``is_watertight``): then it is a solid."""
-    import trimesh
+def is_closed(faces) -> bool:
+    """Whether the mesh is watertight, as trimesh's ``is_watertight`` (every edge is shared
+    by exactly two faces): then it is a solid. ``faces`` (F, 3) int over merged vertices.
 
-    return bool(trimesh.Trimesh(vertices, faces, process=False).is_watertight)
+    Sorting undirected edge keys here is several times faster than trimesh on 1M faces.
+    """
+    f = np.asarray(faces, np.int64)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    e.sort(axis=1)
+    key = np.sort(e[:, 0] * (int(f.max()) + 1) + e[:, 1])
+    if len(key) % 2:
+        return False
+    # exactly two of each: pairs (0, 1), (2, 3), ... equal and each pair unlike the next
+    pairs = key.reshape(-1, 2)
+    return bool(np.all(pairs[:, 0] == pairs[:, 1]) and np.all(pairs[1:, 0] != pairs[:-1, 0]))
 
 
 def pack_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]]:
@@ -510,7 +523,7 @@ def pack_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]
         ni = ni.copy()
         ni[:, 0] += n_tri
         ni[ni[:, 1] == 0, 2] += n_node
-        info.append((n_node, is_closed(m.vertices, m.faces), nf[0, :3].copy(), nf[0, 3:].copy()))
+        info.append((n_node, is_closed(m.faces), nf[0, :3].copy(), nf[0, 3:].copy()))
         tris.append(tri_f)
         nfs.append(nf)
         nis.append(ni)
@@ -532,7 +545,7 @@ def seg_mesh_dist_many(A, B, root, tri_f, mnode_f, mnode_i, out):
     brk = np.empty(8)
     for n in range(A.shape[0]):
         out[n] = seg_mesh_dist(A[n, 0], A[n, 1], A[n, 2], B[n, 0], B[n, 1], B[n, 2], root, tri_f,
-                               mnode_f, mnode_i, math.inf, stack, gstack, 0, c, u, brk)
+                               mnode_f, mnode_i, math.inf, 1.0, stack, gstack, 0, c, u, brk)
 
 
 @numba.njit(cache=True)

@@ -48,3 +48,8 @@ EDGE_PRECHECK_RAD = 0.2
 #: (height below 1e-9 of its length) is degenerate: the mesh narrow phase checks it as its
 #: three edges, which lie within that height of all its points.
 DEGENERATE_TRIANGLE_REL = 1e-9
+
+#: In a certified edge's advancement a link's clearance to a mesh may be a lower bound down
+#: to 1 / MESH_CA_SLACK of the exact one (the BVH search stops refining there): each step
+#: is then at most that much shorter, and the search visits far fewer triangles.
+MESH_CA_SLACK = 1.5

@@ -150,13 +150,19 @@ def test_mesh_distance_with_a_limit_is_exact_below_it_and_a_lower_bound_above():
     n = mp.MESH_STACK
     stack, gstack = np.empty(n, np.int64), np.empty(n)
     c, u, brk = np.empty(3), np.empty(3), np.empty(8)
+    e = exact[:300]
     for limit in (0.0, 0.002, 0.01):
-        got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, limit, stack, gstack, 0,
-                                         c, u, brk) for k in range(300)])
-        e = exact[:300]
+        got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, limit, 1.0, stack,
+                                         gstack, 0, c, u, brk) for k in range(300)])
         low = e <= limit
         assert np.allclose(got[low], e[low], atol=1e-15, rtol=0)
         assert np.all(got[~low] > limit) and np.all(got[~low] <= e[~low] + 1e-15)
+    # with slack: a lower bound within the slack factor (what an advancement step uses)
+    for slack in (1.25, 2.0):
+        got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, math.inf, slack,
+                                         stack, gstack, 0, c, u, brk) for k in range(300)])
+        assert np.all(got <= e + 1e-15) and np.all(got * slack >= e - 1e-15)
+        assert np.array_equal(got == 0.0, e == 0.0)
 
 
 def test_tree_holds_every_triangle_once_and_boxes_contain_their_children():
@@ -186,6 +192,18 @@ def test_inside_test_agrees_with_trimesh_off_the_surface(name):
     want = mesh.contains(P)
     assert 0.05 < want.mean() < 0.95
     assert np.array_equal(got, want)
+
+
+def test_closed_is_trimesh_watertight():
+    cases = dict(audit_meshes())
+    box = cases["box"]
+    cases["open_box"] = trimesh.Trimesh(box.vertices, box.faces[2:])
+    cases["doubled_face"] = trimesh.Trimesh(box.vertices, np.concatenate([box.faces,
+                                                                          box.faces[:1]]))
+    cases["two_boxes"] = trimesh.util.concatenate([box, box.copy().apply_translation([1, 0, 0])])
+    for name, m in cases.items():
+        assert mp.is_closed(m.faces) == m.is_watertight, name
+    assert not mp.is_closed(cases["open_box"].faces)
 
 
 def test_build_is_linear_enough_for_a_million_triangles():
