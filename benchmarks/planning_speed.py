@@ -8,6 +8,11 @@ target, strategy, backend) query, default capsule model, simplification off (pla
 time is OMPL's solve alone); the backends plan the same queries with the same seeds one
 after the other, so their ratio survives the machine's load (written beside each row).
 ``--profile`` instead runs the queries under cProfile and prints where the time goes.
+``--as-meshes`` also plans every query in the scene's mesh twin (every primitive exported
+as a trimesh mesh of the same shape and pose: boxes, icospheres, 48-sided cylinders,
+capsules; :func:`as_meshes`) with each backend, as backend ``<name>-meshes``, right after
+the primitives; the summary then gives per family the solve rates and the median ratio of
+mesh to primitive total time on the queries both solved (issue 21: at most 1.5x).
 """
 
 from __future__ import annotations
@@ -29,9 +34,42 @@ COLUMNS = ["family", "seed", "target", "strategy", "backend", "recheck", "planne
 _STAT_COLUMNS = COLUMNS[COLUMNS.index("planning_time_s"):]
 
 
+#: Subdivisions of the icospheres and sections of the cylinders of :func:`as_meshes`.
+ICOSPHERE_SUBDIVISIONS = 3
+CYLINDER_SECTIONS = 48
+
+
+def as_meshes(scene):
+    """``scene`` with every primitive replaced by a trimesh mesh of its shape and pose."""
+    import trimesh
+
+    from tentacle import env
+
+    objs = []
+    for o in scene.objects:
+        if isinstance(o, env.Box):
+            m = trimesh.creation.box(extents=o.size)
+        elif isinstance(o, env.Sphere):
+            m = trimesh.creation.icosphere(subdivisions=ICOSPHERE_SUBDIVISIONS, radius=o.radius)
+        elif isinstance(o, env.Cylinder):
+            m = trimesh.creation.cylinder(radius=o.radius, height=o.length,
+                                          sections=CYLINDER_SECTIONS)
+        elif isinstance(o, env.Capsule):
+            m = trimesh.creation.capsule(height=o.length, radius=o.radius,
+                                         count=[CYLINDER_SECTIONS, CYLINDER_SECTIONS])
+        else:
+            objs.append(o)
+            continue
+        objs.append(env.Mesh(o.name, o.position, o.rpy, file=f"{o.name}.stl",
+                             vertices=np.asarray(m.vertices, float),
+                             faces=np.asarray(m.faces, np.int64)))
+    return scene.replace(objects=tuple(objs))
+
+
 def run_queries(families, seeds, strategies, planner_name, time_limit_s, progress=True,
-                backends=("compiled",), first_target=False, recheck="motions"):
-    """Yield one row dict per query."""
+                backends=("compiled",), first_target=False, recheck="motions",
+                meshes=False):
+    """Yield one row dict per query (``meshes``: also in each scene's mesh twin)."""
     import os
 
     from tentacle import env
@@ -43,12 +81,16 @@ def run_queries(families, seeds, strategies, planner_name, time_limit_s, progres
     for family in families:
         for seed in seeds:
             scene = env.generate(family, seed, arm=arm)
-            checkers = {b: make_checker(scene, arm, b) for b in backends}
+            checkers = {b: (scene, make_checker(scene, arm, b)) for b in backends}
+            if meshes:
+                twin = as_meshes(scene)
+                checkers.update({f"{b}-meshes": (twin, make_checker(twin, arm, b))
+                                 for b in backends})
             targets = scene.targets[:1] if first_target else scene.targets
             for target in targets:
                 for strategy in strategies:
-                    for backend, checker in checkers.items():
-                        r = planner.plan(scene, target.name, planner=planner_name,
+                    for backend, (sc, checker) in checkers.items():
+                        r = planner.plan(sc, target.name, planner=planner_name,
                                          strategy=strategy, time_limit_s=time_limit_s,
                                          rng=np.random.default_rng(seed), arm=arm,
                                          checker=checker, settings=settings)
@@ -117,6 +159,38 @@ def summarise(rows) -> list[dict]:
     return out
 
 
+def summarise_meshes(rows) -> list[dict]:
+    """Per family and backend (and ``"all"``): queries solved as primitives and as meshes,
+    and the median of the per-query ratio of mesh to primitive total time on the queries
+    both solved."""
+    by = {(r["family"], r["seed"], r["target"], r["strategy"], r["backend"]): r for r in rows}
+    bases = sorted({r["backend"] for r in rows if not r["backend"].endswith("-meshes")})
+    out = []
+    for base in bases:
+        ratios: dict = {}
+        solved: dict = {}
+        for r in rows:
+            if r["backend"] != base:
+                continue
+            m = by.get((r["family"], r["seed"], r["target"], r["strategy"], base + "-meshes"))
+            if m is None:
+                continue
+            for fam in (r["family"], "all"):
+                solved.setdefault(fam, [0, 0, 0])
+                solved[fam][0] += r["solved"]
+                solved[fam][1] += m["solved"]
+                solved[fam][2] += 1
+                if r["solved"] and m["solved"]:
+                    ratios.setdefault(fam, []).append(m["total_time_s"] / r["total_time_s"])
+        for fam, (sp, sm, n) in solved.items():
+            rs = ratios.get(fam, [])
+            out.append({"family": fam, "backend": base, "queries": n, "solved_primitives": sp,
+                        "solved_meshes": sm, "both_solved": len(rs),
+                        "median_mesh_over_primitive": (float(np.median(rs)) if rs
+                                                       else float("nan"))})
+    return out
+
+
 def profile(families, seeds, strategies, planner_name, time_limit_s) -> None:
     """Where the planning time goes, from cProfile's cumulative times."""
     prof = cProfile.Profile()
@@ -171,13 +245,15 @@ def main(argv=None) -> int:
     ap.add_argument("--recheck", default="motions", choices=["motions", "states"],
                     help="plan()'s re-check of the returned path (PlanSettings.recheck)")
     ap.add_argument("--profile", action="store_true", help="profile instead of timing")
+    ap.add_argument("--as-meshes", action="store_true",
+                    help="also plan each query with every primitive exported as a mesh")
     args = ap.parse_args(argv)
     if args.profile:
         profile(args.families, args.seeds, args.strategies, args.planner, args.time)
         return 0
     rows = list(run_queries(args.families, args.seeds, args.strategies, args.planner,
                             args.time, backends=args.backends, first_target=args.first_target,
-                            recheck=args.recheck))
+                            recheck=args.recheck, meshes=args.as_meshes))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     with out.open("w", newline="") as fh:
@@ -194,6 +270,14 @@ def main(argv=None) -> int:
               f"{s['median_planning_time_ms']:>11.1f} {s['median_total_time_ms']:>12.1f} "
               f"{s['speedup_vs_fcl']:>8.1f} {s['planning_speedup_vs_fcl']:>7.1f} "
               f"{s['both_solved']:>5d}")
+    if args.as_meshes:
+        print(f"{'family':10s} {'backend':21s} {'solved prim':>11s} {'solved mesh':>11s} "
+              f"{'median mesh/prim':>16s} {'both':>5s}")
+        for s in summarise_meshes(rows):
+            print(f"{s['family']:10s} {s['backend']:21s} "
+                  f"{s['solved_primitives']:>5d}/{s['queries']:<5d} "
+                  f"{s['solved_meshes']:>5d}/{s['queries']:<5d} "
+                  f"{s['median_mesh_over_primitive']:>16.2f} {s['both_solved']:>5d}")
     return 0
 
 

@@ -239,7 +239,7 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
                         continue
                     d = seg_mesh_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
                                       obj_k[j, 2], tri_f, mnode_f, mnode_i, best + r, slack,
-                                      stack, gstack, MESH_STACK_BASE, al, bl, brk) - r
+                                      r, stack, gstack, MESH_STACK_BASE) - r
                     if d > 0.0 and inside and obj_k[j, 3] == 1 and point_inside(
                             A[k, 0], A[k, 1], A[k, 2], obj_k[j, 2], tri_f, mnode_f, mnode_i,
                             stack, MESH_STACK_BASE):
@@ -551,7 +551,7 @@ def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, 
                 d = link_scene_distance(A, B, k, arm_f[A_RAD + k], reach, obj_f, obj_k,
                                         node_f, node_i, tri_f, mnode_f, mnode_i, stack,
                                         gstack, al, bl, brk, s == 0.0, MESH_CA_SLACK)
-                if 0.0 < d <= floor and tri_f.shape[0] > 0:
+                if d <= floor and tri_f.shape[0] > 0:
                     # a mesh's slack bound may fall below the floor where the exact
                     # clearance does not: only the exact one decides a collision
                     d = link_scene_distance(A, B, k, arm_f[A_RAD + k], reach, obj_f, obj_k,

@@ -6,9 +6,11 @@ through it, and a closed (watertight) mesh is a solid: a point is inside it when
 it crosses the surface an odd number of times. ``env.fastcheck`` calls these kernels for
 mesh objects; tests/env/test_meshphase.py holds them against a slow reference and FCL.
 
-Layout (all meshes of a scene concatenated): ``tri_f (T, 12)`` per triangle its vertices
-v0, v1, v2 and its (unnormalised) normal ``(v1 - v0) x (v2 - v0)``, zero for a degenerate
-triangle, which is then checked as its three edges (its point set); ``mnode_f (K, 6)``,
+Layout (all meshes of a scene concatenated): ``tri_f (T, 17)`` per triangle its vertices
+v0, v1, v2 (0:9) and its (unnormalised) normal ``(v1 - v0) x (v2 - v0)`` (9:12), zero for
+a degenerate triangle, which is then checked as its three edges (its point set); its
+bounding sphere's centre and radius (12:16) and the normal's inverse length (16, 0 when
+degenerate), for cheap lower bounds before the exact distance; ``mnode_f (K, 6)``,
 ``mnode_i (K, 3)`` the nodes as in ``env.bvh`` (left child k + 1, right child
 ``mnode_i[k, 2]``, a leaf holds ``mnode_i[k, 1]`` triangles from ``mnode_i[k, 0]``).
 """
@@ -24,7 +26,7 @@ import numba
 import numpy as np
 
 from tentacle.env.errors import SceneError
-from tentacle.env.narrowphase import seg_box_dist, seg_seg_dist
+from tentacle.env.narrowphase import seg_point_dist, seg_seg_dist
 from tentacle.env.tolerances import DEGENERATE_TRIANGLE_REL, MIN_MESH_AREA_M2
 
 log = logging.getLogger(__name__)
@@ -35,6 +37,7 @@ MAX_MESH_TRIANGLES = 5_000_000
 
 #: Triangles per BVH leaf.
 MESH_LEAF_SIZE = 4
+
 
 #: Below this depth nodes split at the midpoint of their centroids' longest axis; deeper
 #: (rare, clustered triangles) they split by count, so a query stack of ``MESH_STACK``
@@ -137,81 +140,103 @@ def seg_tri_dist(ax, ay, az, bx, by, bz, tri_f, t):
     return d
 
 
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _seg_tri_lower(ax, ay, az, bx, by, bz, tri_f, t):
+    """A cheap lower bound of the distance from segment a-b to triangle t: the larger of
+    the gap to its bounding sphere and, when the segment stays on one side of its plane,
+    the nearer end's distance to the plane."""
+    lb = seg_point_dist(ax, ay, az, bx, by, bz, tri_f[t, 12], tri_f[t, 13],
+                        tri_f[t, 14]) - tri_f[t, 15]
+    inv = tri_f[t, 16]
+    if inv > 0.0:
+        da = ((ax - tri_f[t, 0]) * tri_f[t, 9] + (ay - tri_f[t, 1]) * tri_f[t, 10]
+              + (az - tri_f[t, 2]) * tri_f[t, 11]) * inv
+        db = ((bx - tri_f[t, 0]) * tri_f[t, 9] + (by - tri_f[t, 1]) * tri_f[t, 10]
+              + (bz - tri_f[t, 2]) * tri_f[t, 11]) * inv
+        if da * db > 0.0:
+            lb = max(lb, min(abs(da), abs(db)))
+    return lb
+
+
 @numba.njit(cache=True, _nrt=False)
-def _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f, k, cutoff,
-                  c, u, brk):
-    """Lower bound of the distance from segment a-b to node k's box: the squared gap of
-    their boxes first, the exact segment-box distance when that is within ``cutoff``."""
+def _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f, k):
+    """Lower bound of the distance from segment a-b to node k's box: the larger of the gap
+    between their boxes and the segment's distance to the box's centre less its
+    half-diagonal (cheap, and tight for long oblique segments the box gap misses)."""
     g0 = max(mnode_f[k, 0] - hi0, lo0 - mnode_f[k, 3], 0.0)
     g1 = max(mnode_f[k, 1] - hi1, lo1 - mnode_f[k, 4], 0.0)
     g2 = max(mnode_f[k, 2] - hi2, lo2 - mnode_f[k, 5], 0.0)
-    g = math.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-    if g > cutoff:
-        return g
-    for i in range(3):
-        m = 0.5 * (mnode_f[k, i] + mnode_f[k, 3 + i])
-        c[i] = (ax, ay, az)[i] - m
-        u[i] = (bx, by, bz)[i] - m
-    return seg_box_dist(c, u, 0.5 * (mnode_f[k, 3] - mnode_f[k, 0]),
-                        0.5 * (mnode_f[k, 4] - mnode_f[k, 1]),
-                        0.5 * (mnode_f[k, 5] - mnode_f[k, 2]), cutoff, brk)
+    hx = 0.5 * (mnode_f[k, 3] - mnode_f[k, 0])
+    hy = 0.5 * (mnode_f[k, 4] - mnode_f[k, 1])
+    hz = 0.5 * (mnode_f[k, 5] - mnode_f[k, 2])
+    sphere = seg_point_dist(ax, ay, az, bx, by, bz, mnode_f[k, 0] + hx, mnode_f[k, 1] + hy,
+                            mnode_f[k, 2] + hz) - math.sqrt(hx * hx + hy * hy + hz * hz)
+    return max(math.sqrt(g0 * g0 + g1 * g1 + g2 * g2), sphere)
 
 
 @numba.njit(cache=True, _nrt=False)
-def seg_mesh_dist(ax, ay, az, bx, by, bz, root, tri_f, mnode_f, mnode_i, limit, slack, stack,
-                  gstack, base, c, u, brk):
+def seg_mesh_dist(ax, ay, az, bx, by, bz, root, tri_f, mnode_f, mnode_i, limit, slack, offset,
+                  stack, gstack, base):
     """Distance from segment a-b to the triangles of the mesh whose BVH starts at ``root``.
 
     Exact when it is at most ``limit`` and ``slack`` is 1; otherwise a lower bound of it,
-    above ``limit`` or at least (exact distance) / ``slack``: nodes are skipped once their
-    box is within ``slack`` of the nearest triangle found (a certified advancement needs a
-    lower bound only, and a near one costs far fewer nodes).
+    above ``limit`` (slack 1), or one whose excess over ``offset`` (a capsule's radius) is
+    at least 1 / ``slack`` of the exact excess: nodes and triangles are skipped once their
+    bound is that close to the nearest triangle found (a certified advancement needs a
+    lower bound of the clearance only, and a near one costs far fewer nodes).
     Returns at once at 0. ``stack`` (int) and ``gstack`` hold ``MESH_STACK`` entries from
-    ``base`` on, ``c``, ``u`` 3 floats and ``brk`` 8 (scratch).
+    ``base`` on (scratch).
     """
     lo0, lo1, lo2 = min(ax, bx), min(ay, by), min(az, bz)
     hi0, hi1, hi2 = max(ax, bx), max(ay, by), max(az, bz)
     best = limit
+    thr = offset + (best - offset) / slack  # skip what lies beyond
     found = math.inf
     pruned = math.inf
     stack[base] = root
     gstack[base] = _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
-                              root, limit / slack, c, u, brk)
+                                 root)
     top = base + 1
     while top > base:
         top -= 1
         nd = stack[top]
         g = gstack[top]
-        if g * slack > best:
+        if g > thr:
             pruned = min(pruned, g)
             continue
         cnt = mnode_i[nd, 1]
         if cnt > 0:
             for t in range(mnode_i[nd, 0], mnode_i[nd, 0] + cnt):
+                lb = _seg_tri_lower(ax, ay, az, bx, by, bz, tri_f, t)
+                if lb > thr:
+                    pruned = min(pruned, lb)
+                    continue
                 d = seg_tri_dist(ax, ay, az, bx, by, bz, tri_f, t)
                 if d <= 0.0:
                     return 0.0
                 found = min(found, d)
-                best = min(best, d)
+                if d < best:
+                    best = d
+                    thr = offset + (best - offset) / slack
         else:
             left = nd + 1
             right = mnode_i[nd, 2]
             gl = _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
-                               left, best / slack, c, u, brk)
+                               left)
             gr = _seg_node_gap(ax, ay, az, bx, by, bz, lo0, lo1, lo2, hi0, hi1, hi2, mnode_f,
-                               right, best / slack, c, u, brk)
+                               right)
             # push the farther child first: the nearer one tightens ``best`` sooner
             if gl > gr:
                 first, g_first, second, g_second = left, gl, right, gr
             else:
                 first, g_first, second, g_second = right, gr, left, gl
-            if g_first * slack > best:
+            if g_first > thr:
                 pruned = min(pruned, g_first)
             else:
                 stack[top] = first
                 gstack[top] = g_first
                 top += 1
-            if g_second * slack > best:
+            if g_second > thr:
                 pruned = min(pruned, g_second)
             else:
                 stack[top] = second
@@ -399,8 +424,10 @@ def _build_tree(cen, tlo, thi, perm, node_f, node_i, leaf, max_spatial):
 def build_mesh_tree(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """BVH of triangles ``tri`` (T, 3, 3) world, metres, T >= 1.
 
-    Returns ``(tri_f (T, 12), mnode_f (K, 6), mnode_i (K, 3))`` with the triangles in leaf
-    order (see the module docstring); the node indices count from 0.
+    Returns ``(tri_f (T, 17), mnode_f (K, 6), mnode_i (K, 3))`` with the triangles in leaf
+    order (see the module docstring); the node indices count from 0. (Splitting long thin
+    triangles, e.g. a pipe's sides, for tighter leaves was measured slower on the planning
+    families' mesh twins and is not done.)
     """
     tri = np.ascontiguousarray(tri, dtype=float).reshape(-1, 9)
     T = len(tri)
@@ -412,7 +439,7 @@ def build_mesh_tree(tri: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     node_i = np.empty((2 * T, 3), np.int64)
     perm = np.empty(T, np.int64)
     K = _build_tree(cen, tlo, thi, perm, node_f, node_i, MESH_LEAF_SIZE, MAX_SPATIAL_DEPTH)
-    tri_f = np.empty((T, 12))
+    tri_f = np.empty((T, 17))
     _triangle_records(tri, perm, DEGENERATE_TRIANGLE_REL, tri_f)
     return tri_f, node_f[:K].copy(), node_i[:K].copy()
 
@@ -442,9 +469,21 @@ def _triangle_records(tri, perm, rel, out):
         nz = e1x * e2y - e1y * e2x
         longest2 = max(e1x * e1x + e1y * e1y + e1z * e1z, e2x * e2x + e2y * e2y + e2z * e2z,
                        e3x * e3x + e3y * e3y + e3z * e3z)
-        if math.sqrt(nx * nx + ny * ny + nz * nz) <= rel * longest2:
-            nx = ny = nz = 0.0
+        nn = math.sqrt(nx * nx + ny * ny + nz * nz)
+        if nn <= rel * longest2:
+            nx = ny = nz = nn = 0.0
         out[n, 9], out[n, 10], out[n, 11] = nx, ny, nz
+        out[n, 16] = 1.0 / nn if nn > 0.0 else 0.0
+        # bounding sphere: the centroid and its farthest vertex
+        rad = 0.0
+        for i in range(3):
+            out[n, 12 + i] = (tri[t, i] + tri[t, 3 + i] + tri[t, 6 + i]) / 3.0
+        for v in range(3):
+            dx = tri[t, 3 * v] - out[n, 12]
+            dy = tri[t, 3 * v + 1] - out[n, 13]
+            dz = tri[t, 3 * v + 2] - out[n, 14]
+            rad = max(rad, math.sqrt(dx * dx + dy * dy + dz * dz))
+        out[n, 15] = rad * (1.0 + 1e-12)  # rounding must not put a vertex outside
 
 
 def degenerate_triangles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -530,7 +569,7 @@ def pack_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]
         n_tri += len(tri_f)
         n_node += len(nf)
     if not tris:
-        return np.zeros((0, 12)), np.zeros((0, 6)), np.zeros((0, 3), np.int64), info
+        return np.zeros((0, 17)), np.zeros((0, 6)), np.zeros((0, 3), np.int64), info
     return (np.ascontiguousarray(np.concatenate(tris)), np.ascontiguousarray(np.concatenate(nfs)),
             np.ascontiguousarray(np.concatenate(nis)), info)
 
@@ -540,12 +579,9 @@ def seg_mesh_dist_many(A, B, root, tri_f, mnode_f, mnode_i, out):
     """:func:`seg_mesh_dist` with no limit for segments A, B (N, 3) into out (N,)."""
     stack = np.empty(MESH_STACK, np.int64)
     gstack = np.empty(MESH_STACK)
-    c = np.empty(3)
-    u = np.empty(3)
-    brk = np.empty(8)
     for n in range(A.shape[0]):
         out[n] = seg_mesh_dist(A[n, 0], A[n, 1], A[n, 2], B[n, 0], B[n, 1], B[n, 2], root, tri_f,
-                               mnode_f, mnode_i, math.inf, 1.0, stack, gstack, 0, c, u, brk)
+                               mnode_f, mnode_i, math.inf, 1.0, 0.0, stack, gstack, 0)
 
 
 @numba.njit(cache=True)

@@ -89,7 +89,13 @@ def _reference_seg_tri(a, b, tri):
 
 
 def _tri_f(tri):
-    return mp.build_mesh_tree(np.asarray(tri, float)[None])[0]
+    """The one-triangle record of ``tri`` (3, 3), unsplit."""
+    from tentacle.env.tolerances import DEGENERATE_TRIANGLE_REL
+
+    out = np.empty((1, 17))
+    mp._triangle_records(np.asarray(tri, float).reshape(1, 9), np.zeros(1, np.int64),
+                         DEGENERATE_TRIANGLE_REL, out)
+    return out
 
 
 def _compiled_seg_tri(a, b, tri):
@@ -149,20 +155,23 @@ def test_mesh_distance_with_a_limit_is_exact_below_it_and_a_lower_bound_above():
     tri_f, nf, ni = mp.build_mesh_tree(mesh.vertices[mesh.faces])
     n = mp.MESH_STACK
     stack, gstack = np.empty(n, np.int64), np.empty(n)
-    c, u, brk = np.empty(3), np.empty(3), np.empty(8)
     e = exact[:300]
     for limit in (0.0, 0.002, 0.01):
-        got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, limit, 1.0, stack,
-                                         gstack, 0, c, u, brk) for k in range(300)])
+        got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, limit, 1.0, 0.0, stack,
+                                         gstack, 0) for k in range(300)])
         low = e <= limit
         assert np.allclose(got[low], e[low], atol=1e-15, rtol=0)
         assert np.all(got[~low] > limit) and np.all(got[~low] <= e[~low] + 1e-15)
-    # with slack: a lower bound within the slack factor (what an advancement step uses)
+    # with slack: a lower bound whose excess over the offset (a link's radius) is within
+    # the slack factor of the exact excess (what an advancement step uses)
     for slack in (1.25, 2.0):
-        got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, math.inf, slack,
-                                         stack, gstack, 0, c, u, brk) for k in range(300)])
-        assert np.all(got <= e + 1e-15) and np.all(got * slack >= e - 1e-15)
-        assert np.array_equal(got == 0.0, e == 0.0)
+        for off in (0.0, 0.004):
+            got = np.array([mp.seg_mesh_dist(*A[k], *B[k], 0, tri_f, nf, ni, math.inf, slack,
+                                             off, stack, gstack, 0) for k in range(300)])
+            assert np.all(got <= e + 1e-15)
+            out = e > off
+            assert np.all((got - off)[out] * slack >= (e - off)[out] - 1e-15)
+            assert np.array_equal(got == 0.0, e == 0.0)
 
 
 def test_tree_holds_every_triangle_once_and_boxes_contain_their_children():
@@ -272,7 +281,7 @@ def test_mesh_scene_takes_no_fcl_calls_and_matches_its_primitive_twin():
     b = CollisionChecker(mesh, ARM)
     Q = random_states(rng, ARM, 500)
     assert np.array_equal(a.is_valid_many(Q), b.is_valid_many(Q))
-    Q0 = Q[a.is_valid_many(Q)][:40]
+    Q0 = Q[a.is_valid_many(Q)][:150]
     Q1 = Q0 + rng.normal(scale=0.15, size=Q0.shape)
     fa, fb = a.check_motions(Q0, Q1), b.check_motions(Q0, Q1)
     assert np.array_equal(np.isnan(fa), np.isnan(fb))
