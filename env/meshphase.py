@@ -496,12 +496,12 @@ def degenerate_triangles(vertices: np.ndarray, faces: np.ndarray) -> np.ndarray:
     return n <= DEGENERATE_TRIANGLE_REL * longest2
 
 
-def validate_mesh(path, vertices, faces) -> None:
+def validate_mesh(path, vertices, faces, warn: bool = True) -> None:
     """Raise ``SceneError`` naming ``path`` and the problem when a mesh cannot be checked.
 
     Rejected: no triangles, non-finite vertices, face indices out of range, more than
     ``MAX_MESH_TRIANGLES`` triangles, zero total area. Degenerate (zero-area) triangles
-    are kept, checked as their edges (the points they cover), and logged.
+    are kept, checked as their edges (the points they cover), and logged (``warn``).
     """
     vertices = np.asarray(vertices)
     faces = np.asarray(faces)
@@ -519,7 +519,7 @@ def validate_mesh(path, vertices, faces) -> None:
                                       axis=1).sum())
     if area <= MIN_MESH_AREA_M2:
         raise SceneError(f"{path}: mesh has zero area (every triangle degenerate)")
-    bad = int(degenerate_triangles(vertices, faces).sum())
+    bad = int(degenerate_triangles(vertices, faces).sum()) if warn else 0
     if bad:
         log.warning("%s: %d degenerate (zero-area) triangles kept, checked as their edges",
                     path, bad)
@@ -555,6 +555,8 @@ def pack_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]
     n_tri = 0
     n_node = 0
     for m in meshes:
+        # meshes built in code skip Scene.load's checks; the kernels need finite triangles
+        validate_mesh(m.file or m.name, m.vertices, m.faces, warn=False)
         R = object_rotation(m)
         t = np.asarray(m.position, float)
         V = np.asarray(m.vertices, float) @ R.T + t

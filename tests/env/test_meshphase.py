@@ -385,6 +385,13 @@ def test_bad_meshes_are_named_in_one_line(tmp_path, monkeypatch):
         mp.validate_mesh("part.stl", V, np.array([[0, 1, 1]]))
 
 
+def test_a_checker_rejects_a_bad_mesh_built_in_code():
+    V = np.array([[0, 0, 0], [1, 0, 0], [np.nan, 1, 0]])
+    bad = Mesh("m", (0, 0, 0), (0, 0, 0), file="m.stl", vertices=V, faces=np.array([[0, 1, 2]]))
+    with pytest.raises(SceneError, match=r"^m\.stl: mesh has NaN"):
+        CollisionChecker(Scene("s", objects=(bad,)), ARM)
+
+
 def test_degenerate_triangles_are_kept_as_edges_and_logged(caplog):
     V = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [2, 0, 0.0]])
     F = np.array([[0, 1, 2], [0, 1, 3]])  # the second is a line from 0 to 2
