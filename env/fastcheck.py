@@ -306,7 +306,8 @@ def _pair_distance(A, B, arm_f, i, j, cutoff):
 
 
 @numba.njit(cache=True, _nrt=False)
-def _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk):
+def _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack,
+                gstack, al, bl, brk):
     endpoints(q, arm_f, A, B)
     for k in range(N_LINKS - 1, -1, -1):  # the tip moves most: test it first
         if link_scene_distance(A, B, k, arm_f[A_RAD + k], 0.0, obj_f, obj_k, node_f,
@@ -357,12 +358,14 @@ def state_code(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i):
     if c >= 0:
         return c
     A, B, stack, gstack, al, bl, brk = _scratch()
-    free = _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk)
+    free = _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B,
+                       stack, gstack, al, bl, brk)
     return 0 if free else 1
 
 
 @numba.njit(cache=True, _nrt=False)
-def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out, A, B, stack, gstack, al, bl, brk, q):
+def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out, A, B,
+                 stack, gstack, al, bl, brk, q):
     for n in range(Q.shape[0]):
         for i in range(6):
             q[i] = Q[n, i]
@@ -370,7 +373,8 @@ def _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i
         if c >= 0:
             out[n] = c
         else:
-            out[n] = 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
+            out[n] = 0 if _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+                                      mnode_i, A, B, stack, gstack,
                                       al, bl, brk) else 1
 
 
@@ -379,7 +383,8 @@ def states_codes(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i
     """:func:`state_code` of every row of Q (N, 6) into out (N,) int8."""
     A, B, stack, gstack, al, bl, brk = _scratch()
     q = np.empty(6)
-    _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out, A, B, stack, gstack, al, bl, brk, q)
+    _states_loop(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, out, A, B,
+                 stack, gstack, al, bl, brk, q)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -476,7 +481,8 @@ def local_step(e, d, A, B, dq, arm_f, bound):
         speed += abs(dq[m])
         g_fwd += abs(dq[m]) * arm_f[A_RHO + 7 * m + j]
         g_back += abs(dq[m]) * arm_f[A_RHOB + 7 * m + i]
-    return max(step, _quadratic_step(d, fwd, speed, g_fwd), _quadratic_step(d, back, speed, g_back))
+    return max(step, _quadratic_step(d, fwd, speed, g_fwd), _quadratic_step(d, back, speed,
+                                                                            g_back))
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -497,7 +503,8 @@ def _limit_fraction(q0, q1, arm_f):
 
 
 @numba.njit(cache=True, _nrt=False)
-def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk, q,
+def _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack,
+          gstack, al, bl, brk, q,
           dq, bound, front, counts):
     """First fraction of q0 -> q1 not proven valid, FREE (-1) if all of it is, BAD_INPUT
     if not finite; counts[0] += evaluated states."""
@@ -577,13 +584,15 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mno
     """
     A, B, stack, gstack, al, bl, brk = _scratch()
     q, dq, bound, front = _edge_scratch()
-    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk,
+    return _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B,
+                 stack, gstack, al, bl, brk,
                  q, dq,
                  bound, front, counts)
 
 
 @numba.njit(cache=True, _nrt=False)
-def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
+def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+                 A, B, stack, gstack,
                  al, bl, brk, q, counts):
     """Whether a state of q0 -> q1 collides among 2^k - 1 interior samples no farther
     apart than ``spacing`` (largest joint step), visited coarse to fine (0.5, then 0.25 and
@@ -602,7 +611,8 @@ def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mn
             for i in range(6):
                 q[i] = q0[i] + s * (q1[i] - q0[i])
             counts[0] += 1
-            if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al,
+            if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+                               A, B, stack, gstack, al,
                                bl, brk):
                 return True
         step = half
@@ -610,7 +620,8 @@ def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mn
 
 
 @numba.njit(cache=True)
-def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts):
+def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+                      counts):
     """Whether the edge q0 -> q1 is proven valid (:func:`edge_kernel` == FREE). A planner's
     rejected extensions mostly collide at their end or well inside, so the end state q1 is
     tested exactly first, then states sampled coarse to fine at ``arm_f[A_PRE]`` spacing
@@ -622,39 +633,45 @@ def edge_valid_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_
     if c1 == 2 or c0 == 2:
         return -1
     counts[0] += 1
-    if c1 == 1 or not _state_free(q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
+    if c1 == 1 or not _state_free(q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+                                  mnode_i, A, B, stack, gstack,
                                   al, bl, brk):
         return 0
     q, dq, bound, front = _edge_scratch()
     if arm_f[A_PRE] > 0.0 and c0 < 0 and _samples_hit(
-            q0, q1, arm_f[A_PRE], arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack,
-            al, bl, brk, q, counts):
+            q0, q1, arm_f[A_PRE], arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+            A, B, stack, gstack, al, bl, brk, q, counts):
         return 0
-    s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl, brk,
+    s = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack,
+              gstack, al, bl, brk,
               q, dq, bound, front, counts)
     return 1 if s == FREE else 0
 
 
 @numba.njit(cache=True, _nrt=False)
-def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts, out, A, B, stack,
+def _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts,
+                out, A, B, stack,
                 gstack, al, bl, brk, q, dq, bound, front, q0, q1):
     for m in range(Q0.shape[0]):
         for i in range(6):
             q0[i] = Q0[m, i]
             q1[i] = Q1[m, i]
-        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A, B, stack, gstack, al, bl,
+        out[m] = _edge(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, A,
+                       B, stack, gstack, al, bl,
                        brk,
                        q, dq, bound, front, counts)
 
 
 @numba.njit(cache=True)
-def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts, out):
+def edges_kernel(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts,
+                 out):
     """:func:`edge_kernel` for every row of Q0, Q1 (M, 6) into out (M,)."""
     A, B, stack, gstack, al, bl, brk = _scratch()
     q, dq, bound, front = _edge_scratch()
     q0 = np.empty(6)
     q1 = np.empty(6)
-    _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts, out, A, B, stack,
+    _edges_loop(Q0, Q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, counts,
+                out, A, B, stack,
                 gstack, al, bl, brk, q, dq, bound, front, q0, q1)
 
 
@@ -677,7 +694,8 @@ def state_clearance(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnod
 
 
 @numba.njit(cache=True)
-def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, margin, ok, sc, pc):
+def candidates_kernel(Q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, margin,
+                      ok, sc, pc):
     """Pairs that a narrow phase must decide, for links whose true shapes lie inside
     their capsules (carved meshes) and objects inside their packed shapes (meshes as
     their boxes): ``sc[n, link, object]`` where the capsule comes within ``margin`` of the

@@ -118,7 +118,8 @@ def seg_tri_dist(ax, ay, az, bx, by, bz, tri_f, t):
     for e in range(3):
         i = 3 * e
         j = 3 * ((e + 1) % 3)
-        d = min(d, seg_seg_dist(ax, ay, az, bx, by, bz, tri_f[t, i], tri_f[t, i + 1], tri_f[t, i + 2],
+        d = min(d, seg_seg_dist(ax, ay, az, bx, by, bz, tri_f[t, i], tri_f[t, i + 1],
+                                tri_f[t, i + 2],
                                 tri_f[t, j], tri_f[t, j + 1], tri_f[t, j + 2]))
     nx, ny, nz = tri_f[t, 9], tri_f[t, 10], tri_f[t, 11]
     n2 = nx * nx + ny * ny + nz * nz
@@ -288,21 +289,23 @@ def _ray_hits(px, py, pz, dx, dy, dz, root, tri_f, mnode_f, mnode_i, stack, base
             for t in range(mnode_i[nd, 0], mnode_i[nd, 0] + cnt):
                 if tri_f[t, 9] == 0.0 and tri_f[t, 10] == 0.0 and tri_f[t, 11] == 0.0:
                     continue  # degenerate: no area to cross
-                e1x, e1y, e1z = tri_f[t, 3] - tri_f[t, 0], tri_f[t, 4] - tri_f[t, 1], tri_f[t, 5] - tri_f[t, 2]
-                e2x, e2y, e2z = tri_f[t, 6] - tri_f[t, 0], tri_f[t, 7] - tri_f[t, 1], tri_f[t, 8] - tri_f[t, 2]
+                v0x, v0y, v0z = tri_f[t, 0], tri_f[t, 1], tri_f[t, 2]
+                e1x, e1y, e1z = tri_f[t, 3] - v0x, tri_f[t, 4] - v0y, tri_f[t, 5] - v0z
+                e2x, e2y, e2z = tri_f[t, 6] - v0x, tri_f[t, 7] - v0y, tri_f[t, 8] - v0z
+                nx, ny, nz = tri_f[t, 9], tri_f[t, 10], tri_f[t, 11]
                 hx = dy * e2z - dz * e2y
                 hy = dz * e2x - dx * e2z
                 hz = dx * e2y - dy * e2x
                 det = e1x * hx + e1y * hy + e1z * hz
-                scale = math.sqrt(tri_f[t, 9] * tri_f[t, 9] + tri_f[t, 10] * tri_f[t, 10] + tri_f[t, 11] * tri_f[t, 11])
+                scale = math.sqrt(nx * nx + ny * ny + nz * nz)
                 if abs(det) <= 1e-12 * scale:
                     # parallel to the plane: ambiguous only if the ray lies in it
-                    off = ((px - tri_f[t, 0]) * tri_f[t, 9] + (py - tri_f[t, 1]) * tri_f[t, 10] + (pz - tri_f[t, 2]) * tri_f[t, 11])
+                    off = (px - v0x) * nx + (py - v0y) * ny + (pz - v0z) * nz
                     if abs(off) <= 1e-12 * scale * (abs(px) + abs(py) + abs(pz) + 1.0):
                         return -1
                     continue
                 f = 1.0 / det
-                sx, sy, sz = px - tri_f[t, 0], py - tri_f[t, 1], pz - tri_f[t, 2]
+                sx, sy, sz = px - v0x, py - v0y, pz - v0z
                 uu = f * (sx * hx + sy * hy + sz * hz)
                 if uu < -_RAY_EDGE_EPS or uu > 1.0 + _RAY_EDGE_EPS:
                     continue
