@@ -267,6 +267,31 @@ def test_a_link_inside_a_closed_mesh_collides_and_inside_an_open_one_does_not():
     assert solid.check_motion(q, q + 0.01) == 0.0
 
 
+def test_an_edge_into_a_closed_mesh_is_caught_where_it_enters():
+    """The tip ends wholly inside a solid box (its surface 5 mm clear of the capsule): the
+    end state collides, and the certified edge stops before the tip enters."""
+    empty = CollisionChecker(Scene("empty"), ARM)
+    q1 = np.array([0.3, 0.4, -0.3, 0.1, 0.3, 0.2])
+    q0 = q1 - np.array([0.6, 0, 0, 0, 0, 0])
+    A, B = _ends(empty, q1)
+    u = (B[6] - A[6]) / np.linalg.norm(B[6] - A[6])
+    v = np.cross(u, [0.0, 0.0, 1.0])
+    v /= np.linalg.norm(v)
+    T = np.eye(4)
+    T[:3, :3] = np.stack([u, v, np.cross(u, v)], axis=1)
+    T[:3, 3] = 0.5 * (A[6] + B[6])
+    pad = 2 * (empty.links.radii[6] + 0.005)
+    box = trimesh.creation.box(extents=(np.linalg.norm(B[6] - A[6]) + pad, pad, pad),
+                               transform=T)
+    chk = CollisionChecker(Scene("s", objects=(_mesh("box", box),)), ARM)
+    assert chk.is_valid(q0) and not chk.is_valid(q1)
+    assert chk.clearance(q1) <= 0.0
+    s = chk.check_motion(q0, q1)
+    assert s is not None and s < 1.0
+    assert chk.is_valid(q0 + 0.999 * s * (q1 - q0))
+    assert not chk.motion_is_valid(q0, q1)
+
+
 def test_mesh_scene_takes_no_fcl_calls_and_matches_its_primitive_twin():
     """A box as a mesh and as a primitive: same states, certified edges on both."""
     from tentacle.env.scene import Box
