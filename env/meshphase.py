@@ -31,13 +31,13 @@ from tentacle.env.tolerances import DEGENERATE_TRIANGLE_REL, MIN_MESH_AREA_M2
 
 log = logging.getLogger(__name__)
 
-#: The most triangles a scene mesh may have (issue 21): a 5M-triangle BVH takes ~5 s to
-#: build and ~0.6 GB; decimate larger scans before planning with them.
+#: The most triangles a scene mesh may have (issue 21): 5M triangles take ~0.8 GB of
+#: triangle and node arrays (17 + ~9 floats each) and seconds to pack; decimate larger
+#: scans before planning with them.
 MAX_MESH_TRIANGLES = 5_000_000
 
 #: Triangles per BVH leaf.
 MESH_LEAF_SIZE = 4
-
 
 #: Below this depth nodes split at the midpoint of their centroids' longest axis; deeper
 #: (rare, clustered triangles) they split by count, so a query stack of ``MESH_STACK``
