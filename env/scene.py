@@ -496,19 +496,20 @@ def load_mesh_file(path: Path, where: _Where | None = None) -> tuple[np.ndarray,
     if not path.is_file():
         raise where.err("file", f"mesh file not found: {path}")
     try:
-        mesh = trimesh.load(str(path), force="mesh", process=True)
+        mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unreadable files
         raise where.err("file", f"cannot read mesh {path}: {exc}") from exc
     if not isinstance(mesh, trimesh.Trimesh):
         raise where.err("file", f"no triangle mesh in {path}")
-    vertices = np.asarray(mesh.vertices, dtype=float)
-    faces = np.asarray(mesh.faces, dtype=np.int64)
     from tentacle.env.meshphase import validate_mesh  # h1-mesh: one line per bad mesh
 
-    try:
-        validate_mesh(path, vertices, faces)
+    try:  # before processing, which silently drops NaN vertices and their faces
+        validate_mesh(path, np.asarray(mesh.vertices, float), np.asarray(mesh.faces))
     except SceneError as exc:
         raise where.err("file", str(exc)) from None
+    mesh.process()
+    vertices = np.asarray(mesh.vertices, dtype=float)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
     if len(faces) == 0 or len(vertices) < 3:
         raise where.err("file", f"degenerate mesh (no triangles) in {path}")
     if not np.all(np.isfinite(vertices)):

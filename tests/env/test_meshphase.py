@@ -435,10 +435,10 @@ def test_degenerate_triangles_are_kept_as_edges_and_logged(caplog):
 def test_scene_load_reports_bad_mesh_files(tmp_path):
     (tmp_path / "nan.obj").write_text("v 0 0 0\nv 1 0 0\nv nan 1 0\nf 1 2 3\n")
     (tmp_path / "junk.ply").write_bytes(b"ply\ngarbage")
-    for f in ("nan.obj", "junk.ply"):
+    for f, problem in (("nan.obj", "NaN"), ("junk.ply", "cannot read")):
         p = tmp_path / "scene.yaml"
         p.write_text(f"name: a\nobjects:\n  - {{name: m, type: mesh, file: {f}}}\n")
         with pytest.raises(SceneError) as info:
             Scene.load(p)
         msg = str(info.value)
-        assert "\n" not in msg and f in msg and "'m'" in msg
+        assert "\n" not in msg and f in msg and "'m'" in msg and problem in msg, msg
