@@ -3,9 +3,10 @@ batch or edge, edges certified by conservative advancement (``env.fastcheck``).
 
 Capsule links against primitives and each other are decided by the kernels exactly; the
 capsules are thickened by ``clearance_m``, so a certified edge keeps ``clearance_m`` from
-everything at every point, not only at its evaluated states. Scene meshes (capsule model)
-and carved links go to FCL (``env.checker_fcl.FclWorld``) on the pairs the compiled broad
-phase cannot clear, at the samples of ``resolution``: those edges are not certified.
+everything at every point, not only at its evaluated states. Scene meshes are compiled and
+certified the same way (``env.meshphase``: a BVH over each mesh's triangles, exact distances).
+Carved links go to FCL (``env.checker_fcl.FclWorld``) on the pairs the compiled broad phase
+cannot clear, at the samples of ``resolution``: those edges are not certified.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ import numpy as np
 
 from tentacle.env.checker_backend import CheckerBackend, CheckerSetup
 from tentacle.env.links import N_LINKS, SELF_PAIRS
-from tentacle.env.scene import Mesh
 from tentacle.env.tolerances import CA_FLOOR_M, CA_MAX_EVALUATIONS, PREFILTER_MARGIN_M
 
 
@@ -33,8 +33,9 @@ class CompiledBackend(CheckerBackend):
     Attributes
     ----------
     arm_f : (A_SIZE,) float, the checked arm (capsules thickened by ``clearance_m``)
-    exact : tuple of packed primitives (``fastcheck.pack_objects``) or None (carved links)
-    mesh : packed bounding boxes of the objects FCL decides, or None (no such object)
+    exact : tuple of the packed scene (``fastcheck.pack_objects``: primitives and meshes),
+        or None (carved links)
+    mesh : packed bounding boxes of the objects FCL decides (carved links), or None
     """
 
     def __init__(self, setup: CheckerSetup, exact, mesh, world):
@@ -172,19 +173,17 @@ class CompiledBackend(CheckerBackend):
 
 
 def build(setup: CheckerSetup) -> CompiledBackend:
-    """Pack the scene for the kernels and make the back-end: primitives go to the exact
-    compiled narrow phase (capsule model), everything else (scene meshes; every object for
-    carved links) to FCL behind the compiled broad phase, as boxes. The one place where the
+    """Pack the scene for the kernels and make the back-end: with capsule links every object
+    (primitives and meshes) goes to the exact compiled narrow phase; with carved links every
+    object goes to FCL behind the compiled broad phase, as boxes. The one place where the
     scene's objects are split between the kernels and FCL."""
     from tentacle.env import fastcheck as fc
     from tentacle.env.checker_fcl import FclWorld
 
     objs = setup.scene.objects
-    meshes = [i for i, o in enumerate(objs) if isinstance(o, Mesh)]
-    prims = [i for i, o in enumerate(objs) if not isinstance(o, Mesh)]
     if setup.links.model == "capsules":
-        exact = fc.pack_objects(objs, prims)
-        mesh = fc.pack_objects(objs, meshes, meshes_as_boxes=True) if meshes else None
+        exact = fc.pack_objects(objs, range(len(objs)))
+        mesh = None
     else:  # carved links: every pair needing a narrow phase goes to FCL
         exact = None
         mesh = fc.pack_objects(objs, range(len(objs)), meshes_as_boxes=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from tentacle.core import jitcache
 
-JIT_MODULES = ("tolerances", "narrowphase", "broadphase", "links", "fastcheck")
+JIT_MODULES = ("tolerances", "narrowphase", "broadphase", "links", "meshphase", "fastcheck")
 COLD_COMPILE_S = 50.0  # the whole group, once, on the 2-core development machine
 
 

@@ -128,7 +128,7 @@ def test_a_cold_cache_says_so_once_on_stderr(tmp_path):
 
 #: Sibling modules a jitted module may import without being in its group: nothing of them is
 #: compiled into a kernel (scene: the object classes, used by the Python side only).
-NOT_COMPILED_IN = {"env": {"scene"}, "ik": set()}
+NOT_COMPILED_IN = {"env": {"scene", "errors"}, "ik": set()}
 
 
 def test_what_a_jitted_module_imports_from_its_package_is_in_its_group():

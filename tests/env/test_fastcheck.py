@@ -191,7 +191,7 @@ def test_many_objects_agree_with_naive(n_objects):
         assert np.array_equal(a, NaiveChecker(scene, ARM).is_valid_many(Q))
 
 
-def test_scene_meshes_go_to_fcl_and_agree_with_naive():
+def test_scene_meshes_are_compiled_and_agree_with_naive():
     import trimesh  # a required dependency: missing, the test fails (never skips)
 
     base = random_scene(np.random.default_rng(4), n=12)
@@ -212,7 +212,7 @@ def test_scene_meshes_go_to_fcl_and_agree_with_naive():
     assert np.all(np.isnan(b[np.isnan(a)]))
     both = ~np.isnan(b)
     assert np.all(a[both] <= b[both] + 1e-12)
-    assert fast.stats.fcl_calls > 0
+    assert fast.stats.fcl_calls == 0
 
 
 def test_is_valid_many_with_a_base_pose_leaves_the_checker_alone():
