@@ -9,6 +9,7 @@ Every strategy has the signature ``strategy(ik_result, start, arm, checker, sett
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -37,7 +38,8 @@ class GoalCandidate:
         The configuration (for a range: its midpoint).
     source : str
         ``"midpoint"`` (an IK range midpoint or a level-2 pointing solution), ``"range"``
-        (a whole solution range) or ``"numeric"`` (a least-squares solution).
+        (a whole solution range), ``"numeric"`` (a least-squares solution) or
+        ``"approach"`` (the stand-off of a traced approach; the range is where it starts).
     range : SolutionRange or None
         The IK range it comes from, if any.
     valid : bool
@@ -70,9 +72,13 @@ class GoalSelection:
         Fixed goal states, in the order the planner should try them (empty when the
         goals are a sampled region).
     sampler : RangeGoalSampler or None
-        The goal region over whole IK ranges (``all-ranges`` only).
+        The goal region over whole IK ranges (``all-ranges``, and ``approach`` when it falls
+        back).
     time_s : float, seconds
         Time spent selecting and checking goals.
+    approach : planner.approach.Approach or None
+        The ``approach`` strategy's traced approaches: ``states`` are their stand-offs, and
+        the planned path continues along the one it reaches (None for the others).
     """
 
     strategy: str
@@ -80,6 +86,7 @@ class GoalSelection:
     states: np.ndarray
     sampler: "RangeGoalSampler | None" = None
     time_s: float = 0.0
+    approach: object | None = None
 
     @property
     def goals_offered(self) -> int:
@@ -120,9 +127,10 @@ def _midpoint_candidates(ik_result, arm, checker) -> tuple[np.ndarray, list]:
     return Q, _reasons(Q, arm, checker)
 
 
-def _selection(name, t0, candidates, states, sampler=None) -> GoalSelection:
+def _selection(name, t0, candidates, states, sampler=None, approach=None) -> GoalSelection:
     states = np.asarray(states, dtype=float).reshape(-1, 6)
-    return GoalSelection(name, tuple(candidates), states, sampler, time.perf_counter() - t0)
+    return GoalSelection(name, tuple(candidates), states, sampler, time.perf_counter() - t0,
+                         approach)
 
 
 # ---------------------------------------------------------------------------------------
@@ -254,6 +262,35 @@ def numeric(ik_result, start, arm, checker, settings: PlanSettings,
     return _selection("numeric", t0, cands, [])
 
 
+def approach(ik_result, start, arm, checker, settings: PlanSettings,
+             rng: np.random.Generator) -> GoalSelection:
+    """Stand-offs outside the target whose straight approach along the tool axis is free.
+
+    Every IK range is traced back along the target's line over ``settings.approach_m``
+    (``planner.approach``); the stand-offs of the traces that are free over the longest
+    length reached (halved down to ``settings.approach_min_m``) are the goal states, nearest
+    to the start first, and the planned path ends with the approach of the one reached.
+    With no free approach (or no IK range: level 2) the goals fall back to ``all-ranges``;
+    ``GoalSelection.approach`` says so and why.
+    """
+    from tentacle.planner import approach as ap
+
+    t0 = time.perf_counter()
+    found, attempts = ap.find_approaches(ik_result, arm, checker, settings.approach_m,
+                                         settings.approach_min_m, settings.dense_resolution_rad)
+    if found.status == ap.NO_APPROACH:
+        fb = all_ranges(ik_result, start, arm, checker, settings, rng)
+        return GoalSelection("approach", fb.candidates, fb.states, fb.sampler,
+                             time.perf_counter() - t0, found)
+    cands = [GoalCandidate(ap.candidate_q(a, found.length_m), "approach", _range_of(ik_result, a.range_index),
+                           a.reason is None, ap.reason_of(a, found.length_m) is None,
+                           ap.reason_of(a, found.length_m)) for a in attempts]
+    S = np.array([tr.standoff for tr in found.traces]).reshape(-1, 6)
+    order = np.argsort(np.linalg.norm(S - start, axis=1), kind="stable")
+    found = dataclasses.replace(found, traces=tuple(found.traces[i] for i in order))
+    return _selection("approach", t0, cands, S[order], approach=found)
+
+
 Strategy = Callable[..., GoalSelection]
 
 #: Every goal-selection strategy by name (the CLI's ``--strategy`` choices).
@@ -264,6 +301,7 @@ STRATEGIES: dict[str, Strategy] = {
     "clearance": clearance,
     "random-one": random_one,
     "numeric": numeric,
+    "approach": approach,
 }
 
 

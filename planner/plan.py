@@ -19,6 +19,7 @@ import numpy as np
 
 from tentacle.core.frames import pose_base_from_world, rotate, world_from_base
 from tentacle.core.motion import densify  # noqa: F401  (the one edge-sampling rule; planner exports it)
+from tentacle.planner import approach as approach_mod
 from tentacle.planner import goals as goals_mod
 from tentacle.planner.errors import PlannerInputError
 from tentacle.planner.settings import (
@@ -145,6 +146,9 @@ class PlanResult:
     T_world_base : (4, 4) float
     ik_result : ik.IKResult
         The IK of the target in the base frame.
+    approach : planner.approach.Approach or None
+        Strategy ``approach`` only: the approach's status, length and fallback, and
+        ``approach.start_index``, where in ``path`` the straight entry begins.
     """
 
     status: PlanStatus
@@ -167,6 +171,7 @@ class PlanResult:
     arm: Any
     T_world_base: np.ndarray
     ik_result: Any = field(repr=False, default=None)
+    approach: Any = None  # approach strategy (issue 23)
 
     @property
     def solved(self) -> bool:
@@ -314,6 +319,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     if not q.checker.is_valid(q.start):
         return run.finish(PlanStatus.INVALID_START, "start configuration is in collision")
     selection = _select_goals(q, run)
+    run.approach = selection.approach  # approach strategy (issue 23)
     if not selection.has_goal:
         n = len(selection.candidates)
         return run.finish(PlanStatus.NO_GOAL,
@@ -321,6 +327,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
                           f"{n} candidate{'s' * (n != 1)}, {selection.goals_valid} valid, "
                           f"strategy {strategy})", candidates=selection.candidates)
     exact, raw, path = _search(q, selection, run)
+    raw, path = approach_mod.attach(selection.approach, raw, path)  # approach strategy (issue 23)
     if not exact:
         return run.finish(PlanStatus.TIMEOUT,
                           f"{planner} found no path within {q.time_limit_s:g} s "
@@ -411,6 +418,7 @@ class _Run:
         self.q, self.t_total = q, t_total
         self.ikr, ik_time = ik_solution
         self.stats: dict[str, Any] = {"ik_time_s": ik_time, "setup_time_s": q.setup_time_s}
+        self.approach = None  # the approach strategy's Approach, once goals are selected
 
     def finish(self, status, reason, path=None, path_raw=None, goal=None, candidates=()):
         q, stats = self.q, self.stats
@@ -431,7 +439,8 @@ class _Run:
             achieved_direction=rotate(q.T_world_base, self.ikr.direction),
             candidates=tuple(candidates), statistics=PlanStatistics(**stats),
             planner=q.planner, strategy=q.strategy, model=q.model, arm=q.arm,
-            T_world_base=q.T_world_base, ik_result=self.ikr)
+            T_world_base=q.T_world_base, ik_result=self.ikr,
+            approach=approach_mod.finished(self.approach, path if status is PlanStatus.SOLVED else None))
 
 
 def _select_goals(q: _Query, run: _Run):

@@ -49,6 +49,23 @@ def _frozen_params(params: Mapping[str, Any] | None) -> tuple[tuple[str, Any], .
     return tuple(sorted(params.items()))
 
 
+#: Longest approach move (metres) ``PlanSettings.approach_m`` accepts: far beyond the
+#: arm's links (about 0.05 m each), so a typo in millimetres is refused.
+MAX_APPROACH_M = 0.2
+
+
+def _check_approach(settings) -> None:
+    for name in ("approach_m", "approach_min_m"):
+        v = getattr(settings, name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) \
+                or not 0 < v <= MAX_APPROACH_M:
+            raise PlannerInputError(f"{name} must be a length in (0, {MAX_APPROACH_M:g}] m, got {v!r}")
+        object.__setattr__(settings, name, float(v))
+    if settings.approach_min_m > settings.approach_m:
+        raise PlannerInputError(f"approach_min_m ({settings.approach_min_m:g} m) must not exceed "
+                                f"approach_m ({settings.approach_m:g} m)")
+
+
 @dataclass(frozen=True)
 class PlanSettings:
     """How ``planner.plan`` plans, beyond the problem (scene, target, start).
@@ -100,6 +117,8 @@ class PlanSettings:
     materialised_per_range: int = 8
     numeric_attempts: int = 100
     recheck: str = "motions"
+    approach_m: float = 0.03
+    approach_min_m: float = 0.005
 
     def __post_init__(self):
         object.__setattr__(self, "planner_params", _frozen_params(self.planner_params))
@@ -115,6 +134,8 @@ class PlanSettings:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise PlannerInputError(f"{name} must be a positive integer, got {v!r}")
+
+        _check_approach(self)
 
     @property
     def dense_resolution_rad(self) -> float:
