@@ -32,6 +32,15 @@ Schema ``tentacle.plan/1`` (JSON object; SI units, radians, world frame unless s
                    "path_length_raw_rad", "path_length_rad", "path_states_raw",
                    "path_states", "simplified_rejected", "ompl_seed", "planner_status"}
 
+Optional keys, written by the ``approach`` strategy only (issue 23)::
+
+    approach_start_index  int | null  index in path of the stand-off where the straight
+                                      approach along the tool axis begins (null unless solved)
+    approach_m            m | null    length of that approach (null unless solved with one)
+    approach_status       str         "full" | "shortened" | "no_approach"
+    approach_reason       str         one line when not full, "" when full
+    approach_fallback     str | null  "all-ranges" when no approach was free
+
 Readers must ignore keys they do not know; writers add keys only with a new schema
 version when a meaning changes.
 """
@@ -53,6 +62,7 @@ from tentacle.core.errors import TentacleError
 from tentacle.core.files import read_text, write_text_atomic
 from tentacle.core.tolerances import PLAN_START_TOL_RAD
 from tentacle.env.tolerances import MIN_DIRECTION_NORM
+from tentacle.planner.approach import plan_keys
 
 log = logging.getLogger(__name__)
 
@@ -404,7 +414,8 @@ class PlanFile:
             strategy=result.strategy, seed=None if seed is None else int(seed),
             goal=_array(result.goal) if result.solved else None,
             path=_array(result.path).reshape(-1, 6), path_raw=_array(result.path_raw).reshape(-1, 6),
-            candidates=tuple(_candidate_of(c) for c in result.candidates), statistics=stats)
+            candidates=tuple(_candidate_of(c) for c in result.candidates), statistics=stats,
+            extra=plan_keys(getattr(result, "approach", None)))  # approach strategy (issue 23)
 
 
 def _array(a) -> np.ndarray:

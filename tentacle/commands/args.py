@@ -67,6 +67,8 @@ seed = number(0, MAX_SEED, integer=True)
 tcp_port = number(*PORT_RANGE, integer=True)
 rate_hz = number(0.0, MAX_RATE_HZ, lo_open=True, unit="Hz")
 duration_s = number(0.0, MAX_DURATION_S, lo_open=True, unit="s")
+MAX_APPROACH_M = 0.2  # the approach strategy's longest move (planner.settings.MAX_APPROACH_M)
+approach_m = number(0.0, MAX_APPROACH_M, lo_open=True, unit="m")
 
 
 def baud(text: str) -> int:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import CommandInputError, duration_s, finite, output_file, seed
+from tentacle.commands.args import CommandInputError, approach_m, duration_s, finite, output_file, seed
 
 MODELS = ("capsules", "carved")
 
@@ -34,7 +34,10 @@ def register(sub) -> None:
                    "FMT, BFMT")
     p.add_argument("--strategy", default="all-ranges",
                    help="goal selection: all-ranges (default), all-midpoints, nearest, "
-                   "clearance, random-one, numeric")
+                   "clearance, random-one, numeric, approach (enter along the tool axis)")
+    p.add_argument("--approach", type=approach_m, default=None, metavar="M",
+                   help="with --strategy approach: length of the straight entry along the tool "
+                   "axis in metres, (0, 0.2] (default 0.03)")
     p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
                    help="planning time limit in seconds, (0, 3600] (default 1.0)")
     p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
@@ -80,6 +83,19 @@ def _check_names(args) -> None:
     if args.strategy not in planner.STRATEGIES:
         raise CommandInputError(f"--strategy: unknown strategy {args.strategy!r}; choose one of "
                                 f"{list(planner.STRATEGIES)}")
+    approach_settings(args)
+
+
+def approach_settings(args) -> dict:
+    """``PlanSettings`` fields of ``--approach`` (refused with any strategy but approach)."""
+    if getattr(args, "approach", None) is None:
+        return {}
+    if args.strategy != "approach":
+        raise CommandInputError(f"--approach is for --strategy approach, not {args.strategy!r}")
+    from tentacle.planner import PlanSettings
+
+    return {"approach_m": args.approach,
+            "approach_min_m": min(args.approach, PlanSettings.approach_min_m)}
 
 
 def _write(result, scene, out, png, args) -> None:
@@ -115,7 +131,8 @@ def run(args: argparse.Namespace) -> int:
     elif args.pose is not None:
         target = (args.pose[:3], args.pose[3:])
     rng = np.random.default_rng(args.seed)
-    settings = planner.PlanSettings(stop_at_first_solution=args.first_solution)
+    settings = planner.PlanSettings(stop_at_first_solution=args.first_solution,
+                                    **approach_settings(args))
 
     def one(target):
         return planner.plan(scene, target, planner=args.planner, strategy=args.strategy,
@@ -133,6 +150,11 @@ def run(args: argparse.Namespace) -> int:
               f"{len(result.path)} waypoints, {s.path_length_rad:.3f} rad "
               f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
               f"{s.goals_offered} goals offered -> {args.out}")
+        if result.approach is not None:
+            a = result.approach
+            print(f"approach: {a.status}, {a.length_m * 1e3:.1f} mm along the tool axis"
+                  + (f" from waypoint {a.start_index}" if a.start_index is not None else "")
+                  + (f" ({a.reason})" if a.reason else ""))
     if args.png:
         print(f"picture -> {args.png}")
     if not result.solved:
