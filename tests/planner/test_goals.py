@@ -39,6 +39,12 @@ def test_every_offered_goal_reaches_the_pose_and_is_valid(q, seed):
         if sel.sampler is not None:
             goals += [sel.sampler.draw() for _ in range(8)]
             goals = [g for g in goals if g is not None]
+        if sel.approach is not None and sel.approach.traces:
+            # approach: the goals are stand-offs; the path continues along their traces
+            assert len(goals) == len(sel.approach.traces)
+            for g, tr in zip(goals, sel.approach.traces):
+                assert np.array_equal(g, tr.standoff)
+            goals = [tr.path[-1] for tr in sel.approach.traces]
         for g in goals:
             assert checker.is_valid(g)
             assert_pose_close(ARM, g, ikr.position, ikr.direction, tol=1e-6)
