@@ -571,6 +571,7 @@ def time_parameterize(
     check_resolution_rad: float = CHECK_RESOLUTION_RAD,
     blend_factor: float = BLEND_FACTOR,
     space: str = DEFAULT_SPACE,
+    approach_start_index: int | None = None,
 ) -> Trajectory:
     """Time a joint-space path with ruckig.
 
@@ -599,6 +600,11 @@ def time_parameterize(
         ``"motor"`` (default): ruckig under the servos' own limits at the motors (needs
         ``limits`` from :meth:`JointLimits.from_servos`); ``"joint"``: the old timing under the
         per-joint box of ``limits``.
+    approach_start_index : int, optional
+        Where the path's approach begins (``plan.json``'s ``approach_start_index``, strategy
+        ``approach``): ``path[:k+1]`` is timed as asked and ends at rest at the stand-off, so
+        blending cannot cut the corner into the approach, and ``path[k:]`` is timed as one
+        rest-to-rest motion along its joint-space polyline (see :func:`_approach_pieces`).
 
     Returns
     -------
@@ -617,6 +623,9 @@ def time_parameterize(
         from tentacle import ik
 
         limits = JointLimits.from_servos(ik.Arm())
+    if approach_start_index is not None:  # issue 23: the approach is one motion
+        return _with_approach(path, int(approach_start_index), limits, mode, rate_hz, is_valid_many,
+                              check_resolution_rad, blend_factor, space)
     prob = _Problem(_waypoints(path, limits), limits, space, rate_hz, discrete=mode == "exact")
     V = np.zeros_like(prob.X)  # waypoint velocities in the timing space
     if mode == "blended":
@@ -660,3 +669,97 @@ def _assemble(prob: _Problem, V, segments, calc, fallback, limits, mode, rate_hz
         space=prob.space.name,
         _segments=tuple(segments),
     )
+
+
+# -- the approach move (issue 23) ---------------------------------------------------------------
+
+
+class _PolylinePiece:
+    """One straight piece ``q0 -> q1`` of a polyline timed as one motion: the 1-DoF profile
+    ``u(t)`` of the polyline's joint-space arc length, from ``u0`` to ``u0 + length``, seen
+    from ``t0`` (the piece's start on the profile's clock) for ``duration`` seconds."""
+
+    def __init__(self, q0, q1, profile: ruckig.Trajectory, u0: float, t0: float, duration: float):
+        self.q0 = np.asarray(q0, dtype=float)
+        self.delta = np.asarray(q1, dtype=float) - self.q0
+        self.length = float(np.linalg.norm(self.delta))
+        self.profile, self.u0, self.t0, self.duration = profile, u0, t0, duration
+
+    def at_times(self, ts: np.ndarray) -> np.ndarray:
+        """(3, N, 6): q, qd, qdd at the piece's local times ``ts`` (N,)."""
+        u = np.array([[x[0] for x in self.profile.at_time(self.t0 + float(t))[:3]] for t in ts]).reshape(-1, 3)
+        f = np.clip((u[:, 0] - self.u0) / self.length, 0.0, 1.0)
+        out = np.empty((3, len(ts), 6))
+        out[0] = self.q0 + f[:, None] * self.delta
+        out[1] = (u[:, 1] / self.length)[:, None] * self.delta
+        out[2] = (u[:, 2] / self.length)[:, None] * self.delta
+        return out
+
+
+def _approach_pieces(P: np.ndarray, limits: JointLimits, space: str, rate_hz: float):
+    """The polyline ``P`` (K, 6) timed as one rest-to-rest motion of its arc length u.
+
+    u moves under the tightest bounds of its pieces (each piece's ``path_limits`` scaled by its
+    length), so every axis keeps its limits on every piece; the samples stay on the straight
+    pieces (nothing is blended). The direction turns at the inner waypoints by the small
+    angles of a traced approach, without stopping.
+
+    Returns
+    -------
+    pieces : list of _PolylinePiece; times : (K,) seconds from the motion's start;
+    velocities : (K, 6) rad/s at the waypoints; calc_s : float, ruckig's time
+    """
+    sp = TimingSpace.of(limits, space)
+    D = np.diff(P, axis=0)
+    lengths = np.linalg.norm(D, axis=1)
+    bounds = np.array([[b * n for b in sp.path_limits(d)] for d, n in zip(D, lengths)])
+    u = np.concatenate([[0.0], np.cumsum(lengths)])
+    inp = ruckig_input(*([float(b)] for b in bounds.min(axis=0)), [0.0], target_position=[float(u[-1])],
+                       discrete=True)
+    profile, calc = _Problem._calculate(ruckig.Ruckig(1, 1.0 / rate_hz), inp, 1)
+    if profile is None:
+        raise DriverError("ruckig cannot time the approach move", fault="timing")
+    times = [0.0]
+    for uk in u[1:-1].tolist():
+        t = profile.get_first_time_at_position(0, uk)
+        times.append(times[-1] if t is None else max(times[-1], float(t)))
+    times.append(float(profile.duration))
+    speed = np.array([profile.at_time(t)[1][0] for t in times])
+    V = np.zeros_like(P)
+    V[1:-1] = (speed[1:-1] / lengths[1:])[:, None] * D[1:]
+    pieces = [_PolylinePiece(P[i], P[i + 1], profile, u[i], times[i], times[i + 1] - times[i])
+              for i in range(len(D))]
+    return pieces, np.array(times), V, calc
+
+
+def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_resolution_rad,
+                   blend_factor, space) -> Trajectory:
+    """``path[:k+1]`` timed as asked, then its approach ``path[k:]`` as one motion."""
+    P = _as_path(path)
+    if not 0 <= k < len(P) - 1:
+        raise ValueError(f"approach_start_index must index a waypoint before the last of {len(P)}, got {k}")
+    _waypoints(P, limits)  # the limit checks of every waypoint
+    if np.any(np.max(np.abs(np.diff(P[k:], axis=0)), axis=1) <= DUPLICATE_TOL_RAD):
+        raise ValueError("the approach repeats a waypoint")
+    pieces, times, V, calc = _approach_pieces(P[k:], limits, space, rate_hz)
+    if k == 0:
+        head = None
+    else:
+        head = time_parameterize(P[:k + 1], limits, mode, rate_hz, is_valid_many, check_resolution_rad,
+                                 blend_factor, space)
+    t0 = 0.0 if head is None else head.duration_s
+    n_head = 0 if head is None else head.n_segments
+    return Trajectory(
+        mode=mode, rate_hz=float(rate_hz),
+        waypoints=_readonly(P[k:] if head is None else np.concatenate([head.waypoints[:-1], P[k:]])),
+        waypoint_times_s=_readonly(np.concatenate([[] if head is None else head.waypoint_times_s[:-1],
+                                                   t0 + times])),
+        waypoint_velocities=_readonly(np.concatenate([np.zeros((0, 6)) if head is None
+                                                      else head.waypoint_velocities[:-1], V])),
+        segment_blended=np.concatenate([np.zeros(0, bool) if head is None else head.segment_blended,
+                                        np.arange(len(pieces)) > -1]),
+        fallback_segments=() if head is None else head.fallback_segments,
+        calculation_times_s=_readonly(np.concatenate([np.zeros(0) if head is None else head.calculation_times_s,
+                                                      np.full(len(pieces), calc / len(pieces))])),
+        limits=limits, space=space,
+        _segments=(() if head is None else head._segments) + tuple(pieces))

@@ -163,7 +163,10 @@ class _Line:
         todo = [t for t in np.asarray(T, float).tolist() if t not in self._ik]
         if todo:
             P = self.p[None, :] - np.asarray(todo)[:, None] * self.d[None, :]
-            res = ik.solve_many(self.arm, P, np.tile(self.d, (len(todo), 1)), degrade_to=5)
+            # errstate: ik.solve_many scales its unused (uninitialised) range rows too, which
+            # warns when they hold NaN; the rows it returns are unaffected
+            with np.errstate(invalid="ignore"):
+                res = ik.solve_many(self.arm, P, np.tile(self.d, (len(todo), 1)), degrade_to=5)
             self._ik.update(zip(todo, res))
 
     def configs(self, t: float, branches: np.ndarray, s0: np.ndarray) -> np.ndarray:

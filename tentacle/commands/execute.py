@@ -137,11 +137,13 @@ def _timed(plan, limits, args, checker):
 
     if isinstance(plan, TourFile):
         return _timed_tour(plan, limits, args, checker)
-    exact = time_parameterize(plan.path, limits, "exact", args.rate)
+    k = plan.extra.get("approach_start_index")  # approach strategy: one straight motion (issue 23)
+    exact = time_parameterize(plan.path, limits, "exact", args.rate, approach_start_index=k)
     if args.mode == "exact":
         print(f"duration: exact {exact.duration_s:.2f} s ({exact.n_segments} segments)")
         return exact
-    traj = time_parameterize(plan.path, limits, "blended", args.rate, is_valid_many=checker.is_valid_many)
+    traj = time_parameterize(plan.path, limits, "blended", args.rate, is_valid_many=checker.is_valid_many,
+                             approach_start_index=k)
     note = f", segments {list(traj.fallback_segments)} fell back to exact" if traj.fallback_segments else ""
     print(f"durations: exact {exact.duration_s:.2f} s, blended {traj.duration_s:.2f} s{note}")
     return traj

@@ -1,0 +1,70 @@
+"""time_parameterize with an approach (issue 23): the approach is one motion along its
+straight joint-space pieces, the stand-off is reached at rest, the limits hold."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tentacle import ik
+from tentacle.driver import time_parameterize
+from tentacle.driver.limits import JointLimits
+from tentacle.driver.ruckig_input import TimingSpace
+from tentacle.planner import approach as ap
+from tests.planner.fakes import BoxChecker
+
+ARM = ik.Arm()
+LIMITS = JointLimits.from_servos(ARM)
+
+
+@pytest.fixture(scope="module")
+def approach_path():
+    """A path start -> corner -> stand-off, then a traced 30 mm approach; (path, k, p, d)."""
+    p, d = ARM.fk(np.array([0.5, -0.4, 0.3, 0.6, -0.5, 0.4]))
+    found, _ = ap.find_approaches(ik.solve(ARM, p, d), ARM, BoxChecker(ARM), 0.03, 0.005, 0.01)
+    tr = found.traces[0]
+    head = np.array([np.zeros(6), 0.5 * tr.standoff + np.array([0.2, 0, 0, 0, 0.1, 0])])
+    return np.vstack([head, tr.path]), len(head), p, d
+
+
+def _on_pieces(Q, P, tol=1e-9):
+    """Every row of Q lies on one of the straight pieces of the polyline P."""
+    for q in Q:
+        best = np.inf
+        for a, b in zip(P[:-1], P[1:]):
+            f = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
+            best = min(best, float(np.max(np.abs(a + f * (b - a) - q))))
+        assert best <= tol
+
+
+@pytest.mark.parametrize("mode", ["exact", "blended"])
+def test_the_approach_is_one_straight_motion_within_the_limits(approach_path, mode):
+    P, k, p, d = approach_path
+    traj = time_parameterize(P, LIMITS, mode, is_valid_many=BoxChecker(ARM).is_valid_many,
+                             approach_start_index=k)
+    assert np.allclose(traj.waypoints, P)
+    assert np.all(np.diff(traj.waypoint_times_s) > 0)
+    t_k = traj.waypoint_times_s[k]
+    q_k, qd_k, _ = traj.sample(t_k)
+    assert np.allclose(q_k, P[k]) and np.allclose(qd_k, 0.0)  # at rest: no corner cut into it
+    ts = np.linspace(t_k, traj.duration_s, 300)
+    q, qd, qdd = traj.sample(ts)
+    _on_pieces(q, P[k:])
+    dist, ang = ap.line_errors(ARM, q, p, d)
+    assert dist.max() <= 0.5e-3 and np.degrees(ang.max()) <= 0.5
+    assert np.all(np.linalg.norm(qd[1:-1], axis=1) > 0)  # it never stops inside the approach
+    sp = TimingSpace.of(LIMITS, "motor")
+    assert np.all(np.abs(sp.from_joint(qd)) <= sp.velocity * (1 + 1e-6))
+    assert traj.duration_s * traj.rate_hz == pytest.approx(round(traj.duration_s * traj.rate_hz))  # on the grid
+    # one motion is faster than stopping at every sample of the approach
+    stops = time_parameterize(P[k:], LIMITS, "exact")
+    one = time_parameterize(P[k:], LIMITS, "exact", approach_start_index=0)
+    assert one.duration_s < stops.duration_s
+    assert np.allclose(one.sample(one.duration_s)[0], P[-1])
+
+
+def test_a_bad_approach_index_is_refused(approach_path):
+    P, _, _, _ = approach_path
+    for k in (-1, len(P) - 1, len(P) + 3):
+        with pytest.raises(ValueError, match="approach_start_index"):
+            time_parameterize(P, LIMITS, "exact", approach_start_index=k)
