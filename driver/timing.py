@@ -604,7 +604,7 @@ def time_parameterize(
         Where the path's approach begins (``plan.json``'s ``approach_start_index``, strategy
         ``approach``): ``path[:k+1]`` is timed as asked and ends at rest at the stand-off, so
         blending cannot cut the corner into the approach, and ``path[k:]`` is timed as one
-        rest-to-rest motion along its joint-space polyline (see :func:`_approach_pieces`).
+        rest-to-rest motion through its samples (see :func:`_approach_pieces`).
 
     Returns
     -------
@@ -673,49 +673,51 @@ def _assemble(prob: _Problem, V, segments, calc, fallback, limits, mode, rate_hz
 
 # -- the approach move (issue 23) ---------------------------------------------------------------
 
+#: Share of its pieces' bounds the approach's arc length may use: the rest covers the turn of
+#: the smooth curve through the samples (its curvature adds ``q'' u'^2`` to the acceleration).
+APPROACH_BOUND_SHARE = (0.9, 0.75, 0.6)  # velocity, acceleration, jerk
 
-class _PolylinePiece:
-    """One straight piece ``q0 -> q1`` of a polyline timed as one motion: the 1-DoF profile
-    ``u(t)`` of the polyline's joint-space arc length, from ``u0`` to ``u0 + length``, seen
-    from ``t0`` (the piece's start on the profile's clock) for ``duration`` seconds."""
 
-    def __init__(self, q0, q1, profile: ruckig.Trajectory, u0: float, t0: float, duration: float):
-        self.q0 = np.asarray(q0, dtype=float)
-        self.delta = np.asarray(q1, dtype=float) - self.q0
-        self.length = float(np.linalg.norm(self.delta))
-        self.profile, self.u0, self.t0, self.duration = profile, u0, t0, duration
+class _CurvePiece:
+    """Piece ``k`` of the approach: the C2 cubic spline ``q(u)`` through the approach's samples
+    (u their joint-space arc length), moved along by the one 1-DoF profile ``u(t)``, seen from
+    ``t0`` (the piece's start on the profile's clock) for ``duration`` seconds."""
+
+    def __init__(self, curve, profile: ruckig.Trajectory, t0: float, duration: float):
+        self.curve, self.profile, self.t0, self.duration = curve, profile, t0, duration
 
     def at_times(self, ts: np.ndarray) -> np.ndarray:
         """(3, N, 6): q, qd, qdd at the piece's local times ``ts`` (N,)."""
         u = np.array([[x[0] for x in self.profile.at_time(self.t0 + float(t))[:3]] for t in ts]).reshape(-1, 3)
-        f = np.clip((u[:, 0] - self.u0) / self.length, 0.0, 1.0)
-        out = np.empty((3, len(ts), 6))
-        out[0] = self.q0 + f[:, None] * self.delta
-        out[1] = (u[:, 1] / self.length)[:, None] * self.delta
-        out[2] = (u[:, 2] / self.length)[:, None] * self.delta
-        return out
+        u0 = np.clip(u[:, 0], self.curve.x[0], self.curve.x[-1])
+        d1, d2 = self.curve(u0, 1), self.curve(u0, 2)
+        return np.stack([self.curve(u0), d1 * u[:, 1, None],
+                         d2 * (u[:, 1] ** 2)[:, None] + d1 * u[:, 2, None]])
 
 
 def _approach_pieces(P: np.ndarray, limits: JointLimits, space: str, rate_hz: float):
-    """The polyline ``P`` (K, 6) timed as one rest-to-rest motion of its arc length u.
+    """The approach ``P`` (K, 6) timed as one rest-to-rest motion.
 
-    u moves under the tightest bounds of its pieces (each piece's ``path_limits`` scaled by its
-    length), so every axis keeps its limits on every piece; the samples stay on the straight
-    pieces (nothing is blended). The direction turns at the inner waypoints by the small
-    angles of a traced approach, without stopping.
+    The motion follows the C2 cubic spline through every sample (parameterised by the
+    polyline's joint-space arc length u: a polyline would turn with a jump of acceleration at
+    each sample); u moves under the tightest bounds of the straight pieces, each piece's
+    ``path_limits`` scaled by its length, times :data:`APPROACH_BOUND_SHARE`.
 
     Returns
     -------
-    pieces : list of _PolylinePiece; times : (K,) seconds from the motion's start;
+    pieces : list of _CurvePiece; times : (K,) seconds from the motion's start;
     velocities : (K, 6) rad/s at the waypoints; calc_s : float, ruckig's time
     """
+    from scipy.interpolate import CubicSpline
+
     sp = TimingSpace.of(limits, space)
     D = np.diff(P, axis=0)
     lengths = np.linalg.norm(D, axis=1)
-    bounds = np.array([[b * n for b in sp.path_limits(d)] for d, n in zip(D, lengths)])
+    bounds = np.array([[b * n for b in sp.path_limits(d)] for d, n in zip(D, lengths)]).min(axis=0)
     u = np.concatenate([[0.0], np.cumsum(lengths)])
-    inp = ruckig_input(*([float(b)] for b in bounds.min(axis=0)), [0.0], target_position=[float(u[-1])],
-                       discrete=True)
+    curve = CubicSpline(u, P, axis=0)
+    inp = ruckig_input(*([float(b * f)] for b, f in zip(bounds, APPROACH_BOUND_SHARE)), [0.0],
+                       target_position=[float(u[-1])], discrete=True)
     profile, calc = _Problem._calculate(ruckig.Ruckig(1, 1.0 / rate_hz), inp, 1)
     if profile is None:
         raise DriverError("ruckig cannot time the approach move", fault="timing")
@@ -725,10 +727,9 @@ def _approach_pieces(P: np.ndarray, limits: JointLimits, space: str, rate_hz: fl
         times.append(times[-1] if t is None else max(times[-1], float(t)))
     times.append(float(profile.duration))
     speed = np.array([profile.at_time(t)[1][0] for t in times])
-    V = np.zeros_like(P)
-    V[1:-1] = (speed[1:-1] / lengths[1:])[:, None] * D[1:]
-    pieces = [_PolylinePiece(P[i], P[i + 1], profile, u[i], times[i], times[i + 1] - times[i])
-              for i in range(len(D))]
+    V = curve(u, 1) * speed[:, None]
+    V[[0, -1]] = 0.0
+    pieces = [_CurvePiece(curve, profile, times[i], times[i + 1] - times[i]) for i in range(len(D))]
     return pieces, np.array(times), V, calc
 
 

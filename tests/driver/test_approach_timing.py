@@ -9,7 +9,7 @@ import pytest
 from tentacle import ik
 from tentacle.driver import time_parameterize
 from tentacle.driver.limits import JointLimits
-from tentacle.driver.ruckig_input import TimingSpace
+from tentacle.driver.limits import check_joint_samples
 from tentacle.planner import approach as ap
 from tests.planner.fakes import BoxChecker
 
@@ -27,14 +27,14 @@ def approach_path():
     return np.vstack([head, tr.path]), len(head), p, d
 
 
-def _on_pieces(Q, P, tol=1e-9):
-    """Every row of Q lies on one of the straight pieces of the polyline P."""
+def _near_pieces(Q, P, tol):
+    """Every row of Q lies within ``tol`` (radians, max norm) of the polyline P."""
     for q in Q:
         best = np.inf
         for a, b in zip(P[:-1], P[1:]):
             f = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0, 1)
             best = min(best, float(np.max(np.abs(a + f * (b - a) - q))))
-        assert best <= tol
+        assert best <= tol, best
 
 
 @pytest.mark.parametrize("mode", ["exact", "blended"])
@@ -49,12 +49,15 @@ def test_the_approach_is_one_straight_motion_within_the_limits(approach_path, mo
     assert np.allclose(q_k, P[k]) and np.allclose(qd_k, 0.0)  # at rest: no corner cut into it
     ts = np.linspace(t_k, traj.duration_s, 300)
     q, qd, qdd = traj.sample(ts)
-    _on_pieces(q, P[k:])
+    # through every sample at its time, and within a hair of the certified straight pieces
+    for j in range(k, len(P)):
+        assert np.allclose(traj.sample(traj.waypoint_times_s[j])[0], P[j], atol=1e-9)
+    _near_pieces(q, P[k:], 2e-4)
     dist, ang = ap.line_errors(ARM, q, p, d)
     assert dist.max() <= 0.5e-3 and np.degrees(ang.max()) <= 0.5
     assert np.all(np.linalg.norm(qd[1:-1], axis=1) > 0)  # it never stops inside the approach
-    sp = TimingSpace.of(LIMITS, "motor")
-    assert np.all(np.abs(sp.from_joint(qd)) <= sp.velocity * (1 + 1e-6))
+    t, Q, QD, QDD = traj.samples()  # the executor's own check of the control-rate samples
+    check_joint_samples(t, Q, QD, QDD, LIMITS)
     assert traj.duration_s * traj.rate_hz == pytest.approx(round(traj.duration_s * traj.rate_hz))  # on the grid
     # one motion is faster than stopping at every sample of the approach
     stops = time_parameterize(P[k:], LIMITS, "exact")
