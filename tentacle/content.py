@@ -103,7 +103,8 @@ def timed_path(planfile):
     """The plan's path timed as the executor would time it (exact mode, servo limits)."""
     from tentacle.driver import JointLimits, time_parameterize
 
-    return time_parameterize(planfile.path, JointLimits.from_servos(planfile.arm), mode="exact")
+    return time_parameterize(planfile.path, JointLimits.from_servos(planfile.arm), mode="exact",
+                             approach_start_index=planfile.extra.get("approach_start_index"))  # issue 23
 
 
 def load(path, target: str | None = None, links=None, carved: bool | None = None) -> Content:
