@@ -27,8 +27,9 @@ ANGLE_TOL_RAD = math.radians(0.5)
 #: The trace refines to this share of the guarantees, so that a denser check than its own
 #: (the tests', a viewer's) still finds the path inside them.
 _TRACE_SHARE = 0.8
-#: Spacing (metres) of the first samples along the line, before refinement.
-COARSE_STEP_M = 0.002
+#: Spacing (metres) of the first samples along the line, before refinement (the default
+#: 30 mm and its halvings down to 5 mm fall on this grid).
+COARSE_STEP_M = 0.0025
 #: Interpolated configurations per segment whose FK is checked against the line.
 CHECK_FRACTIONS = np.linspace(0.0, 1.0, 17)[1:-1]
 #: A segment shorter than this along the line (metres) that still leaves the line is a
@@ -186,8 +187,10 @@ class _Line:
         pick = np.argmin(gap, axis=1)
         has = np.isfinite(gap[np.arange(len(s)), pick])
         p_n = self.point(t) / self.scale
-        for k in np.unique(pick[has]).tolist():
+        for k in range(table.shape[0]):
             rows = np.flatnonzero(has & (pick == k))
+            if rows.size == 0:
+                continue
             r = table[k]
             S = np.ascontiguousarray(clipped[rows, k] / self.scale)
             Q = np.empty((len(rows), 6))
