@@ -443,3 +443,68 @@ def plan_keys(approach: Approach | None) -> dict:
             "approach_status": approach.status,
             "approach_reason": approach.reason,
             "approach_fallback": approach.fallback}
+
+
+# ---------------------------------------------------------------------------------------
+# Tours: each leg ends with its approach and the next begins with the retreat
+# ---------------------------------------------------------------------------------------
+
+
+def tour_candidates(ik_result, arm, checker, settings):
+    """A tour target's stand-offs: ``(Q (m, 6), branches, midpoint flags (m,), traces)``,
+    or None when no approach is free (the tour then offers the target's ranges directly)."""
+    found, _ = find_approaches(ik_result, arm, checker, settings.approach_m, settings.approach_min_m,
+                               settings.dense_resolution_rad)
+    if found.status == NO_APPROACH:
+        return None
+    traces = found.traces
+    Q = np.array([tr.standoff for tr in traces]).reshape(-1, 6)
+    branches = tuple(ik_result.ranges[tr.range_index].branch for tr in traces)
+    mids = np.array([tr.seed_fraction == 0.5 for tr in traces], dtype=bool)
+    return Q, branches, mids, traces
+
+
+def move_time_s(trace: Trace | None, time_model) -> float:
+    """Seconds of one approach (or its retreat) under a tour's time model: one motion, so
+    the straight move between its ends (0 for no trace)."""
+    if trace is None:
+        return 0.0
+    return float(time_model.segment_times((trace.path[-1] - trace.path[0])[None, :])[0])
+
+
+def excursion_costs(cost: np.ndarray, traces: list, time_model) -> np.ndarray:
+    """The tour's arc costs (N, N) plus the retreat from each arc's first node and the
+    approach into its second (nodes without a trace add nothing)."""
+    t = np.array([move_time_s(tr, time_model) for tr in traces])
+    return cost + t[:, None] + t[None, :]
+
+
+def with_excursions(path: np.ndarray, trace_from: Trace | None, trace_to: Trace | None, time_model):
+    """A leg between stand-offs, ``path`` (K, 6), with the retreat out of the previous target
+    before it and the approach into the next after it; and their seconds (``move_time_s``)."""
+    parts = [path]
+    if trace_from is not None:
+        parts.insert(0, trace_from.path[::-1][:-1])
+    if trace_to is not None:
+        parts[-1] = parts[-1][:-1]
+        parts.append(trace_to.path)
+    return np.concatenate(parts), move_time_s(trace_from, time_model) + move_time_s(trace_to, time_model)
+
+
+def fixed(trace: Trace | None) -> Approach | None:
+    """The ``Approach`` of a goal fixed at ``trace``'s stand-off (a tour leg), so ``plan()``
+    appends it and re-checks the path into the target; None for no trace."""
+    if trace is None:
+        return None
+    return Approach(FULL, "", trace.length_m, trace.length_m, trace.length_m, None, (trace,))
+
+
+def to_standoff(result):
+    """A plan result whose path ends with an approach, cut at its stand-off (tours append the
+    approach themselves, with the retreat that follows it); other results unchanged."""
+    import dataclasses
+
+    a = getattr(result, "approach", None)
+    if a is None or a.start_index is None:
+        return result
+    return dataclasses.replace(result, path=result.path[: a.start_index + 1].copy())

@@ -21,6 +21,7 @@ from tentacle.core.errors import TentacleError, six_positive
 from tentacle.planner.goals import GoalCandidate, GoalSelection
 from tentacle.planner.plan import PlanResult, PlanStatus, path_is_valid, plan
 from tentacle.planner.settings import LIMIT_SLACK_RAD, PlanSettings
+from tentacle.planner import approach as approach_mod
 from tentacle.planner import tour_search
 
 log = logging.getLogger(__name__)
@@ -28,7 +29,7 @@ log = logging.getLogger(__name__)
 #: How each target offers configurations: samples over every valid range, every valid
 #: midpoint (best choice by the layered shortest path), or the valid midpoint nearest the
 #: previous configuration (a single-answer IK: the baseline's rule).
-TOUR_STRATEGIES = ("all-ranges", "all-midpoints", "nearest")
+TOUR_STRATEGIES = ("all-ranges", "all-midpoints", "nearest", "approach")
 ORDERS = ("optimise", "given")
 #: Fractions of each range's [s_min, s_max] sampled by ``all-ranges`` (the middle one is the
 #: range's midpoint; the ends are avoided, where joints sit on their limits).
@@ -168,7 +169,8 @@ class TourLeg:
     level : int
         IK level of the target.
     duration_s : float, seconds
-        The leg's duration under the tour's time model (rest to rest at every waypoint).
+        The leg's duration under the tour's time model (rest to rest at every waypoint; an
+        approach tour's retreat and approach count as one motion each).
     length_rad : float, radians
         Joint-space length of the path.
     attempts : int
@@ -304,16 +306,21 @@ class _Candidates:
     level: int
     reason: str
     ik_result: Any = None
+    traces: tuple = ()  # approach tours: each stand-off's traced approach (issue 23)
 
 
-def _candidates(scene, name: str, arm, checker, strategy: str) -> _Candidates:
+def _candidates(scene, name: str, arm, checker, strategy: str, settings=None) -> _Candidates:
     from tentacle import ik
 
     p, d = scene.target_in_base(name)
     ikr = ik.solve(arm, p, d)
+    if strategy == "approach":  # issue 23: stand-offs, each with its approach
+        found = approach_mod.tour_candidates(ikr, arm, checker, settings or PlanSettings())
+        if found is not None:
+            return _Candidates(*found[:3], int(ikr.level), "", ikr, found[3])
     parts, branches, mids = [], [], []
     if ikr.ranges:
-        fractions = RANGE_FRACTIONS if strategy == "all-ranges" else (0.5,)
+        fractions = RANGE_FRACTIONS if strategy in ("all-ranges", "approach") else (0.5,)
         for r in ikr.ranges:
             parts.append(r.at_many([r.s_min + f * (r.s_max - r.s_min) for f in fractions]))
             branches += [r.branch] * len(fractions)
@@ -340,14 +347,14 @@ def _branch_of(arm, ikr, q: np.ndarray) -> tuple | None:
     return branch_of(arm, q, ikr.position, ikr.direction)[0] if ikr.ranges else None
 
 
-def _fixed_goal(Q: np.ndarray, source: str):
+def _fixed_goal(Q: np.ndarray, source: str, trace=None):
     """A goal strategy for ``plan()`` offering exactly the configurations Q (k, 6), all
-    already checked valid."""
+    already checked valid (with ``trace``: Q is its stand-off, and the path continues along it)."""
     Q = np.array(Q, dtype=float).reshape(-1, 6)
 
     def tour_goal(ik_result, start, arm, checker, settings, rng) -> GoalSelection:
         cands = tuple(GoalCandidate(q, source, None, True, True, None) for q in Q)
-        return GoalSelection("tour-goal", cands, Q, None, 0.0)
+        return GoalSelection("tour-goal", cands, Q, None, 0.0, approach_mod.fixed(trace))
 
     return tour_goal
 
@@ -391,12 +398,14 @@ class _LegPlanner:
         self.failures: dict[int, int] = {}
         self.reasons: dict[int, str] = {}
         self.ompl_time_s = 0.0
+        self.traces: list = []  # approach tours: the traced approach of each node, or None
 
     def _plan(self, a: int, group: int, goal, time_limit_s: float) -> PlanResult:
         t0 = time.perf_counter()
         res = plan(self.scene, self.names[group], start=self.graph.Q[a], strategy=goal,
                    arm=self.arm, checker=self.checker, time_limit_s=time_limit_s, **self.kwargs)
         self.ompl_time_s += time.perf_counter() - t0
+        res = approach_mod.to_standoff(res)  # issue 23: _record adds approach and retreat
         self.attempts[group] = self.attempts.get(group, 0) + 1
         if not res.solved:
             self.reasons[group] = f"{res.status}: {res.reason}"
@@ -408,7 +417,11 @@ class _LegPlanner:
         path[0], path[-1] = self.graph.Q[a], self.graph.Q[b]
         path = fewer_stops(path, self.arm, self.checker, self.resolution_rad,
                            self.dense_resolution_rad)
-        self.graph.set_cost(a, b, self.model.path_time(path))
+        cost = self.model.path_time(path)
+        if self.traces:  # issue 23: retreat out of a's target, approach into b's
+            path, extra = approach_mod.with_excursions(path, self.traces[a], self.traces[b], self.model)
+            cost += extra
+        self.graph.set_cost(a, b, cost)
         self.planned[a, b] = (res, path)
 
     def _node_of(self, q: np.ndarray, group: int) -> int:
@@ -420,6 +433,8 @@ class _LegPlanner:
             return int(g[k])
         self.sources.append("range")
         self.branches.append(_branch_of(self.arm, self.ik_results[group], q))
+        if self.traces:
+            self.traces.append(None)  # reached by the fallback: no approach
         return self.graph.add_node(q, group, self.model.pair_times)
 
     def leg(self, a: int, b: int, group: int) -> int | None:
@@ -432,7 +447,8 @@ class _LegPlanner:
         if (a, b) in self.planned:
             return b if self.planned[a, b][1] is not None else None
         Q = self.graph.Q
-        res = self._plan(a, group, _fixed_goal(Q[b], self.sources[b]),
+        res = self._plan(a, group, _fixed_goal(Q[b], self.sources[b],
+                                               self.traces[b] if self.traces else None),
                          self.time_limit_s * FIXED_GOAL_TIME_SHARE)
         if res.solved and np.max(np.abs(res.path[-1] - Q[b])) <= GOAL_SNAP_RAD:
             self._record(a, b, res)
@@ -681,7 +697,7 @@ def _build_graph(cands, start, time_model, strategy):
         m = c.Q.shape[0]
         idx = np.arange(n, n + m)
         mid_groups.append(idx[c.midpoint])
-        groups.append(idx if strategy == "all-ranges" else idx[c.midpoint])
+        groups.append(idx if strategy in ("all-ranges", "approach") else idx[c.midpoint])
         Q.append(c.Q)
         branches += list(c.branches)
         sources += ["range" if b is not None else "midpoint" for b in c.branches]
@@ -706,10 +722,13 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
         the given order (``order="given"``, and the baseline's).
     planner : str
         OMPL planner of every leg (``planner.planner_names()``).
-    strategy : {"all-ranges", "all-midpoints", "nearest"}
+    strategy : {"all-ranges", "all-midpoints", "nearest", "approach"}
         Configurations each target offers: samples over every valid IK range
-        (``RANGE_FRACTIONS``), every valid midpoint, or the valid midpoint nearest the
-        previous configuration.
+        (``RANGE_FRACTIONS``), every valid midpoint, the valid midpoint nearest the
+        previous configuration, or (``approach``) the stand-offs of ``planner.approach``:
+        each leg then ends with its approach into the target and the next begins with the
+        retreat back out along the same line, both in the cost (a target without a free
+        approach offers its ranges).
     order : {"optimise", "given"}
     time_limit_s : float, seconds
         OMPL budget of each leg.
@@ -761,13 +780,18 @@ def plan_tour(scene, targets=None, *, planner: str = "RRTConnect",
                           planning_time_s=time.perf_counter() - t_total, ompl_time_s=0.0,
                           legs_planned=0, length_rad=0.0, duration_s=0.0,
                           estimated_duration_s=0.0, baseline_duration_s=float("nan"), **head)
-    cands = [_candidates(scene, n, arm, checker, strategy) for n in names]
+    cands = [_candidates(scene, n, arm, checker, strategy, settings) for n in names]
     Q, groups, mid_groups, branches, sources, cost = _build_graph(cands, start, time_model, strategy)
+    traces = [None] + [t for c in cands for t in (c.traces or (None,) * len(c.Q))]
+    if strategy == "approach":  # issue 23: the cost includes every retreat and approach
+        cost = approach_mod.excursion_costs(cost, traces, time_model)
     graph = tour_search.TourGraph(Q, groups, cost)
     legs = _LegPlanner(scene, names, graph, sources, branches, [c.ik_result for c in cands],
                        arm, checker, dict(planner=planner, rng=rng, settings=settings),
                        time_model, time_limit_s,
-                       "all-ranges" if strategy == "all-ranges" else "all-midpoints")
+                       "all-ranges" if strategy in ("all-ranges", "approach") else "all-midpoints")
+    if strategy == "approach":
+        legs.traces = traces
     active = [g for g, c in enumerate(cands) if not c.reason]
     choose = "nearest" if strategy == "nearest" else "best"
     walk, estimate = _tour(graph, active, legs, order == "optimise", choose)
@@ -781,8 +805,10 @@ def _result(head, names, cands, walk, estimate, legs: _LegPlanner, branches, bas
     out, prev = [], 0
     for g, node in zip(walk.order, walk.nodes):
         res, path = legs.planned[prev, node]  # solved: the walk is done
+        # approach tours: the retreat and the approach are one motion each (issue 23)
+        duration = legs.graph.cost[prev, node] if legs.traces else head["time_model"].path_time(path)
         out.append(TourLeg(names[g], res.status, path, path[-1].copy(), branches[node],
-                           cands[g].level, head["time_model"].path_time(path),
+                           cands[g].level, float(duration),
                            float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))),
                            legs.attempts.get(g, 0), res))
         prev = node

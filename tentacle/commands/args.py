@@ -71,6 +71,18 @@ MAX_APPROACH_M = 0.2  # the approach strategy's longest move (planner.settings.M
 approach_m = number(0.0, MAX_APPROACH_M, lo_open=True, unit="m")
 
 
+def approach_settings(args) -> dict:
+    """``PlanSettings`` fields of ``--approach`` (refused with any strategy but approach)."""
+    if getattr(args, "approach", None) is None:
+        return {}
+    if args.strategy != "approach":
+        raise CommandInputError(f"--approach is for --strategy approach, not {args.strategy!r}")
+    from tentacle.planner import PlanSettings
+
+    return {"approach_m": args.approach,
+            "approach_min_m": min(args.approach, PlanSettings.approach_min_m)}
+
+
 def baud(text: str) -> int:
     try:
         v = int(text)

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import CommandInputError, approach_m, duration_s, finite, output_file, seed
+from tentacle.commands.args import (CommandInputError, approach_m, approach_settings, duration_s, finite,
+                                   output_file, seed)
 
 MODELS = ("capsules", "carved")
 
@@ -84,18 +85,6 @@ def _check_names(args) -> None:
         raise CommandInputError(f"--strategy: unknown strategy {args.strategy!r}; choose one of "
                                 f"{list(planner.STRATEGIES)}")
     approach_settings(args)
-
-
-def approach_settings(args) -> dict:
-    """``PlanSettings`` fields of ``--approach`` (refused with any strategy but approach)."""
-    if getattr(args, "approach", None) is None:
-        return {}
-    if args.strategy != "approach":
-        raise CommandInputError(f"--approach is for --strategy approach, not {args.strategy!r}")
-    from tentacle.planner import PlanSettings
-
-    return {"approach_m": args.approach,
-            "approach_min_m": min(args.approach, PlanSettings.approach_min_m)}
 
 
 def _write(result, scene, out, png, args) -> None:

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import CommandInputError, duration_s, output_file, seed
+from tentacle.commands.args import CommandInputError, approach_m, approach_settings, duration_s, output_file, seed
 
 MODELS = ("capsules", "carved")
 
@@ -32,7 +32,11 @@ def register(sub) -> None:
     p.add_argument("--strategy", default="all-ranges",
                    help="configurations each target offers: all-ranges (default; samples "
                    "over every IK range), all-midpoints, nearest (the midpoint nearest the "
-                   "previous configuration)")
+                   "previous configuration), approach (enter and leave each target along its "
+                   "tool axis)")
+    p.add_argument("--approach", type=approach_m, default=None, metavar="M",
+                   help="with --strategy approach: length of each entry and retreat along the "
+                   "tool axis in metres, (0, 0.2] (default 0.03)")
     p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
                    help="planning time limit of each leg in seconds, (0, 3600] (default 1.0)")
     p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
@@ -67,6 +71,7 @@ def _check_choices(args) -> None:
     if args.strategy not in planner.tour.TOUR_STRATEGIES:
         raise CommandInputError(f"--strategy: unknown tour strategy {args.strategy!r}; choose "
                                 f"one of {list(planner.tour.TOUR_STRATEGIES)}")
+    approach_settings(args)  # --approach only with --strategy approach (issue 23)
 
 
 def time_model(arm):
@@ -92,7 +97,8 @@ def run(args: argparse.Namespace) -> int:
     result = planner.plan_tour(scene, targets, planner=args.planner,
                                strategy=args.strategy, order=args.order, time_limit_s=args.time,
                                rng=np.random.default_rng(args.seed), arm=arm, model=args.model,
-                               time_model=time_model(arm))
+                               time_model=time_model(arm),
+                               settings=planner.PlanSettings(**approach_settings(args)))
     _write(result, args)
     print_table(result)
     print(f"tour -> {args.out}")

@@ -232,3 +232,37 @@ def test_cli_refuses_bad_approach(tmp_path, monkeypatch, capsys, argv, words):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 1 and len(err) == 1 and words in err[0], err
     assert list(tmp_path.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------------------
+# Tours: approach into each target, retreat out of it
+# ---------------------------------------------------------------------------------------
+
+
+def test_a_tour_enters_and_leaves_every_target_along_its_axis():
+    scene = env.Scene.load(Path(__file__).resolve().parents[2] / "examples" / "scenes" / "cavity-01.yaml")
+    checker = env.CollisionChecker(scene, ARM)
+    tour = planner.plan_tour(scene, strategy="approach", time_limit_s=2.0,
+                             rng=np.random.default_rng(1), arm=ARM, checker=checker)
+    assert tour.complete and len(tour.legs) == len(scene.targets)
+    traces = {}
+    for i, leg in enumerate(tour.legs):
+        p, d = scene.target_in_base(leg.target)
+        found, _ = ap.find_approaches(ik.solve(ARM, p, d), ARM, checker, 0.03, 0.005,
+                                      PlanSettings().dense_resolution_rad)
+        # the leg ends with one of the target's traced approaches ...
+        ends = [tr for tr in found.traces if len(leg.path) >= len(tr.path)
+                and np.allclose(leg.path[-len(tr.path):], tr.path, atol=1e-12)]
+        assert ends, leg.target
+        _assert_on_line(ends[0].path, p, d, found.length_m)
+        traces[i] = ends[0]
+        # ... and the next begins with its reverse: the retreat back out along the line
+        if i > 0:
+            back = traces[i - 1].path[::-1]
+            assert np.allclose(leg.path[:len(back)], back, atol=1e-12)
+    assert planner.path_is_valid(tour.path, ARM, checker, 0.005)
+    # the cost model counts every approach and retreat
+    model = tour.time_model
+    for i, leg in enumerate(tour.legs):
+        moves = ap.move_time_s(traces[i], model) + (ap.move_time_s(traces[i - 1], model) if i else 0.0)
+        assert leg.duration_s >= moves > 0
