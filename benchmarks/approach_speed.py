@@ -95,7 +95,7 @@ def summary(rows) -> list[str]:
     """Per family, time limit and strategy: solved k/n [Wilson 95 %], median solve (solved),
     median exact and blended durations, and the approach's extra exact duration against
     all-ranges on the queries both solved."""
-    from benchmarks.batch.summary import wilson_interval
+    from tentacle.benchmarks.batch.summary import wilson_interval
 
     lines = [f"{'family':9s} {'limit s':>7s} {'strategy':11s} {'solved':>7s} {'95% interval':>14s} "
              f"{'solve ms (median)':>18s} {'exact s':>8s} {'blended s':>9s} {'extra exact s':>13s}"]
