@@ -98,6 +98,25 @@ def test_every_offered_approach_runs_straight_along_the_tool_axis(q, length):
         assert offered == (a.reason is None and a.extent_m >= found.length_m - 1e-12 > 0)
 
 
+def test_a_coarse_grid_is_refined_until_the_tip_stays_on_the_line(monkeypatch):
+    p, d = _pose(Q_REACH)
+    ikr = ik.solve(ARM, p, d)
+    monkeypatch.setattr(ap, "COARSE_STEP_M", 0.06)  # one segment: the line check must refine it
+    found, attempts = ap.find_approaches(ikr, ARM, BoxChecker(ARM), 0.06, 0.06, 0.01)
+    assert found.status == ap.FULL and found.traces
+    for tr in found.traces:
+        assert len(tr.path) > 3  # states were inserted
+        _assert_on_line(tr.path, p, d, 0.06)
+
+
+def test_without_ranges_there_is_no_approach():
+    far = np.array([1.0, 0.0, 0.0])  # out of reach: level 2, no IK range
+    ikr = ik.solve(ARM, far, np.array([1.0, 0.0, 0.0]))
+    assert ikr.level == 2 and not ikr.ranges
+    found, attempts = ap.find_approaches(ikr, ARM, BoxChecker(ARM), 0.03, 0.005, 0.01)
+    assert found.status == ap.NO_APPROACH and attempts == [] and found.fallback == "all-ranges"
+
+
 def test_lengths_halve_down_to_the_minimum():
     assert ap.lengths_to_try(0.03, 0.005) == pytest.approx((0.03, 0.015, 0.0075, 0.005))
     assert ap.lengths_to_try(0.02, 0.005) == pytest.approx((0.02, 0.01, 0.005))
