@@ -20,6 +20,7 @@ import numpy as np
 
 from tentacle.core.frames import pose_base_from_world, rotate, world_from_base
 from tentacle.core.motion import densify  # noqa: F401  (the one edge-sampling rule; planner exports it)
+from tentacle.planner import approach as approach_mod
 from tentacle.planner import goals as goals_mod
 from tentacle.planner.errors import PlannerInputError
 from tentacle.planner.planfile import Plan, PlanStatistics, PlanStatus
@@ -164,6 +165,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
     if not q.checker.is_valid(q.start):
         return run.finish(PlanStatus.INVALID_START, "start configuration is in collision")
     selection = _select_goals(q, run)
+    run.approach = selection.approach  # approach strategy (issue 23)
     if not selection.has_goal:
         n = len(selection.candidates)
         return run.finish(PlanStatus.NO_GOAL,
@@ -171,6 +173,7 @@ def plan(scene, target, start=None, planner: str = "RRTConnect",
                           f"{n} candidate{'s' * (n != 1)}, {selection.goals_valid} valid, "
                           f"strategy {strategy})", candidates=selection.candidates)
     exact, raw, path = _search(q, selection, run)
+    raw, path = approach_mod.attach(selection.approach, raw, path)  # approach strategy (issue 23)
     if not exact:
         return run.finish(PlanStatus.TIMEOUT,
                           f"{planner} found no path within {q.time_limit_s:g} s "
@@ -262,6 +265,7 @@ class _Run:
         self.q, self.t_total = q, t_total
         self.ikr, ik_time = ik_solution
         self.stats: dict[str, Any] = {"ik_time_s": ik_time, "setup_time_s": q.setup_time_s}
+        self.approach = None  # the approach strategy's Approach, once goals are selected
 
     def finish(self, status, reason, path=None, path_raw=None, goal=None, candidates=()):
         q, stats = self.q, self.stats
@@ -274,6 +278,7 @@ class _Run:
         stats["path_states"] = int(len(path))
         if reason:
             log.info("plan %s/%s: %s: %s", q.planner, q.strategy, status, reason)
+        approach = approach_mod.finished(self.approach, path if status is PlanStatus.SOLVED else None)
         return Plan(
             status=status, reason=reason, path=path, path_raw=path_raw, start=q.start,
             goal=np.full(6, np.nan) if goal is None else goal, level=int(self.ikr.level),
@@ -283,7 +288,8 @@ class _Run:
             candidates=tuple(candidates), statistics=PlanStatistics(**stats),
             planner=q.planner, strategy=q.strategy, model=q.model, arm=q.arm,
             T_world_base=q.T_world_base, edges=_edges(q.checker, q.settings),
-            edge_resolution_rad=float(q.settings.dense_resolution_rad), ik_result=self.ikr)
+            edge_resolution_rad=float(q.settings.dense_resolution_rad), ik_result=self.ikr,
+            approach=approach, extra=approach_mod.plan_keys(approach))  # approach strategy (issue 23)
 
 
 def _select_goals(q: _Query, run: _Run):

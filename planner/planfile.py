@@ -43,6 +43,13 @@ Added keys (optional; readers of older files take the default in brackets)::
                          certified whole (conservative advancement) or sampled ["sampled"]
     edge_resolution_rad  rad | null   the re-check's sampling step (where sampled) [null]
     min_clearance_m      m | null     smallest clearance along the path, when measured [null]
+    approach_start_index int | null   strategy ``approach``: index in path of the stand-off
+                                      where the straight approach along the tool axis
+                                      begins (null unless solved with one) [absent]
+    approach_m           m | null     length of that approach [absent]
+    approach_status      str          "full" | "shortened" | "no_approach" [absent]
+    approach_reason      str          one line when not full, "" when full [absent]
+    approach_fallback    str | null   "all-ranges" when no approach was free [absent]
 
 The scene is found relative to the plan file's folder, else at ``scene_absolute``, else
 relative to the working directory. Readers must ignore keys they do not know; writers add
@@ -532,10 +539,17 @@ class Plan:
     ik_result: Any = field(repr=False, default=None)
     extra: dict = field(default_factory=dict, repr=False)
     source: Path | None = None
+    approach: Any = field(repr=False, default=None)
 
     @property
     def solved(self) -> bool:
         return self.status is PlanStatus.SOLVED
+
+    @property
+    def approach_start_index(self) -> int | None:
+        """Strategy ``approach``: where in ``path`` the straight entry along the tool axis
+        begins (the stand-off); None for other strategies or without an approach."""
+        return self.extra.get("approach_start_index")
 
     @property
     def base_position(self) -> np.ndarray:
@@ -668,6 +682,7 @@ def _parse(data: dict, where, source: Path | None) -> Plan:
     check_starts_at(Q, start, "path", where)
     check_within_limits(Q, arm, "path", where)
     edges, resolution = read_edges(data, where)
+    _check_approach_index(data, len(Q), where)
     goal = None if data["goal"] is None else floats(data["goal"], "goal", (6,), where)
     if status == "solved" and goal is None:
         raise file_error(where, "goal", "must be the goal configuration of a solved plan")
@@ -697,6 +712,14 @@ def _parse(data: dict, where, source: Path | None) -> Plan:
         scene_absolute=text(data.get("scene_absolute"), "scene_absolute", where, optional=True),
         seed=integer(data["seed"], "seed", where, optional=True),
         extra={k: v for k, v in data.items() if k not in known}, source=source)
+
+
+def _check_approach_index(data: dict, n_states: int, where) -> None:
+    """The optional ``approach_start_index``: null, or a waypoint before the path's last."""
+    k = integer(data.get("approach_start_index"), "approach_start_index", where, optional=True)
+    if k is not None and not 0 <= k < n_states - 1:
+        raise file_error(where, "approach_start_index",
+                         f"must index a waypoint before the last of the path's {n_states}, got {k}")
 
 
 def _read_candidates(value, path) -> tuple:

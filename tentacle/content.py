@@ -113,7 +113,8 @@ def timed_path(motion):
         from tentacle.driver.tour_timing import time_tour
 
         return time_tour([leg.path for leg in motion.legs], limits, "exact", dwell_s=0.0)
-    return time_parameterize(motion.path, limits, mode="exact")
+    return time_parameterize(motion.path, limits, mode="exact",
+                             approach_start_index=motion.approach_start_index)  # issue 23
 
 
 def _motion_scene(path, motion):

@@ -68,6 +68,20 @@ seed = number(0, MAX_SEED, integer=True)
 tcp_port = number(*PORT_RANGE, integer=True)
 rate_hz = number(0.0, MAX_RATE_HZ, lo_open=True, unit="Hz")
 duration_s = number(0.0, MAX_DURATION_S, lo_open=True, unit="s")
+MAX_APPROACH_M = 0.2  # the approach strategy's longest move (planner.settings.MAX_APPROACH_M)
+approach_m = number(0.0, MAX_APPROACH_M, lo_open=True, unit="m")
+
+
+def approach_settings(args) -> dict:
+    """``PlanSettings`` fields of ``--approach`` (refused with any strategy but approach)."""
+    if getattr(args, "approach", None) is None:
+        return {}
+    if args.strategy != "approach":
+        raise CommandInputError(f"--approach is for --strategy approach, not {args.strategy!r}")
+    from tentacle.planner import PlanSettings
+
+    return {"approach_m": args.approach,
+            "approach_min_m": min(args.approach, PlanSettings.approach_min_m)}
 
 
 clearance_m = number(0.0, MAX_CLEARANCE_M, unit="m")

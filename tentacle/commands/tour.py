@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import CommandInputError, add_clearance, duration_s, output_file, seed
+from tentacle.commands.args import (CommandInputError, add_clearance, approach_m, approach_settings,
+                                    duration_s, output_file, seed)
 from tentacle.commands.plan import warn_if_sampled
 
 MODELS = ("capsules", "carved")
@@ -33,7 +34,11 @@ def register(sub) -> None:
     p.add_argument("--strategy", default="all-ranges",
                    help="configurations each target offers: all-ranges (default; samples "
                    "over every IK range), all-midpoints, nearest (the midpoint nearest the "
-                   "previous configuration)")
+                   "previous configuration), approach (enter and leave each target along its "
+                   "tool axis)")
+    p.add_argument("--approach", type=approach_m, default=None, metavar="M",
+                   help="with --strategy approach: length of each entry and retreat along the "
+                   "tool axis in metres, (0, 0.2] (default 0.03)")
     p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
                    help="planning time limit of each leg in seconds, (0, 3600] (default 1.0)")
     p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
@@ -69,6 +74,7 @@ def _check_choices(args) -> None:
     if args.strategy not in planner.tour.TOUR_STRATEGIES:
         raise CommandInputError(f"--strategy: unknown tour strategy {args.strategy!r}; choose "
                                 f"one of {list(planner.tour.TOUR_STRATEGIES)}")
+    approach_settings(args)  # --approach only with --strategy approach (issue 23)
 
 
 def executor_timed(tour):
@@ -111,7 +117,8 @@ def run(args: argparse.Namespace) -> int:
                                strategy=args.strategy, order=args.order, time_limit_s=args.time,
                                rng=np.random.default_rng(args.seed), arm=arm, checker=checker,
                                time_model=time_model(arm),
-                               settings=planner.PlanSettings(clearance_m=args.clearance))
+                               settings=planner.PlanSettings(clearance_m=args.clearance,
+                                                             **approach_settings(args)))
     result = executor_timed(result)
     _write(result, args)
     print_table(result)
