@@ -103,6 +103,22 @@ def _write(result, scene, out, png, args) -> None:
             planner.write_plan(result, tmp, scene_path=args.scene, seed=args.seed)  # same folder as out
 
 
+def with_clearance(motion, checker):
+    """``motion`` (a Plan or Tour) with ``min_clearance_m`` measured along its path: a
+    certified lower bound of the arm's smallest distance to the scene and between its own
+    links (``env.path_clearance``, the true link shapes, without the margin). Unsolved
+    plans and empty tours are returned as they are."""
+    import dataclasses
+
+    from tentacle import env
+
+    if not getattr(motion, "solved", True) or len(motion.path) == 0:
+        return motion
+    if getattr(motion, "legs", None) == ():
+        return motion
+    return dataclasses.replace(motion, min_clearance_m=env.path_clearance(motion.path, checker))
+
+
 def warn_if_sampled(motion, what: str = "path") -> None:
     """One line on stderr when a path's edges were only sampled, not certified."""
     import sys
@@ -139,9 +155,10 @@ def run(args: argparse.Namespace) -> int:
                                     clearance_m=args.clearance, **approach_settings(args))
 
     def one(target):
-        return planner.plan(scene, target, planner=args.planner, strategy=args.strategy,
-                            time_limit_s=args.time, rng=rng, arm=arm, checker=checker,
-                            settings=settings, planner_params=params)
+        return with_clearance(planner.plan(scene, target, planner=args.planner,
+                                           strategy=args.strategy, time_limit_s=args.time,
+                                           rng=rng, arm=arm, checker=checker,
+                                           settings=settings, planner_params=params), checker)
 
     if args.all:
         return _run_all(args, scene, one)
@@ -153,7 +170,8 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name}: solved, level {result.level}, {result.planner}/{result.strategy}, "
               f"{len(result.path)} waypoints, {s.path_length_rad:.3f} rad "
               f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
-              f"{s.goals_offered} goals offered, edges {result.edges} -> {args.out}")
+              f"{s.goals_offered} goals offered, edges {result.edges}, clearance >= "
+              f"{result.min_clearance_m * 1e3:.2f} mm -> {args.out}")
         if result.approach is not None:
             a = result.approach
             print(f"approach: {a.status}, {a.length_m * 1e3:.1f} mm along the tool axis"

@@ -9,7 +9,7 @@ import argparse
 
 from tentacle.commands.args import (CommandInputError, add_clearance, approach_m, approach_settings,
                                     duration_s, output_file, seed)
-from tentacle.commands.plan import warn_if_sampled
+from tentacle.commands.plan import warn_if_sampled, with_clearance
 
 MODELS = ("capsules", "carved")
 
@@ -119,10 +119,11 @@ def run(args: argparse.Namespace) -> int:
                                time_model=time_model(arm),
                                settings=planner.PlanSettings(clearance_m=args.clearance,
                                                              **approach_settings(args)))
-    result = executor_timed(result)
+    result = with_clearance(executor_timed(result), checker)
     _write(result, args)
     print_table(result)
     if result.legs:
+        print(f"clearance >= {result.min_clearance_m * 1e3:.2f} mm along the tour")
         warn_if_sampled(result, "tour")
     print(f"tour -> {args.out}")
     if args.png:

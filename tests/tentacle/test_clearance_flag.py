@@ -60,3 +60,30 @@ def test_plan_and_execute_keep_the_margin(tmp_path, monkeypatch, capsys):
     assert main(["execute", "p.json", *SIM, "--dry-run", "--clearance", "0.002"]) == 0
     assert main(["execute", "p.json", *SIM, "--dry-run", "--clearance", "0.02"]) != 0
     assert "collides" in capsys.readouterr().err
+
+
+def test_plan_and_tour_record_the_paths_smallest_clearance(tmp_path, monkeypatch, capsys):
+    """``min_clearance_m`` in plan.json and tour.json: at least the margin planned with (a
+    certified lower bound) and at most the least clearance of densely sampled states."""
+    import json
+
+    import numpy as np
+
+    from tentacle import env
+    from tentacle.core.motion import densify
+    from tentacle.ik import Arm
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", SCENE, "--target", TARGET, "--clearance", "0.002", "--seed", "0",
+                 "--out", "p.json", "--time", "1"]) == 0
+    assert main(["tour", SCENE, "--clearance", "0.002", "--seed", "0", "--out", "t.json",
+                 "--time", "1"]) in (0, 2)
+    assert "clearance >=" in capsys.readouterr().out
+    checker = env.CollisionChecker(env.Scene.load(SCENE), Arm())
+    for name in ("p.json", "t.json"):
+        data = json.loads((tmp_path / name).read_text())
+        Q = np.array(data["path"] if "path" in data
+                     else np.concatenate([leg["path"] for leg in data["legs"]]))
+        dense = densify(Q, 0.005)
+        sampled = min(checker.clearance(q) for q in dense)
+        assert 0.002 - 1e-9 <= data["min_clearance_m"] <= sampled + 1e-9, name
