@@ -523,7 +523,7 @@ def pack_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]
     concatenated (module docstring), and per mesh ``(root node, closed, lo (3,), hi (3,))``
     with its world box. Triangle indices in ``mnode_i`` are global.
     """
-    from tentacle.env.scene import object_rotation
+    from tentacle.env.geometry import rotation_from_rpy
 
     tris, nfs, nis, info = [], [], [], []
     n_tri = 0
@@ -531,7 +531,7 @@ def pack_meshes(meshes) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[tuple]
     for m in meshes:
         # meshes built in code skip Scene.load's checks; the kernels need finite triangles
         validate_mesh(m.file or m.name, m.vertices, m.faces, warn=False)
-        R = object_rotation(m)
+        R = rotation_from_rpy(np.asarray(m.rpy))  # as env.scene.object_rotation
         t = np.asarray(m.position, float)
         V = np.asarray(m.vertices, float) @ R.T + t
         tri_f, nf, ni = build_mesh_tree(V[np.asarray(m.faces)])

@@ -53,7 +53,8 @@ def test_certified_says_which_edges_are_proven(scene, mesh_scene, carved_dir):
     assert CollisionChecker(scene, ARM, clearance_m=0.003).certified
     assert not CollisionChecker(scene, ARM, backend="fcl").certified
     assert not NaiveChecker(scene, ARM).certified
-    assert not CollisionChecker(mesh_scene, ARM).certified
+    assert CollisionChecker(mesh_scene, ARM).certified  # meshes: env.meshphase
+    assert not CollisionChecker(mesh_scene, ARM, backend="fcl").certified
     assert not CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir).certified
 
 

@@ -17,7 +17,7 @@ import trimesh
 from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
-from benchmarks.mesh_audit import (
+from tentacle.benchmarks.mesh_audit import (
     CONTACT_BAND_M,
     audit_meshes,
     compiled_distances,
