@@ -11,6 +11,9 @@ from tentacle.planner.settings import PlanSettings
 from tentacle.planner.tourfile import TOUR_SCHEMA, SkippedTarget, Tour, TourLeg, read_tour, write_tour
 from tentacle.planner.tour import DEFAULT_TIME_MODEL, MoveTimeModel, TourError, plan_tour
 from tentacle.planner.motionfile import read_motion
+from tentacle.planner.tourfile import Coverage
+from tentacle.planner.inspection import (MAX_SAMPLES, Camera, InspectionError, InspectionResult,
+                                         plan_inspection)
 
 __all__ = [
     "PLANNERS", "SCHEMA", "STRATEGIES", "CandidateRange", "GoalCandidate", "GoalSelection",
@@ -19,4 +22,5 @@ __all__ = [
     "read_motion", "read_plan", "write_plan",
     "DEFAULT_TIME_MODEL", "MoveTimeModel", "SkippedTarget", "TOUR_SCHEMA", "Tour", "TourError",
     "TourLeg", "plan_tour", "read_tour", "write_tour",
+    "MAX_SAMPLES", "Camera", "Coverage", "InspectionError", "InspectionResult", "plan_inspection",
 ]

@@ -23,6 +23,18 @@ Added keys (the schema allows them; readers ignore what they do not know):
 absent), ``edge_resolution_rad`` and ``min_clearance_m`` (as in ``tentacle.plan/1``), and
 per leg ``attempts``.
 
+Optional ``coverage`` (an inspection tour, ``planner.plan_inspection``, issue 25)::
+
+    coverage      {"part": str, "camera": {"fov_deg", "standoff_min_m", "standoff_max_m",
+                   "incidence_deg"}, "spacing_m": m, "samples": int, "coverable": int,
+                   "covered": int,
+                   "sample_points_m": [[x, y, z], ...] (optional, world metres),
+                   "sample_state": [int, ...] (optional: 0 unreachable, 1 coverable but
+                                   missed, 2 seen by the tour)}
+
+``0 <= covered <= coverable <= samples``; with the points, one point and one state per
+sample, as many states 2 as ``covered`` and states >= 1 as ``coverable``.
+
 Checks on reading: the first leg begins at ``start``, each later leg where the previous one
 ends (``core.tolerances.PLAN_START_TOL_RAD``), every waypoint within the arm's joint limits,
 ``goal == path[-1]``, ``order`` equal to the legs' targets, no target twice. With a scene,
@@ -78,10 +90,12 @@ _TIMES = ("planning_time_s", "ompl_time_s", "length_rad", "estimated_duration_s"
 _KNOWN = set(REQUIRED_KEYS) | {"scene_file", "scene_file_absolute", "arm", "base", "start",
                                "model", "planner", "strategy", "order_mode", "seed",
                                "legs_planned", "edges", "edge_resolution_rad",
-                               "min_clearance_m", *_TIMES}
+                               "min_clearance_m", "coverage", *_TIMES}
+_COVERAGE_KEYS = ("part", "camera", "spacing_m", "samples", "coverable", "covered")
+_CAMERA_KEYS = ("fov_deg", "standoff_min_m", "standoff_max_m", "incidence_deg")
 
-__all__ = ["TOUR_SCHEMA", "PlanFileError", "SkippedTarget", "Tour", "TourLeg", "read_tour",
-           "write_tour"]
+__all__ = ["TOUR_SCHEMA", "Coverage", "PlanFileError", "SkippedTarget", "Tour", "TourLeg",
+           "read_tour", "write_tour"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +147,41 @@ class SkippedTarget:
 
 
 @dataclass(frozen=True, eq=False)
+class Coverage:
+    """What an inspection tour sees of its part (the ``coverage`` section, issue 25).
+
+    Attributes
+    ----------
+    part : str, the scene object inspected
+    camera : planner.Camera, field of view, working distance, incidence limit
+    spacing_m : float, metres, one surface sample per spacing squared of area
+    samples : int, surface samples of the part
+    coverable : int, samples some reachable view sees
+    covered : int, samples the tour's views see
+    points : (N, 3) float, metres, world, or None: the samples
+    state : (N,) int8 or None: 0 unreachable, 1 coverable but missed, 2 seen
+    """
+
+    part: str
+    camera: Any
+    spacing_m: float
+    samples: int
+    coverable: int
+    covered: int
+    points: np.ndarray | None = field(default=None, repr=False)
+    state: np.ndarray | None = field(default=None, repr=False)
+
+    def to_dict(self) -> dict:
+        out = {"part": self.part, "camera": self.camera.to_dict(),
+               "spacing_m": float(self.spacing_m), "samples": int(self.samples),
+               "coverable": int(self.coverable), "covered": int(self.covered)}
+        if self.points is not None:
+            out["sample_points_m"] = np.round(np.asarray(self.points, float), 7).tolist()
+            out["sample_state"] = [int(v) for v in self.state]
+        return out
+
+
+@dataclass(frozen=True, eq=False)
 class Tour:
     """A tour: what ``plan_tour`` returns, ``tour.json`` holds and the viewer draws.
 
@@ -177,6 +226,8 @@ class Tour:
     scene_file, scene_file_absolute : str or None
         The scene file as written (relative to the file's folder; absolute).
     seed : int or None
+    coverage : Coverage or None
+        An inspection tour's coverage of its part (``planner.plan_inspection``).
     extra : dict, unknown keys (kept and written back)
     source : Path or None, the file it was read from
     """
@@ -206,6 +257,7 @@ class Tour:
     scene_file: str | None = None
     scene_file_absolute: str | None = None
     seed: int | None = None
+    coverage: Coverage | None = None
     extra: dict = field(default_factory=dict, repr=False)
     source: Path | None = None
 
@@ -321,6 +373,8 @@ class Tour:
             out["arm"] = arm_dict(self.arm)
         if self.T_world_base is not None:
             out["base"] = base_dict(self.T_world_base)
+        if self.coverage is not None:
+            out["coverage"] = self.coverage.to_dict()
         return {**out, **{k: v for k, v in self.extra.items() if k not in out}}
 
     def write(self, path) -> Path:
@@ -382,7 +436,52 @@ def _parse(data: dict, where, source: Path | None) -> Tour:
         scene_file_absolute=text(data.get("scene_file_absolute"), "scene_file_absolute", where,
                                  optional=True),
         seed=integer(data.get("seed"), "seed", where, optional=True),
+        coverage=_read_coverage(data["coverage"], where) if data.get("coverage") is not None
+        else None,
         extra={k: v for k, v in data.items() if k not in _KNOWN}, source=source)
+
+
+def _read_coverage(value, path) -> Coverage:
+    from tentacle.planner.inspection import Camera, InspectionError
+
+    if not isinstance(value, dict):
+        raise file_error(path, "coverage", "must be an object")
+    require_keys(value, _COVERAGE_KEYS, f"{path}: coverage")
+    cam = value["camera"]
+    if not isinstance(cam, dict):
+        raise file_error(path, "coverage.camera", "must be an object")
+    require_keys(cam, _CAMERA_KEYS, f"{path}: coverage.camera")
+    try:
+        camera = Camera(**{k: floats(cam[k], f"coverage.camera.{k}", (), path).item()
+                           for k in _CAMERA_KEYS})
+    except InspectionError as exc:
+        raise file_error(path, "coverage.camera", str(exc)) from None
+    spacing = float(floats(value["spacing_m"], "coverage.spacing_m", (), path))
+    if not spacing > 0:
+        raise file_error(path, "coverage.spacing_m", f"must be > 0, got {spacing}")
+    n, c, k = (integer(value[key], f"coverage.{key}", path)
+               for key in ("samples", "coverable", "covered"))
+    if not 0 <= k <= c <= n:
+        raise file_error(path, "coverage", f"needs 0 <= covered <= coverable <= samples, got "
+                                           f"{k}, {c}, {n}")
+    points, state = _read_sample_states(value, n, c, k, path)
+    return Coverage(text(value["part"], "coverage.part", path), camera, spacing, n, c, k,
+                    points, state)
+
+
+def _read_sample_states(value, n: int, c: int, k: int, path):
+    if value.get("sample_points_m") is None and value.get("sample_state") is None:
+        return None, None
+    points = floats(value.get("sample_points_m"), "coverage.sample_points_m", (n, 3), path)
+    raw = value.get("sample_state")
+    if not isinstance(raw, list) or len(raw) != n:
+        raise file_error(path, "coverage.sample_state", f"must be a list of {n} states")
+    state = np.array([integer(v, "coverage.sample_state", path) for v in raw], dtype=np.int8)
+    if np.any((state < 0) | (state > 2)):
+        raise file_error(path, "coverage.sample_state", "states must be 0, 1 or 2")
+    if int(np.sum(state == 2)) != k or int(np.sum(state >= 1)) != c:
+        raise file_error(path, "coverage.sample_state", "does not match covered and coverable")
+    return points, state
 
 
 def _read_names(value, key: str, path) -> tuple:

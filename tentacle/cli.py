@@ -19,7 +19,7 @@ import sys
 from tentacle.core.cli import ArgumentParser, run_command
 
 # Sub-command modules, in the order `tentacle --help` lists them.
-COMMANDS = ["ik", "urdf", "plan", "tour", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench", "warmup"]
+COMMANDS = ["ik", "urdf", "plan", "tour", "inspect", "execute", "calibrate", "servo", "scene", "carve", "view", "render", "track", "bench", "warmup"]
 
 
 def build_parser(only: str | None = None) -> ArgumentParser:
