@@ -55,6 +55,7 @@ import numpy as np
 
 from tentacle.core.files import write_text_atomic
 from tentacle.core.tolerances import PLAN_START_TOL_RAD
+from tentacle.planner.camera import Camera, InspectionError
 from tentacle.planner.planfile import (
     PlanFileError,
     PlanStatus,
@@ -163,7 +164,7 @@ class Coverage:
     """
 
     part: str
-    camera: Any
+    camera: Camera
     spacing_m: float
     samples: int
     coverable: int
@@ -442,8 +443,6 @@ def _parse(data: dict, where, source: Path | None) -> Tour:
 
 
 def _read_coverage(value, path) -> Coverage:
-    from tentacle.planner.inspection import Camera, InspectionError
-
     if not isinstance(value, dict):
         raise file_error(path, "coverage", "must be an object")
     require_keys(value, _COVERAGE_KEYS, f"{path}: coverage")
