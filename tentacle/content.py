@@ -66,6 +66,12 @@ class Content:
         """A tour's targets by their place in the visiting order (empty for a plan)."""
         return dict(getattr(self.plan, "numbers", None) or {})
 
+    @property
+    def coverage(self):
+        """An inspection tour's coverage of its part (``planner.Coverage``: each surface
+        sample seen, coverable but missed, or unreachable), or None."""
+        return getattr(self.plan, "coverage", None)
+
     def plan_title(self) -> str:
         """One line naming the plan or tour (see ``tentacle.planview.title``)."""
         return title(self.plan, self.trajectory, self.goal_source)
@@ -202,9 +208,9 @@ def _tour_content(path, tour, scene, target, links, carved) -> Content:
         raise ValueError(f"{path}: a tour shows no single target's IK (drop --target)")
     T = tour.T_world_base if tour.T_world_base is not None else (
         scene.T_world_base if scene is not None else np.eye(4))
-    if scene is not None:
+    if scene is not None and tour.coverage is None:
         targets = _scene_targets(scene)
-    else:  # where the legs end is where the targets are
+    else:  # where the legs end is where the targets are (an inspection's views, issue 25)
         p, d = tour.arm.fk(tour.goals)
         targets = [(n, world_from_base(T, pk), rotate(T, dk))
                    for n, pk, dk in zip(tour.order, p, d)]

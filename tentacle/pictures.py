@@ -31,6 +31,9 @@ _START = "black"
 _GOAL = "tab:brown"
 _TARGET = "tab:red"
 _POINTING = (0.4, 0.4, 0.4)
+#: An inspection tour's surface samples by state (``planner.Coverage.state``).
+SAMPLE_COLORS = {2: ("tab:green", "seen"), 1: ("tab:orange", "coverable, missed"),
+                 0: ("0.55", "unreachable")}
 
 
 def _draw_arm(ax, P, color, lw=2.5, alpha=1.0, label=None, ms=3):
@@ -81,6 +84,7 @@ def render(content: Content, path, view: str = "iso", size_px=DEFAULT_SIZE_PX,
         if content.model == "carved":
             legend += _draw_carved_links(ax, content)
         _draw_targets(ax, content, pts)
+        legend += _draw_samples(ax, content)
         fit_axes(ax, np.vstack(pts))
         ax.tick_params(labelsize=7)
         ax.view_init(elev=VIEWS[view][0], azim=VIEWS[view][1])
@@ -198,6 +202,24 @@ def _draw_targets(ax, content: Content, pts: list) -> None:
         pts.append(np.stack([p, p - L * d]))
 
 
+def _draw_samples(ax, content: Content) -> list:
+    """An inspection tour's surface samples, coloured seen / coverable but missed /
+    unreachable; returns legend entries with their counts."""
+    from matplotlib.lines import Line2D
+
+    cov = content.coverage
+    if cov is None or cov.points is None:
+        return []
+    out = []
+    for state, (color, label) in SAMPLE_COLORS.items():
+        P = cov.points[cov.state == state]
+        if len(P):
+            ax.scatter(P[:, 0], P[:, 1], P[:, 2], color=color, s=3, depthshade=False)
+        out.append(Line2D([], [], color=color, marker="o", lw=0, ms=4,
+                          label=f"{label} ({len(P)})"))
+    return out
+
+
 def _title(content: Content) -> str:
     lines = [f"{content.name}"]
     if content.ik is not None:
@@ -206,4 +228,9 @@ def _title(content: Content) -> str:
                      f"{len(iv.ghosts)} solutions, {len(iv.ranges)} ranges on L")
     if content.plan is not None:
         lines.append(content.plan_title())
+    cov = content.coverage
+    if cov is not None:
+        pct = 100.0 * cov.covered / cov.coverable if cov.coverable else 0.0
+        lines.append(f"part {cov.part}: {cov.covered}/{cov.coverable} coverable samples seen "
+                     f"({pct:.1f}%), {cov.samples - cov.coverable} of {cov.samples} unreachable")
     return "\n".join(lines)
