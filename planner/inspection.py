@@ -39,6 +39,10 @@ TILT_SHARE = 0.5
 RANGE_FRACTIONS = (0.2, 0.5, 0.8)
 #: Rounds of choosing more views when planned tours skip chosen ones.
 REPAIR_ROUNDS = 2
+#: How the views are chosen: the lazy greedy cover of the candidates (the method), or the
+#: baseline of the benchmark (one view per region along its normal at mid standoff, the
+#: reachable ones, in region order, visited in that order).
+SELECTIONS = ("cover", "baseline")
 #: Views x samples pairs tested per batch (memory: a few hundred MB at most).
 _PAIR_BATCH = 2_000_000
 
@@ -79,7 +83,9 @@ class InspectionResult:
     reachable : int, candidate views with a collision-free level-5 configuration
     chosen : tuple of str, the views handed to ``plan_tour`` (last round)
     target : int, covered samples wanted (``ceil(coverage * coverable)``)
-    planning_time_s : float, seconds, the whole call
+    planning_time_s : float, seconds, the whole call (for the baseline, without the
+        candidate views that only count what is coverable)
+    selection : str, how the views were chosen (``SELECTIONS``)
     """
 
     tour: Tour
@@ -90,6 +96,7 @@ class InspectionResult:
     chosen: tuple
     target: int
     planning_time_s: float
+    selection: str = "cover"
 
     @property
     def fraction(self) -> float:
@@ -411,7 +418,7 @@ def plan_inspection(scene, part: str, camera: Camera | None = None, *, coverage:
                     planner: str = "RRTConnect", strategy: str = "approach",
                     time_limit_s: float = 1.0, rng: np.random.Generator | None = None,
                     spacing_m: float = 0.005, arm=None, checker=None, time_model=None,
-                    settings=None) -> InspectionResult:
+                    settings=None, selection: str = "cover") -> InspectionResult:
     """A tour of views that sees ``coverage`` of what can be seen of the part.
 
     Parameters
@@ -431,6 +438,9 @@ def plan_inspection(scene, part: str, camera: Camera | None = None, *, coverage:
         One surface sample per ``spacing_m`` squared of area (at most ``MAX_SAMPLES``).
     arm, checker, time_model, settings :
         As ``plan_tour`` (``checker`` plans and re-checks the legs).
+    selection : {"cover", "baseline"}
+        ``SELECTIONS``: the cover (default) or the benchmark's baseline (its views in
+        region order, ``order="given"``; ``coverable`` still counts what the candidates see).
 
     Returns
     -------
@@ -448,13 +458,16 @@ def plan_inspection(scene, part: str, camera: Camera | None = None, *, coverage:
 
     camera = Camera() if camera is None else camera
     tri = _check(scene, part, camera, coverage, spacing_m, rng)
+    if selection not in SELECTIONS:
+        raise InspectionError(f"unknown selection {selection!r}; choose one of {list(SELECTIONS)}")
     rng = np.random.default_rng() if rng is None else rng
     arm = (checker.arm if checker is not None else ik.Arm()) if arm is None else arm
     points, normals = sample_surface(tri, spacing_m, rng)
     cell = max(spacing_m, camera.standoff_mid_m * math.tan(math.radians(0.5 * camera.fov_deg)))
     regions = surface_regions(points, normals, cell)
-    views = make_views(scene, points, normals, regions, camera, arm,
-                       inflated_checker(scene, arm, CLEARANCE_M), scene_sight_tree(scene))
+    margin, sight = inflated_checker(scene, arm, CLEARANCE_M), scene_sight_tree(scene)
+    t_untimed = time.perf_counter()
+    views = make_views(scene, points, normals, regions, camera, arm, margin, sight)
     coverable = views.seen.any(axis=0)
     need = int(math.ceil(coverage * int(coverable.sum()) - 1e-9))
     log.info("inspection of %s: %d samples, %d regions, %d/%d views reachable, %d coverable",
@@ -462,14 +475,29 @@ def plan_inspection(scene, part: str, camera: Camera | None = None, *, coverage:
              int(coverable.sum()))
     kwargs = dict(planner=planner, strategy=strategy, time_limit_s=time_limit_s, rng=rng,
                   arm=arm, checker=checker, time_model=time_model, settings=settings)
-    tour, chosen = _tour_of_views(scene, views, need, kwargs)
+    if selection == "baseline":
+        t_untimed = time.perf_counter() - t_untimed  # the candidates only count the coverable
+        views = make_views(scene, points, normals, regions, camera, arm, margin, sight,
+                           poses=baseline_poses)
+        chosen = [int(v) for v in np.flatnonzero(views.reachable)]
+        tour = _plan_views(scene, views, chosen, {**kwargs, "order": "given"}, _plan_tour())
+    else:
+        t_untimed = 0.0
+        tour, chosen = _tour_of_views(scene, views, need, kwargs)
     seen_by_tour = _seen_by(views, tour)
     state = np.where(seen_by_tour, 2, np.where(coverable, 1, 0)).astype(np.int8)
     record = Coverage(part, camera, float(spacing_m), len(points), int(coverable.sum()),
                       int(seen_by_tour.sum()), points, state)
     return InspectionResult(replace(tour, coverage=record), record, normals,
                             len(views.reachable), int(views.reachable.sum()),
-                            tuple(view_name(v) for v in chosen), need, time.perf_counter() - t0)
+                            tuple(view_name(v) for v in chosen), need,
+                            time.perf_counter() - t0 - t_untimed, selection)
+
+
+def _plan_tour():
+    from tentacle.planner.tour import plan_tour
+
+    return plan_tour
 
 
 def _seen_by(views: Views, tour) -> np.ndarray:
@@ -516,6 +544,6 @@ def _empty_tour(scene, kwargs) -> Tour:
     return Tour(scene=scene.name, order=(), legs=(), skipped=(), duration_s=0.0,
                 start=scene.start_array, arm=kwargs.get("arm") or ik.Arm(),
                 T_world_base=scene.T_world_base, planner=kwargs["planner"],
-                strategy=kwargs["strategy"], order_mode="optimise", planning_time_s=0.0,
-                ompl_time_s=0.0, legs_planned=0, length_rad=0.0, estimated_duration_s=0.0,
+                strategy=kwargs["strategy"], order_mode=kwargs.get("order", "optimise"),
+                planning_time_s=0.0, ompl_time_s=0.0, legs_planned=0, length_rad=0.0, estimated_duration_s=0.0,
                 baseline_duration_s=float("nan"))
