@@ -99,3 +99,9 @@ def test_bad_input_is_one_line_and_exit_1(ball_file, tmp_path, capsys, extra, wo
     assert rc == 1
     assert len(err) == 1 and word in err[0], err
     assert not out.exists() and list(tmp_path.iterdir()) == []
+
+
+def test_the_tour_passes_the_executors_checks_on_the_simulated_bus(inspected, capsys):
+    _, out, _ = inspected
+    assert main(["execute", str(out), "--port", "sim", "--dry-run"]) == 0
+    assert "collision-free in its scene" in capsys.readouterr().out
