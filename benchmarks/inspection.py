@@ -9,7 +9,9 @@ planner, time limit and seed:
 
 * ``cover``: ``planner.plan_inspection`` (the lazy greedy cover, strategy approach);
 * ``baseline``: one view per surface region along its normal at mid standoff, the reachable
-  ones, in region order (``selection="baseline"``, ``order="given"``, strategy approach).
+  ones, in region order (``selection="baseline"``, ``order="given"``, strategy approach);
+* ``matched``: the cover asked for the baseline's coverage (the views and tour duration the
+  cover needs to see as much as the baseline does: "for the same coverage").
 
 Coverage is of the coverable samples (what any reachable candidate view sees); the tour
 duration is every leg timed with ruckig as the executor times it (exact mode, motor
@@ -29,15 +31,15 @@ import numpy as np
 
 PARTS_DIR = Path(__file__).resolve().parents[1] / "examples" / "parts"
 PARTS = ("elbow", "box-holes", "torus", "scanned")
-SELECTIONS = ("cover", "baseline")
-COLUMNS = ["part", "seed", "selection", "samples", "coverable", "covered", "coverage_fraction",
+VARIANTS = ("cover", "baseline", "matched")
+COLUMNS = ["part", "seed", "variant", "samples", "coverable", "covered", "coverage_fraction",
            "views", "views_skipped", "ruckig_duration_s", "planning_time_s", "certified",
            "load_1m"]
 DEFAULT_OUT = Path("benchmarks/results/inspection.csv")
 
 
 def run(parts, seeds, time_limit_s: float, coverage: float, planner_name: str = "RRTConnect"):
-    """Yield one row dict per (part, seed, selection)."""
+    """Yield one row dict per (part, seed, variant)."""
     from tentacle import env, planner
     from tentacle.commands.tour import time_model
     from tentacle.driver import JointLimits, time_parameterize
@@ -50,13 +52,17 @@ def run(parts, seeds, time_limit_s: float, coverage: float, planner_name: str = 
         scene = env.Scene.load(PARTS_DIR / f"{part}.yaml")
         checker = env.CollisionChecker(scene, arm)
         for seed in seeds:
-            for selection in SELECTIONS:
+            wanted = {"cover": coverage, "baseline": coverage}
+            for variant in VARIANTS:
                 r = planner.plan_inspection(
-                    scene, "part", planner.Camera(), coverage=coverage, planner=planner_name,
-                    time_limit_s=time_limit_s, rng=np.random.default_rng(seed), arm=arm,
-                    checker=checker, time_model=model, selection=selection)
+                    scene, "part", planner.Camera(), coverage=wanted[variant],
+                    planner=planner_name, time_limit_s=time_limit_s,
+                    rng=np.random.default_rng(seed), arm=arm, checker=checker, time_model=model,
+                    selection="baseline" if variant == "baseline" else "cover")
+                if variant == "baseline":
+                    wanted["matched"] = min(1.0, max(r.fraction, 1e-6))
                 tour, c = r.tour, r.coverage
-                yield {"part": part, "seed": seed, "selection": selection,
+                yield {"part": part, "seed": seed, "variant": variant,
                        "samples": c.samples, "coverable": c.coverable, "covered": c.covered,
                        "coverage_fraction": round(r.fraction, 4), "views": len(tour.legs),
                        "views_skipped": len(tour.skipped),
@@ -69,17 +75,18 @@ def run(parts, seeds, time_limit_s: float, coverage: float, planner_name: str = 
 
 
 def summarise(rows) -> list[dict]:
-    """Per part: the medians of each selection side by side, and the cover's ratios."""
+    """Per part: the medians of each variant side by side, and the matched cover's ratios to
+    the baseline (the same coverage)."""
     out = []
     for part in dict.fromkeys(r["part"] for r in rows):
         med = {}
-        for sel in SELECTIONS:
-            rs = [r for r in rows if r["part"] == part and r["selection"] == sel]
+        for sel in VARIANTS:
+            rs = [r for r in rows if r["part"] == part and r["variant"] == sel]
             med[sel] = {k: statistics.median(float(r[k]) for r in rs)
                         for k in ("coverage_fraction", "views", "ruckig_duration_s",
                                   "planning_time_s")}
-        c, b = med["cover"], med["baseline"]
-        out.append({"part": part, **{f"{sel}_{k}": v for sel in SELECTIONS for k, v in med[sel].items()},
+        c, b = med["matched"], med["baseline"]
+        out.append({"part": part, **{f"{sel}_{k}": v for sel in VARIANTS for k, v in med[sel].items()},
                     "views_ratio": c["views"] / b["views"] if b["views"] else float("nan"),
                     "duration_ratio": (c["ruckig_duration_s"] / b["ruckig_duration_s"]
                                        if b["ruckig_duration_s"] else float("nan"))})
@@ -87,17 +94,20 @@ def summarise(rows) -> list[dict]:
 
 
 def markdown(summary) -> str:
-    lines = ["| part | coverage cover / baseline | views cover / baseline | tour s cover / "
-             "baseline | planning s cover / baseline |", "|---|---|---|---|---|"]
+    lines = ["| part | cover: coverage, views, tour s, planning s | baseline: coverage, views, "
+             "tour s, planning s | cover at the baseline's coverage: views, tour s (x baseline) |",
+             "|---|---|---|---|"]
     for s in summary:
         lines.append(
-            f"| {s['part']} | {100 * s['cover_coverage_fraction']:.1f}% / "
-            f"{100 * s['baseline_coverage_fraction']:.1f}% | {s['cover_views']:.0f} / "
-            f"{s['baseline_views']:.0f} ({s['views_ratio']:.2f}x) | "
-            f"{s['cover_ruckig_duration_s']:.1f} / {s['baseline_ruckig_duration_s']:.1f} "
-            f"({s['duration_ratio']:.2f}x) | {s['cover_planning_time_s']:.1f} / "
-            f"{s['baseline_planning_time_s']:.1f} |")
+            f"| {s['part']} | {_cells(s, 'cover')} | {_cells(s, 'baseline')} | "
+            f"{s['matched_views']:.0f} ({s['views_ratio']:.2f}x), "
+            f"{s['matched_ruckig_duration_s']:.1f} ({s['duration_ratio']:.2f}x) |")
     return "\n".join(lines)
+
+
+def _cells(s: dict, v: str) -> str:
+    return (f"{100 * s[f'{v}_coverage_fraction']:.1f}%, {s[f'{v}_views']:.0f}, "
+            f"{s[f'{v}_ruckig_duration_s']:.1f}, {s[f'{v}_planning_time_s']:.1f}")
 
 
 def _write(rows, path: Path) -> None:
