@@ -1,4 +1,4 @@
-"""Inspecting the example parts: the coverage tour against the one-view-per-region baseline (issue 25).
+"""Inspecting the example parts: the coverage tour against one view per region (issue 25).
 
 Run: ``python -m benchmarks.inspection [--parts elbow box-holes torus scanned] [--seeds 0 1 2]
 [--time 1.0] [--coverage 0.95] [--out benchmarks/results/inspection.csv] [--markdown]``.
@@ -86,7 +86,8 @@ def summarise(rows) -> list[dict]:
                         for k in ("coverage_fraction", "views", "ruckig_duration_s",
                                   "planning_time_s")}
         c, b = med["matched"], med["baseline"]
-        out.append({"part": part, **{f"{sel}_{k}": v for sel in VARIANTS for k, v in med[sel].items()},
+        cells = {f"{sel}_{k}": v for sel in VARIANTS for k, v in med[sel].items()}
+        out.append({"part": part, **cells,
                     "views_ratio": c["views"] / b["views"] if b["views"] else float("nan"),
                     "duration_ratio": (c["ruckig_duration_s"] / b["ruckig_duration_s"]
                                        if b["ruckig_duration_s"] else float("nan"))})

@@ -45,7 +45,8 @@ class Camera:
         if not 0.0 < self.fov_deg < 180.0:
             raise InspectionError(f"camera fov_deg must be in (0, 180), got {self.fov_deg:g}")
         if self.standoff_min_m < 0.0:
-            raise InspectionError(f"camera standoff_min_m must be >= 0, got {self.standoff_min_m:g}")
+            raise InspectionError(f"camera standoff_min_m must be >= 0, got "
+                                  f"{self.standoff_min_m:g}")
         if not self.standoff_min_m < self.standoff_max_m:
             raise InspectionError(f"camera standoff_min_m must be < standoff_max_m, got "
                                   f"{self.standoff_min_m:g} >= {self.standoff_max_m:g}")

@@ -545,5 +545,5 @@ def _empty_tour(scene, kwargs) -> Tour:
                 start=scene.start_array, arm=kwargs.get("arm") or ik.Arm(),
                 T_world_base=scene.T_world_base, planner=kwargs["planner"],
                 strategy=kwargs["strategy"], order_mode=kwargs.get("order", "optimise"),
-                planning_time_s=0.0, ompl_time_s=0.0, legs_planned=0, length_rad=0.0, estimated_duration_s=0.0,
-                baseline_duration_s=float("nan"))
+                planning_time_s=0.0, ompl_time_s=0.0, legs_planned=0, length_rad=0.0,
+                estimated_duration_s=0.0, baseline_duration_s=float("nan"))

@@ -130,12 +130,14 @@ def test_visibility_agrees_with_the_brute_force_reference(seed, fov, incidence):
 def test_the_occluder_hides_the_top_of_the_ball():
     scene = ball_scene(occluder=True)
     camera = insp.Camera()
-    P, N = insp.sample_surface(insp.part_triangles(scene.object("ball")), 0.004, np.random.default_rng(0))
+    tri = insp.part_triangles(scene.object("ball"))
+    P, N = insp.sample_surface(tri, 0.004, np.random.default_rng(0))
     C = np.array([[0.16, 0.0, 0.92 + 0.025 + 0.05]])
     A = np.array([[0.0, 0.0, -1.0]])
     free = insp.visibility(C, A, P, N, camera, insp.scene_sight_tree(ball_scene()))
     hidden = insp.visibility(C, A, P, N, camera, insp.scene_sight_tree(scene))
     assert free.sum() > 10 and hidden.sum() < free.sum()
+
     def through_plate(X, z):  # where the sight line crosses the plane z, off the plate's centre
         t = (z - C[0, 2]) / (X[:, 2] - C[0, 2])
         return np.abs(C[0, :2] + t[:, None] * (X[:, :2] - C[0, :2]) - [0.16, 0.0]).max(axis=1)
@@ -295,7 +297,8 @@ def test_coverage_round_trips_through_tour_json(inspected, tmp_path):
     assert b.camera == c.camera
     assert np.allclose(b.points, c.points, atol=1e-6) and np.array_equal(b.state, c.state)
     data = json.loads(path.read_text())
-    assert set(data["coverage"]) >= {"part", "camera", "spacing_m", "samples", "coverable", "covered"}
+    assert set(data["coverage"]) >= {"part", "camera", "spacing_m", "samples", "coverable",
+                                     "covered"}
     assert set(data["coverage"]["camera"]) == {"fov_deg", "standoff_min_m", "standoff_max_m",
                                                "incidence_deg"}
 
