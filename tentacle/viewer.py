@@ -138,6 +138,24 @@ class Viewer:
             sc.add_label(f"/scene/targets/{name}/label", label, position=p - L * d)
         self.start_arm = _ArmNodes(sc, c, "/scene/start_arm", _START_RGB, opacity=0.7)
         self.start_arm.set_q(c.start)
+        self._add_samples()
+
+    def _add_samples(self) -> None:
+        """An inspection tour's surface samples, one point cloud per state (seen, coverable
+        but missed, unreachable), coloured as in ``tentacle render``."""
+        from matplotlib.colors import to_rgb
+
+        from tentacle.pictures import SAMPLE_COLORS
+
+        cov = self.content.coverage
+        if cov is None or cov.points is None:
+            return
+        for state, (color, label) in SAMPLE_COLORS.items():
+            P = np.asarray(cov.points)[np.asarray(cov.state) == state]
+            if len(P):
+                self.server.scene.add_point_cloud(
+                    f"/coverage/{label.replace(' ', '').replace(',', '-')}", P,
+                    colors=_rgb(to_rgb(color)), point_size=0.002)
 
     # -- IK of the shown target -----------------------------------------------------------
     def _add_ik(self) -> None:

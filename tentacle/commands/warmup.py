@@ -57,7 +57,28 @@ def _warm_scene_and_plan(arm) -> None:
                  rng=np.random.default_rng(0))
 
 
-STEPS = (("IK kernels", _warm_ik), ("collision kernels, scene generation, planning", _warm_scene_and_plan))
+def _warm_meshes(arm) -> None:
+    """The mesh narrow phase (a scene with a closed mesh: states, certified edges, clearance)
+    and the sight-line kernel of ``tentacle inspect``; a tetrahedron built in code (no file)."""
+    import numpy as np
+
+    from tentacle import env
+    from tentacle.env.scene import Mesh, Scene
+    from tentacle.env.sightline import SightTree
+
+    V = 0.02 * np.array([[1.0, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]])
+    F = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
+    tet = Mesh("warmup-tetrahedron", position=(0.12, 0.0, 0.1), vertices=V, faces=F)
+    checker = env.CollisionChecker(Scene(name="warmup", objects=(tet,)), arm)
+    Q = np.array([np.zeros(6), np.full(6, 0.3)])
+    checker.is_valid_many(Q)
+    checker.check_motions(Q[:1], Q[1:])
+    checker.clearance(Q[0])
+    SightTree(V[F]).blocked(np.zeros((1, 3)), np.ones((1, 3)))
+
+
+STEPS = (("IK kernels", _warm_ik), ("collision kernels, scene generation, planning", _warm_scene_and_plan),
+         ("mesh and sight-line kernels", _warm_meshes))
 
 
 def run(args) -> int:

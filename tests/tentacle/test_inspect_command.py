@@ -105,3 +105,23 @@ def test_the_tour_passes_the_executors_checks_on_the_simulated_bus(inspected, ca
     _, out, _ = inspected
     assert main(["execute", str(out), "--port", "sim", "--dry-run"]) == 0
     assert "collision-free in its scene" in capsys.readouterr().out
+
+
+def test_view_shows_the_samples_by_state(inspected):
+    """``tentacle view`` of an inspection tour: one point cloud per sample state present."""
+    import numpy as np
+
+    from tentacle import content as content_mod
+    from tentacle.viewer import Viewer
+    from tests.tentacle.cdp import free_port
+
+    _, out, _ = inspected
+    c = content_mod.load(out)
+    v = Viewer(c, port=free_port())
+    try:
+        clouds = [n for n in v.node_names() if n.startswith("/coverage/")]
+        states = set(np.asarray(c.coverage.state).tolist())
+        assert len(clouds) == len(states) >= 2, (clouds, states)
+        assert "/coverage/seen" in clouds
+    finally:
+        v.close()
