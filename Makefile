@@ -30,8 +30,10 @@ sysdeps:
 	    echo "note: chromium is missing and cannot be installed here; the viewer's browser test will fail"; \
 	  fi; }
 
+# Two workers (the machine's two cores); a module's tests stay on one worker, so its
+# module fixtures are built once.
 test: $(STAMP) sysdeps
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2 --dist loadscope
 
 # Compile the kernels first (about a minute, once; then a second), solve one pose, generate
 # a scene, plan every target, draw one plan and execute it on the simulated servo bus

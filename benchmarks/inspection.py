@@ -41,13 +41,15 @@ DEFAULT_OUT = Path("benchmarks/results/inspection.csv")
 def run(parts, seeds, time_limit_s: float, coverage: float, planner_name: str = "RRTConnect"):
     """Yield one row dict per (part, seed, variant)."""
     from tentacle import env, planner
-    from tentacle.commands.tour import time_model
     from tentacle.driver import JointLimits, time_parameterize
+    from tentacle.driver.ruckig_input import TimingSpace
     from tentacle.ik import Arm
 
     arm = Arm()
     limits = JointLimits.from_servos(arm)
-    model = time_model(arm)  # as `tentacle inspect` builds it
+    # the executor's motor-space model, as `tentacle inspect` builds it (commands/tour.py's
+    # time_model: the CLI layer is above benchmarks)
+    model = planner.MoveTimeModel.of(TimingSpace.of(limits, "motor"))
     for part in parts:
         scene = env.Scene.load(PARTS_DIR / f"{part}.yaml")
         checker = env.CollisionChecker(scene, arm)

@@ -112,7 +112,9 @@ def installed(tmp_path_factory):
         assert Path(f).is_relative_to(purelib), where
     assert _copy_warm_cache(purelib) > 0
     warm = _run([venv / "bin" / "tentacle", "warmup"], cwd=work)
-    assert warm.stdout.count("loaded from the cache") == 2, warm.stdout  # reused, not compiled
+    from tentacle.commands.warmup import STEPS
+
+    assert warm.stdout.count("loaded from the cache") == len(STEPS), warm.stdout  # reused, not compiled
     assert "compiling" not in warm.stderr, warm.stderr
     cfg = work / "small.yaml"
     cfg.write_text(yaml.safe_dump(CONFIG))
