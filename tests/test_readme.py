@@ -81,6 +81,10 @@ def readme_examples():
 
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory):
+    return _workdir(tmp_path_factory)
+
+
+def _workdir(tmp_path_factory):
     d = tmp_path_factory.mktemp("readme")
     shutil.copytree(ROOT / "examples", d / "examples")
     shutil.copytree(ROOT / "benchmarks" / "configs", d / "benchmarks" / "configs")
@@ -136,9 +140,20 @@ def test_the_readme_has_examples_of_every_command():
     assert sum(kind == "python" for kind, _ in readme_examples()) >= 4
 
 
-def test_every_readme_example_runs(workdir):
+#: README commands that read no other example's output (nor write one another reads):
+#: they run in a second work folder, in a test of their own, so that the two halves of the
+#: README run on two pytest-xdist workers. Each of them keeps its README order.
+APART = ("tentacle inspect", "tentacle render torus", "tentacle execute torus", "tentacle bench",
+         "python -m tentacle.benchmarks.batch", "tentacle track")
+
+
+def _apart(kind: str, example: str) -> bool:
+    return kind == "sh" and example.startswith(APART)
+
+
+def _run_examples(workdir, examples):
     failures = []
-    for kind, example in readme_examples():
+    for kind, example in examples:
         if kind == "yaml":
             assert isinstance(yaml.safe_load(example), dict)
             continue
@@ -156,6 +171,26 @@ def test_every_readme_example_runs(workdir):
         if rc not in allowed:
             failures.append(f"{what!r} exited {rc}:\n{out[-2000:]}")
     assert not failures, "\n\n".join(failures)
+
+
+class TestEveryReadmeExampleRuns:
+    """Every example, in README order, in one work folder (the APART ones excepted)."""
+
+    def test_in_order(self, workdir):
+        _run_examples(workdir, [e for e in readme_examples() if not _apart(*e)])
+
+
+class TestTheIndependentReadmeExamplesRun:
+    """The APART examples, in their own work folder (another xdist scope)."""
+
+    def test_in_order(self, tmp_path_factory):
+        _run_examples(_workdir(tmp_path_factory), [e for e in readme_examples() if _apart(*e)])
+
+
+def test_the_split_keeps_every_example():
+    ex = readme_examples()
+    assert 0 < sum(_apart(*e) for e in ex) < len(ex)
+    assert any(c.startswith("tentacle inspect") for k, c in ex if _apart(k, c))
 
 
 def _outputs(cmd: str) -> list[str]:
