@@ -23,6 +23,7 @@ import ruckig
 
 from tentacle import ik
 from tentacle.core.frames import angle_between, horizontal, pose_base_from_world
+from tentacle.env.geometry import rpy_from_rotation
 from tentacle.driver.clock import WALL_CLOCK, Clock
 from tentacle.driver.errors import DriverError
 from tentacle.driver.guidance import GuidanceSettings, GuidanceTracker
@@ -56,6 +57,7 @@ RECORD_DTYPE = np.dtype([
     ("cycle_cpu_s", "f8"),  # CPU time of the cycle (this thread), seconds: immune to contention
     ("guidance_m", "f8", (3,)),  # base move to get back to level 5, world frame, metres
     ("base_position_m", "f8", (3,)),  # base origin in the world
+    ("base_rpy_rad", "f8", (3,)),  # base orientation in the world (URDF roll-pitch-yaw)
     ("approach", "?"),  # part of the move from the start configuration to the first target
 ])
 
@@ -321,14 +323,19 @@ def _joint_nearest(r, s0: float, q_prev, n: int = 17) -> np.ndarray:
 
 # -- the loop ------------------------------------------------------------------------------
 
-class _Loop:
-    """One tracking run's state (kept out of :func:`track` for readability)."""
 
-    def __init__(self, arm, target, motion, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE):
+class TrackingStep:
+    """The per-cycle step shared by ``track`` (one fixed pose) and handheld execution (a pose
+    moving along the plan): IK of a world pose in the current base frame, the candidate that
+    continues the current branch and range, the collision check with the base where it is,
+    and one period of ruckig's online mode in the timing space.
+
+    :meth:`step` fills one ``RECORD_DTYPE`` record; the state (branch, warm start, ruckig's
+    input) carries from one call to the next.
+    """
+
+    def __init__(self, arm, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE):
         self.arm = arm
-        self.p_world = np.asarray(target.position, dtype=float)
-        self.d_world = np.asarray(target.direction, dtype=float)
-        self.motion = motion
         self.dt = 1.0 / rate_hz
         self.limits = limits
         self.s = settings
@@ -346,6 +353,7 @@ class _Loop:
         self.approach_end_s = None  # when ruckig's first move (start -> first target) ends
         self.out = ruckig.OutputParameter(6)
         self.qmax = np.array(limits.position_rad)
+        self.q_first_hint = np.zeros(6)  # what the first cycle picks the nearest solution to
 
     def _solve(self, p, d):
         r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
@@ -370,7 +378,7 @@ class _Loop:
     def _choose(self, result, T):
         """The candidate to track (or None: all collide), the checker's rejections and
         whether the previous branch was available."""
-        q_ref = self.q_prev if self.q_prev is not None else np.zeros(6)
+        q_ref = self.q_prev if self.q_prev is not None else self.q_first_hint
         first = self.q_prev is None
         cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
                                   self.s.candidates_per_range, full=first)
@@ -399,11 +407,18 @@ class _Loop:
                 a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
                 self.ff += a * (step / self.dt - self.ff)
 
-    def cycle(self, t: float, rec) -> None:
+    def step(self, t: float, T, p_world, d_world, rec, q_hint=None) -> None:
+        """One cycle at time ``t`` with the base at ``T`` (``T_world_base``, (4, 4)) toward the
+        world pose ``p_world, d_world``; fills ``rec``.
+
+        ``q_hint`` (6,), optional: a configuration to prefer on the first cycle (e.g. the
+        planned one); later cycles continue the previous branch and range.
+        """
         t_start = time.perf_counter()
         cpu_start = time.thread_time()
-        T = self.motion.pose(t)
-        p, d = pose_base_from_world(T, self.p_world, self.d_world)
+        p, d = pose_base_from_world(T, p_world, d_world)
+        if self.q_prev is None and q_hint is not None:
+            self.q_first_hint = np.asarray(q_hint, dtype=float)
         result, level, ik_dir_err = self._solve(p, d)
         self.prev_result = result
         chosen, rejected, kept = self._choose(result, T) if level else (None, 0, False)
@@ -436,6 +451,7 @@ class _Loop:
         rec["held"] = held
         rec["guidance_m"] = guidance
         rec["base_position_m"] = T[:3, 3]
+        rec["base_rpy_rad"] = rpy_from_rotation(T[:3, :3])
         # the command of this cycle is the state one period on: still on the way there?
         rec["approach"] = t + self.dt < self.approach_end_s - 1e-9
         self.q_prev = q_t
@@ -443,6 +459,20 @@ class _Loop:
             self.branch_prev = branch
         rec["cycle_compute_s"] = time.perf_counter() - t_start
         rec["cycle_cpu_s"] = time.thread_time() - cpu_start
+
+
+class _Loop:
+    """One tracking run: the shared :class:`TrackingStep` toward one fixed world pose."""
+
+    def __init__(self, arm, target, motion, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE):
+        self.stepper = TrackingStep(arm, rate_hz, limits, settings, checker, q0, space)
+        self.dt = self.stepper.dt
+        self.p_world = np.asarray(target.position, dtype=float)
+        self.d_world = np.asarray(target.direction, dtype=float)
+        self.motion = motion
+
+    def cycle(self, t: float, rec) -> None:
+        self.stepper.step(t, self.motion.pose(t), self.p_world, self.d_world, rec)
 
 
 def track(scene, target, base_motion: BaseMotion, rate_hz: float = 200.0, *,
