@@ -10,6 +10,7 @@ at a lower rate, and faults or Ctrl-C stop the motion safely.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from dataclasses import dataclass, field
@@ -130,6 +131,8 @@ class ExecutionResult:
     tracking_error_max_rad, tracking_error_rms_rad : (6,) float, joint-space |read - commanded|
     final_error_rad : (6,) float, joint error after settling
     final_q : (6,) float, radians
+    handheld : driver.handheld.HandheldResult or None
+        With a ``base_motion``: the handheld run (its log is ``run.csv``); None otherwise.
     """
 
     status: str
@@ -145,6 +148,7 @@ class ExecutionResult:
     tracking_error_rms_rad: np.ndarray
     final_error_rad: np.ndarray
     final_q: np.ndarray
+    handheld: object = None
 
 
 def joint_positions(bus, transmission: Transmission) -> np.ndarray:
@@ -277,6 +281,13 @@ def execute(
     checker: MotionChecker | None = None,
     progress: Callable[[ExecutionProgress], None] | None = None,
     clock: Clock = WALL_CLOCK,
+    base_motion=None,
+    T_world_base=None,
+    arm=None,
+    handheld=None,
+    replanner=None,
+    on_cycle=None,
+    hand_limits=None,
 ) -> ExecutionResult:
     """Run a trajectory on the servos, after checking all of it.
 
@@ -300,6 +311,20 @@ def execute(
     clock : driver.clock.Clock
         What the stream is timed by: the wall clock (default), or a simulated bus's clock in
         virtual time (``SimulatedBus.clock()``), which advances the simulation instead of waiting.
+    base_motion : driver.BaseMotion, optional
+        The hand moving the base (issue 26): the trajectory is executed by
+        :func:`driver.handheld.run_handheld`, keeping the tool on its planned path in the
+        world (``handheld.compensate``) or streaming the joint path as planned. Needs
+        ``T_world_base`` (the plan's base pose) and ``arm``; the checker must take
+        ``is_valid_many(Q, T_world_base=...)`` (``env.CollisionChecker``). The motion is
+        checked (rate, start near the plan's base) before anything moves.
+    T_world_base : (4, 4) float, optional, the base pose the plan was made at
+    arm : ik.Arm, optional, with ``base_motion``
+    handheld : driver.handheld.HandheldSettings, optional
+    replanner : driver.handheld.Replanner, optional, called after a long pause
+    on_cycle : callable, optional, each handheld cycle's row (see ``run_handheld``)
+    hand_limits : JointLimits, optional, what the handheld loop's online ruckig may use
+        (default the trajectory's; time the trajectory under scaled limits to leave headroom)
 
     Returns
     -------
@@ -315,12 +340,63 @@ def execute(
         configured.
     """
     settings = settings or ExecuteSettings()
+    if base_motion is not None:
+        _check_handheld_arguments(base_motion, T_world_base, arm, handheld)
     tr = _calibrated(transmission or Transmission(), calibration, settings, bus.config.ids)
     if not bus.connected:
         bus.connect()
     motions = preflight(trajectory, tr, bus.tick_range, bus.config.ids, settings, checker,
                         read_position=lambda: joint_positions(bus, tr))
-    return _run(list(motions), bus, tr, settings, progress, clock)
+    if base_motion is None:
+        return _run(list(motions), bus, tr, settings, progress, clock)
+    hand = dict(base_motion=base_motion, T_world_base=T_world_base, arm=arm, checker=checker,
+                replanner=replanner, settings=handheld, on_cycle=on_cycle, clock=clock, limits=hand_limits)
+    return _run_in_hand(list(motions), bus, tr, settings, progress, clock, hand)
+
+
+def _check_handheld_arguments(base_motion, T_world_base, arm, handheld) -> None:
+    """Everything a handheld run needs, checked before the bus is touched (nothing moves)."""
+    from tentacle.driver.handheld import HandheldSettings, check_hand_motion
+
+    if T_world_base is None or arm is None:
+        raise DriverInputError("execute with a base_motion needs the plan's T_world_base and arm")
+    T = np.asarray(T_world_base, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise DriverInputError(f"T_world_base must be a finite (4, 4) transform, got shape {T.shape}")
+    check_hand_motion(base_motion, T, handheld or HandheldSettings())
+
+
+def _run_in_hand(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progress,
+                 clock: Clock, hand: dict) -> ExecutionResult:
+    """The approach (if any) streamed as planned, then the trajectory in the hand; a servo
+    fault is reacted to as in :func:`_run`."""
+    from tentacle.driver.handheld import run_handheld
+
+    st = _Stream()
+    bus.set_torque(True)
+    phase, traj = motions[-1]
+    try:
+        for ph, approach in motions[:-1]:
+            _stream(bus, tr, ph, approach, settings, st, progress, clock)
+        run = run_handheld(traj, q0=traj.waypoints[0], bus=bus, transmission=tr, **hand)
+    except DriverError as exc:
+        log.error("stopping: %s", exc)
+        try:
+            _react(bus, settings.on_fault)
+        except DriverError as exc2:
+            log.error("reaction failed: %s", exc2)
+        raise
+    status = "completed" if run.status == "completed" else "interrupted"
+    if status == "interrupted":
+        _react(bus, settings.on_fault)
+    st.last_cmd = (run.log.q[-1], np.zeros(6), np.zeros(6))
+    t = run.log.time_s
+    st.lateness = [0.0] * len(t)
+    st.n_late = run.summary.n_late_cycles
+    st.t_first, st.t_last = float(t[0]), float(t[-1])
+    final_q, final_err = _final_pose(bus, tr, status, traj, settings, st, clock)
+    res = _result(status, motions, st, final_q, final_err)
+    return dataclasses.replace(res, duration_s=run.summary.duration_s, handheld=run)
 
 
 def _run(motions: list, bus, tr: Transmission, settings: ExecuteSettings, progress,

@@ -264,7 +264,7 @@ class _MovedBaseChecker:
         return self.checker.is_valid_many(Q, T_world_base=T_world_base)
 
 
-def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):
+def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool, along_s: bool = False):
     """Candidate targets, best first, and whether the previous branch is available.
 
     Same-branch ranges first, by distance from the current s to the range; with ``full``
@@ -284,7 +284,7 @@ def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool):
         sc = min(max(s, r.s_min), r.s_max)
         (same if r.branch == branch_prev else other).append((abs(s - sc), r, s, sc))
     same.sort(key=lambda x: x[0])
-    out = [(_joint_nearest(r, sc, q_prev), r.branch) for _, r, s, sc in same]
+    out = [(r.at(sc) if along_s else _joint_nearest(r, sc, q_prev), r.branch) for _, r, s, sc in same]
     if out and not full:
         return out, True
     if n_extra and same:
@@ -345,6 +345,9 @@ class TrackingStep:
         self.branch_prev = None
         self.prev_result = None
         self.ff = np.zeros(6)
+        self.aff = np.zeros(6)  # target acceleration (a moving reference's; else zero)
+        self.corr_prev = None  # last target minus its reference configuration (moving reference)
+        self.corr_rate = np.zeros(6)  # its low-passed rate, rad/s
         # ruckig's online mode runs in the timing space (the motors by default, where the
         # servos' limits are per-axis bounds); its output maps back to the joints exactly.
         self.space = TimingSpace.of(limits, space)
@@ -353,7 +356,7 @@ class TrackingStep:
         self.approach_end_s = None  # when ruckig's first move (start -> first target) ends
         self.out = ruckig.OutputParameter(6)
         self.qmax = np.array(limits.position_rad)
-        self.q_first_hint = np.zeros(6)  # what the first cycle picks the nearest solution to
+        self.q_near = None  # this cycle's configuration to stay near (None: the previous target)
 
     def _solve(self, p, d):
         r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
@@ -368,6 +371,8 @@ class TrackingStep:
         self.inp.target_position = list(sp.from_joint(q_t))
         vff = sp.from_joint(self.ff)
         self.inp.target_velocity = list(np.clip(vff, -0.9 * sp.velocity, 0.9 * sp.velocity))
+        aff = sp.from_joint(self.aff)
+        self.inp.target_acceleration = list(np.clip(aff, -0.9 * sp.acceleration, 0.9 * sp.acceleration))
         res = self.otg.update(self.inp, self.out)
         if res not in OK:
             raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
@@ -378,17 +383,19 @@ class TrackingStep:
     def _choose(self, result, T):
         """The candidate to track (or None: all collide), the checker's rejections and
         whether the previous branch was available."""
-        q_ref = self.q_prev if self.q_prev is not None else self.q_first_hint
+        q_ref = self.q_near if self.q_near is not None else (
+            self.q_prev if self.q_prev is not None else np.zeros(6))
         first = self.q_prev is None
+        along = self.q_near is not None
         cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
-                                  self.s.candidates_per_range, full=first)
+                                  self.s.candidates_per_range, full=first, along_s=along)
         if first:  # first cycle: nearest to the initial guess, any branch
             cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
         if self.checker is None or self.checker.is_valid_many(cands[0][0][None], T)[0]:
             return cands[0], 0, kept
         if not first:
             cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
-                                      self.s.candidates_per_range, full=True)
+                                      self.s.candidates_per_range, full=True, along_s=along)
         Q = np.array([c[0] for c in cands[1:]]).reshape(-1, 6)
         ok = self.checker.is_valid_many(Q, T) if len(Q) else np.zeros(0, bool)
         if ok.any():
@@ -407,18 +414,41 @@ class TrackingStep:
                 a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
                 self.ff += a * (step / self.dt - self.ff)
 
-    def step(self, t: float, T, p_world, d_world, rec, q_hint=None) -> None:
+    def _reference_feedforward(self, q_t, held: bool, qd_near, qdd_near) -> None:
+        """A moving reference's feed-forward: its own joint velocity and acceleration, plus
+        the low-passed rate of the correction ``q_t - q_near`` (the hand's part)."""
+        corr = q_t - self.q_near
+        if held or self.corr_prev is None or np.max(np.abs(corr - self.corr_prev)) > self.s.jump_rad:
+            self.corr_rate[:] = 0.0
+        else:
+            a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
+            self.corr_rate += a * ((corr - self.corr_prev) / self.dt - self.corr_rate)
+        self.corr_prev = None if held else corr
+        if held:
+            self.ff[:] = 0.0
+            self.aff[:] = 0.0
+        else:
+            self.ff = np.asarray(qd_near, dtype=float) + self.corr_rate
+            self.aff = np.zeros(6) if qdd_near is None else np.asarray(qdd_near, dtype=float)
+
+    def step(self, t: float, T, p_world, d_world, rec, q_near=None, branch=None,
+             qd_near=None, qdd_near=None) -> None:
         """One cycle at time ``t`` with the base at ``T`` (``T_world_base``, (4, 4)) toward the
         world pose ``p_world, d_world``; fills ``rec``.
 
-        ``q_hint`` (6,), optional: a configuration to prefer on the first cycle (e.g. the
-        planned one); later cycles continue the previous branch and range.
+        ``q_near`` (6,), optional: the configuration the candidates are chosen nearest to, on
+        ``branch`` (e.g. the planned configuration and its branch, so a moving reference
+        keeps the plan's range); default the previous cycle's target and branch (a fixed
+        pose: the servos move least). ``qd_near, qdd_near`` (6,), optional: its joint
+        velocity and acceleration, given to ruckig as the target's (plus the rate of the
+        correction), so a moving reference is followed without lag.
         """
         t_start = time.perf_counter()
         cpu_start = time.thread_time()
         p, d = pose_base_from_world(T, p_world, d_world)
-        if self.q_prev is None and q_hint is not None:
-            self.q_first_hint = np.asarray(q_hint, dtype=float)
+        self.q_near = None if q_near is None else np.asarray(q_near, dtype=float)
+        if branch is not None:
+            self.branch_prev = tuple(branch)
         result, level, ik_dir_err = self._solve(p, d)
         self.prev_result = result
         chosen, rejected, kept = self._choose(result, T) if level else (None, 0, False)
@@ -431,7 +461,10 @@ class TrackingStep:
         else:
             q_t, branch = chosen
         q_t = np.clip(q_t, -self.qmax, self.qmax)
-        self._feedforward(q_t, held)
+        if qd_near is not None and self.q_near is not None:
+            self._reference_feedforward(q_t, held, qd_near, qdd_near)
+        else:
+            self._feedforward(q_t, held)
         q_cmd, qd, qdd = self._ruckig_step(q_t, t)
         if self.approach_end_s is None:
             self.approach_end_s = t + self.out.trajectory.duration

@@ -12,11 +12,13 @@ import math
 import sys
 
 from tentacle.commands.args import (CommandInputError, add_clearance, check_within_limits, joint_vector,
-                                    number, rate_hz)
+                                    number, output_file, rate_hz, seed)
 from tentacle.commands.servo import add_bus_arguments, open_bus
 
 # A tour holds still this long at each target by default (seconds): the inspection image.
 DWELL_S = 0.5
+# Control rate of a handheld execution by default (the tracking loop's), Hz.
+HAND_RATE_HZ = 200.0
 # Plain progress lines (not a TTY) are printed this often (seconds of motion).
 PROGRESS_PERIOD_S = 1.0
 
@@ -30,7 +32,16 @@ def register(subparsers) -> None:
     add_bus_arguments(p)
     p.add_argument("--mode", choices=("exact", "blended"), default="exact",
                    help="exact: stop at every waypoint; blended: pass through them (re-checked)")
-    p.add_argument("--rate", type=number(1.0, 1000.0, unit="Hz"), default=100.0, help="control rate in Hz, [1, 1000] (default 100)")
+    p.add_argument("--rate", type=number(1.0, 1000.0, unit="Hz"), default=None,
+                   help="control rate in Hz, [1, 1000] (default 100; 200 with --hand)")
+    p.add_argument("--hand", default=None, metavar="synthetic|MOTION.csv",
+                   help="the hand moves the base: 'synthetic' (the synthetic hand, --seed) or a CSV "
+                   "as `tentacle track --motion` reads; the tool is kept on its planned path in the world")
+    p.add_argument("--seed", type=seed, default=1, help="seed of the synthetic hand, >= 0 (default 1)")
+    p.add_argument("--log", type=output_file(".csv"), default=None, metavar="RUN.csv",
+                   help="with --hand: write one row per control cycle (replay with `tentacle view RUN.csv`)")
+    p.add_argument("--no-compensation", action="store_true",
+                   help="with --hand: stream the joint path as planned while the hand moves (the baseline)")
     p.add_argument("--read-rate", type=rate_hz, default=25.0, help="read-back rate in Hz, (0, 1000] (default 25)")
     p.add_argument("--dry-run", action="store_true", help="time and check the motion, send nothing")
     p.add_argument("--no-approach", action="store_true", help="refuse if the arm is not at the plan's start")
@@ -228,9 +239,18 @@ def _report(result, args) -> int:
     return 0
 
 
+def _check_hand_flags(args) -> None:
+    if args.hand is None:
+        for flag, given in (("--no-compensation", args.no_compensation), ("--log", args.log is not None)):
+            if given:
+                raise CommandInputError(f"{flag} needs --hand synthetic|MOTION.csv")
+    args.rate = args.rate if args.rate is not None else (HAND_RATE_HZ if args.hand else 100.0)
+
+
 def run(args) -> int:
     from tentacle.driver import ExecuteSettings, JointLimits, Transmission
 
+    _check_hand_flags(args)
     if args.sim_start is not None and args.port != "sim":
         raise CommandInputError(f"--sim-start needs --port sim, got --port {args.port}")
     plan = _read_motion(args.plan, args)
@@ -245,6 +265,10 @@ def run(args) -> int:
         allow_uncalibrated=args.uncalibrated,
     )
     calibration = _calibration(args)
+    if args.hand is not None:
+        from tentacle.commands.execute_hand import run_in_hand
+
+        return run_in_hand(plan, calibration, settings, args)
     checker = _scene_checker(plan, args)
     traj = _timed(plan, JointLimits.from_servos(plan.arm, Transmission()), args, checker)
     if args.dry_run:
