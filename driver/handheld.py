@@ -53,6 +53,9 @@ UNCOMPENSATED_LEVEL = -1
 #: Handheld execution times the plan under the servo limits scaled by this (velocity,
 #: acceleration, jerk), so the online ruckig has the rest to compensate the hand.
 TIMING_SCALE = 0.7
+#: The run ends once the reference is over, ``settle_s`` has passed and the tool is this
+#: close to the goal (metres), or at the time-out.
+SETTLED_M = 0.002
 #: Two consecutive waypoints closer than this (radians) with time between them are a dwell.
 DWELL_TOL_RAD = 1e-12
 
@@ -78,12 +81,10 @@ class HandheldSettings:
         joint path as planned while the hand moves, the baseline)
     track : TrackSettings, the shared per-cycle step (IK degradation, candidates, collisions)
     ramp_s : float, seconds for the reference clock to go from full speed to a pause, and back
-    lag_m : float, metres: the clock slows while the commanded tool is further than this from
-        the reference (out of reach, or ruckig catching up after a jerk of the hand)
-    lag_rad : float, radians, the same for the tool's direction
     replan_after_s : float, seconds paused before replanning
     max_replans : int, replans in one run
-    settle_s : float, seconds run after the reference ended (the arm settles on the goal)
+    settle_s : float, seconds run at least after the reference ended (then until the tool is
+        within :data:`SETTLED_M` of the goal)
     max_duration_factor : float, the run stops (status "timeout") after this many times the
         reference's duration plus ``max_wait_s``
     max_wait_s : float, seconds
@@ -95,8 +96,6 @@ class HandheldSettings:
     compensate: bool = True
     track: TrackSettings = field(default_factory=lambda: TrackSettings(velocity_feedforward=True))
     ramp_s: float = 0.25
-    lag_m: float = 0.004
-    lag_rad: float = math.radians(3.0)
     replan_after_s: float = 1.0
     max_replans: int = 3
     settle_s: float = 0.3
@@ -107,7 +106,7 @@ class HandheldSettings:
     min_motion_rate_hz: float = 50.0
 
     def __post_init__(self):
-        for name in ("ramp_s", "lag_m", "lag_rad", "replan_after_s", "max_duration_factor", "max_wait_s",
+        for name in ("ramp_s", "replan_after_s", "max_duration_factor", "max_wait_s",
                      "max_start_offset_m", "max_start_offset_rad", "min_motion_rate_hz"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -463,6 +462,8 @@ class _Compensated:
         self.tau = -1.0 / rate_hz  # the first cycle aims at reference time 0
         self.speed = 1.0
         self.go = True  # the last cycle held the reference: the clock may run
+        self.u = 1.0  # the clock's ramp parameter (speed = smoothstep(u))
+        self.accel = 0.0  # the clock speed's rate, 1/s
         self.paused_s = 0.0
         self.level = None
         self.pending = None  # (time the replan is ready, the replanned reference)
@@ -492,7 +493,8 @@ class _Compensated:
         # plan's velocity and acceleration (at the reference clock's speed) as feed-forward
         p_b, d_b = self.step.arm.fk(q_plan)
         self.step.step(t, T, p, d, rec, q_near=q_plan, branch=branch_of(self.step.arm, q_plan, p_b, d_b)[0],
-                       qd_near=self.speed * qd_plan, qdd_near=self.speed ** 2 * qdd_plan)
+                       qd_near=self.speed * qd_plan,
+                       qdd_near=self.speed ** 2 * qdd_plan + self.accel * qd_plan)
         self.records.append(rec)
         level = int(rec["level"])
         if level != self.level:
@@ -500,10 +502,7 @@ class _Compensated:
                 ev.append(self._event(t, "level", level))
             self.level = level
         ok = level == 5 and not rec["held"]
-        # the clock runs while the tool is on the reference, degraded or not (a stretched
-        # pose loses level 5 to a small hand motion; the plan moves on into the workspace)
-        self.go = (not rec["held"] and rec["position_error_m"] <= self.s.lag_m
-                   and rec["direction_error_rad"] <= self.s.lag_rad)
+        self.go = ok
         if not self.go and self.speed == 0.0:
             self.paused_s += self.dt
             if self.paused_s >= self.s.replan_after_s and self.pending is None:
@@ -518,10 +517,14 @@ class _Compensated:
                  compute_s=time.perf_counter() - t0, held=bool(rec["held"]))
 
     def _clock(self, t: float, go: bool, ev: list) -> None:
-        """Speed the reference clock up toward 1 when the reference is held, else down to 0."""
+        """Run the reference clock up toward full speed while the reference is held, down to
+        a pause when it is not; smoothly (smoothstep over ``ramp_s``), so the slowed reference
+        stays a state the servos can follow."""
         was = self.speed
         step = self.dt / self.s.ramp_s
-        self.speed = min(1.0, was + step) if go else max(0.0, was - step)
+        self.u = min(1.0, self.u + step) if go else max(0.0, self.u - step)
+        self.speed = self.u * self.u * (3.0 - 2.0 * self.u)
+        self.accel = (self.speed - was) / self.dt  # the speed's rate, for the feed-forward
         if was > 0.0 and self.speed == 0.0:
             ev.append(self._event(t, "pause"))
         elif was == 0.0 and self.speed > 0.0:
@@ -627,7 +630,8 @@ def run_handheld(trajectory: Trajectory, base_motion: BaseMotion, T_world_base, 
     if s.compensate:
         moved = _MovedBaseChecker(checker) if s.track.check_collisions else None
         limits = limits or trajectory.limits
-        stepper = TrackingStep(arm, rate, limits, s.track, moved, q_start, trajectory.space)
+        stepper = TrackingStep(arm, rate, limits, s.track, moved, q_start, trajectory.space,
+                               reference_limits=trajectory.limits)
         loop = _Compensated(ref, base_motion, stepper, s, replanner, trajectory.limits, rate)
     else:
         loop = _Uncompensated(ref, base_motion, rate)
@@ -661,7 +665,7 @@ def _run(loop, t0: float, s: HandheldSettings, ref_duration_s: float, rate: floa
             if on_cycle is not None:
                 on_cycle({c: v[-1] for c, v in rows.cols.items()})
             after_end = after_end + 1 if loop.done else 0
-            if after_end > settle:
+            if after_end > settle and rows.cols["tool_error_m"][-1] <= SETTLED_M:
                 status = "completed"
                 break
     except KeyboardInterrupt:

@@ -281,3 +281,16 @@ def synthetic_hand_motion(T_world_base_nominal, duration_s: float, rng: np.rando
     R = Rotation.from_rotvec(drift_rot + tremor_rot) * Rotation.from_matrix(T0[:3, :3])
     log.info("synthetic hand motion: %.1f s, %d moves", duration_s, n_moves)
     return BaseMotion(t, p, R.as_quat(), source="synthetic")
+
+
+#: The synthetic hand at three intensities (``benchmarks.handheld``): ``normal`` is the
+#: default model (a person holding a 1 kg tool still, with occasional repositioning moves);
+#: ``steady`` a braced hand (half the drift, a third of the tremor, no moves); ``shaky`` twice
+#: the drift and tremor and twice as many moves.
+HAND_INTENSITIES = {
+    "steady": HandMotionSettings(drift_m=0.002, drift_rad=math.radians(0.5), tremor_m=0.00025,
+                                 tremor_rad=math.radians(0.03), moves_per_s=0.0),
+    "normal": HandMotionSettings(),
+    "shaky": HandMotionSettings(drift_m=0.008, drift_rad=math.radians(2.0), tremor_m=0.0016,
+                                tremor_rad=math.radians(0.2), moves_per_s=0.3),
+}

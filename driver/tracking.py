@@ -37,6 +37,10 @@ from tentacle.ik.branches import branch_of  # noqa: F401  (re-exported by driver
 log = logging.getLogger(__name__)
 
 LEVELS = (5, 4, 3, 2, 0)
+#: Corrections (rad) and their rates (rad/s) below this are exactly zero for ruckig.
+SNAP_RAD = 1e-9
+#: A moving reference's own filter may use this many times the bounds it was timed under.
+REFERENCE_MARGIN = 1.15
 #: Fields of one cycle's record (structured dtype of ``TrackingResult.records``).
 RECORD_DTYPE = np.dtype([
     ("time_s", "f8"),
@@ -264,7 +268,7 @@ class _MovedBaseChecker:
         return self.checker.is_valid_many(Q, T_world_base=T_world_base)
 
 
-def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool, along_s: bool = False):
+def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool, fine: bool = False):
     """Candidate targets, best first, and whether the previous branch is available.
 
     Same-branch ranges first, by distance from the current s to the range; with ``full``
@@ -284,7 +288,7 @@ def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool, alon
         sc = min(max(s, r.s_min), r.s_max)
         (same if r.branch == branch_prev else other).append((abs(s - sc), r, s, sc))
     same.sort(key=lambda x: x[0])
-    out = [(r.at(sc) if along_s else _joint_nearest(r, sc, q_prev), r.branch) for _, r, s, sc in same]
+    out = [(_joint_nearest(r, sc, q_prev, refinements=4 if fine else 1), r.branch) for _, r, s, sc in same]
     if out and not full:
         return out, True
     if n_extra and same:
@@ -301,9 +305,9 @@ def _candidates(arm, result, q_prev, branch_prev, n_extra: int, full: bool, alon
     return out, bool(same)
 
 
-def _joint_nearest(r, s0: float, q_prev, n: int = 17) -> np.ndarray:
-    """The configuration of range ``r`` nearest ``q_prev`` in joint space (grid, then a
-    finer grid around the best), starting from the nearest-s point ``s0``.
+def _joint_nearest(r, s0: float, q_prev, n: int = 17, refinements: int = 1) -> np.ndarray:
+    """The configuration of range ``r`` nearest ``q_prev`` in joint space (grid, then
+    ``refinements`` finer grids around the best), starting from the nearest-s point ``s0``.
 
     On a redundant range the nearest s keeps joint 4 still along L but can swing the other
     joints; the joint-nearest point moves the servos least, which is what the jerk- and
@@ -314,11 +318,16 @@ def _joint_nearest(r, s0: float, q_prev, n: int = 17) -> np.ndarray:
     S = np.append(np.linspace(r.s_min, r.s_max, n), s0)
     Q = r.at_many(S)
     k = int(np.argmin(np.sum((Q - q_prev) ** 2, axis=1)))
+    best_s, best_q = S[k], Q[k]
     h = (r.s_max - r.s_min) / (n - 1)
-    S2 = np.linspace(S[k] - h, S[k] + h, 9)
-    Q2 = r.at_many(S2)
-    k2 = int(np.argmin(np.sum((Q2 - q_prev) ** 2, axis=1)))
-    return Q2[k2] if np.sum((Q2[k2] - q_prev) ** 2) < np.sum((Q[k] - q_prev) ** 2) else Q[k]
+    for _ in range(refinements):
+        S2 = np.clip(np.linspace(best_s - h, best_s + h, 9), r.s_min, r.s_max)
+        Q2 = r.at_many(S2)
+        k2 = int(np.argmin(np.sum((Q2 - q_prev) ** 2, axis=1)))
+        if np.sum((Q2[k2] - q_prev) ** 2) < np.sum((best_q - q_prev) ** 2):
+            best_s, best_q = S2[k2], Q2[k2]
+        h /= 4.0
+    return best_q
 
 
 # -- the loop ------------------------------------------------------------------------------
@@ -334,7 +343,8 @@ class TrackingStep:
     input) carries from one call to the next.
     """
 
-    def __init__(self, arm, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE):
+    def __init__(self, arm, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE,
+                 reference_limits=None):
         self.arm = arm
         self.dt = 1.0 / rate_hz
         self.limits = limits
@@ -356,7 +366,10 @@ class TrackingStep:
         self.approach_end_s = None  # when ruckig's first move (start -> first target) ends
         self.out = ruckig.OutputParameter(6)
         self.qmax = np.array(limits.position_rad)
+        self.split = None if reference_limits is None else _SplitFilter(
+            TimingSpace.of(reference_limits, space), self.space, self.dt)
         self.q_near = None  # this cycle's configuration to stay near (None: the previous target)
+        self.q_cmd_prev = None  # the last command (the split filter's safety stop holds it)
 
     def _solve(self, p, d):
         r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
@@ -388,14 +401,14 @@ class TrackingStep:
         first = self.q_prev is None
         along = self.q_near is not None
         cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
-                                  self.s.candidates_per_range, full=first, along_s=along)
+                                  self.s.candidates_per_range, full=first, fine=along)
         if first:  # first cycle: nearest to the initial guess, any branch
             cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
         if self.checker is None or self.checker.is_valid_many(cands[0][0][None], T)[0]:
             return cands[0], 0, kept
         if not first:
             cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
-                                      self.s.candidates_per_range, full=True, along_s=along)
+                                      self.s.candidates_per_range, full=True, fine=along)
         Q = np.array([c[0] for c in cands[1:]]).reshape(-1, 6)
         ok = self.checker.is_valid_many(Q, T) if len(Q) else np.zeros(0, bool)
         if ok.any():
@@ -465,7 +478,21 @@ class TrackingStep:
             self._reference_feedforward(q_t, held, qd_near, qdd_near)
         else:
             self._feedforward(q_t, held)
-        q_cmd, qd, qdd = self._ruckig_step(q_t, t)
+        if self.split is not None and self.q_near is not None and qd_near is not None:
+            q_cmd, qd, qdd = self.split.step(self.q_near, qd_near, qdd_near, q_t, self.corr_rate,
+                                             self.q_prev, t)
+            q_cmd = np.clip(q_cmd, -self.qmax, self.qmax)
+            self.approach_end_s = t if self.approach_end_s is None else self.approach_end_s
+            if self.checker is not None and self.q_cmd_prev is not None \
+                    and not self.checker.is_valid_many(q_cmd[None], T)[0]:
+                # the filtered command would collide where the base is now: stop on the last
+                # valid command (an abrupt stop, beyond the jerk bound for this cycle)
+                q_cmd, qd, qdd = self.q_cmd_prev, np.zeros(6), np.zeros(6)
+                self.split.stop(q_cmd, self.q_near)
+                held, rejected = True, rejected + 1
+            self.q_cmd_prev = q_cmd
+        else:
+            q_cmd, qd, qdd = self._ruckig_step(q_t, t)
         if self.approach_end_s is None:
             self.approach_end_s = t + self.out.trajectory.duration
         pointing = result.requested_position - result.position if level == 2 else None
@@ -492,6 +519,66 @@ class TrackingStep:
             self.branch_prev = branch
         rec["cycle_compute_s"] = time.perf_counter() - t_start
         rec["cycle_cpu_s"] = time.thread_time() - cpu_start
+
+
+class _SplitFilter:
+    """Two online ruckigs whose sum is the command: one follows a moving reference's own
+    state (its position, velocity and acceleration, feasible under ``reference`` bounds as
+    it was timed there), the other the correction ``q_t - q_ref`` under what is left of the
+    full bounds. Both run in the same linear timing space, so the sum keeps every axis
+    within the full bounds, and a reference followed exactly adds no lag of its own."""
+
+    def __init__(self, reference: TimingSpace, full: TimingSpace, dt: float):
+        if reference.name != full.name or not np.array_equal(reference.matrix, full.matrix):
+            raise DriverError("the reference's timing space differs from the loop's", fault="trajectory")
+        rest = [np.asarray(f, float) - np.asarray(r, float) for f, r in
+                ((full.velocity, reference.velocity), (full.acceleration, reference.acceleration),
+                 (full.jerk, reference.jerk))]
+        if min(float(np.min(x)) for x in rest) <= 0.0:
+            raise DriverError("the reference uses the full limits: time it under scaled limits to leave "
+                              "the correction headroom", fault="trajectory")
+        # the reference filter gets some headroom over the bounds the reference was timed
+        # under: a time-optimal reference followed at exactly its own bounds cannot recover
+        # from the least rounding error
+        grown = [np.minimum(REFERENCE_MARGIN * np.asarray(r, float), r + 0.5 * x) for r, x in
+                 zip((reference.velocity, reference.acceleration, reference.jerk), rest)]
+        self.ref_space = TimingSpace(full.name, full.matrix, *grown)
+        self.corr_space = TimingSpace(full.name, full.matrix,
+                                      *(np.asarray(f, float) - g for f, g in
+                                        zip((full.velocity, full.acceleration, full.jerk), grown)))
+        self.otg = (ruckig.Ruckig(6, dt), ruckig.Ruckig(6, dt))
+        self.out = (ruckig.OutputParameter(6), ruckig.OutputParameter(6))
+        self.inp = None
+
+    def stop(self, q_cmd, q_ref) -> None:
+        """Both filters at rest, summing to ``q_cmd`` (the reference part on ``q_ref``)."""
+        self.inp = (ruckig_input_in(self.ref_space, q_ref, q_target=q_ref),
+                    ruckig_input_in(self.corr_space, q_cmd - q_ref, q_target=q_cmd - q_ref))
+
+    def step(self, q_ref, qd_ref, qdd_ref, q_t, corr_rate, q_prev, t: float):
+        sp_r, sp_c = self.ref_space, self.corr_space
+        corr = q_t - q_ref
+        # rounding noise around a zero correction trips ruckig's profile search: snap it
+        corr = np.where(np.abs(corr) < SNAP_RAD, 0.0, corr)
+        corr_rate = np.where(np.abs(corr_rate) < SNAP_RAD, 0.0, corr_rate)
+        if self.inp is None:
+            start = q_ref if q_prev is None else q_prev
+            self.inp = (ruckig_input_in(sp_r, q_ref, q_target=q_ref),
+                        ruckig_input_in(sp_c, start - q_ref, q_target=corr))
+        ir, ic = self.inp
+        ir.target_position = list(sp_r.from_joint(q_ref))
+        ir.target_velocity = list(np.clip(sp_r.from_joint(qd_ref), -sp_r.velocity, sp_r.velocity))
+        ir.target_acceleration = list(np.clip(sp_r.from_joint(qdd_ref), -sp_r.acceleration, sp_r.acceleration))
+        ic.target_position = list(sp_c.from_joint(corr))
+        ic.target_velocity = list(np.clip(sp_c.from_joint(corr_rate), -0.9 * sp_c.velocity, 0.9 * sp_c.velocity))
+        x = np.zeros((3, 6))
+        for otg, inp, out, sp in zip(self.otg, self.inp, self.out, (sp_r, sp_c)):
+            res = otg.update(inp, out)
+            if res not in OK:
+                raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
+            out.pass_to_input(inp)
+            x += [sp.joint_from(np.array(v)) for v in (out.new_position, out.new_velocity, out.new_acceleration)]
+        return x[0], x[1], x[2]
 
 
 class _Loop:

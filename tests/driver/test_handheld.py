@@ -1,0 +1,253 @@
+"""Handheld execution (issue 26): the world reference, compensation against a slow
+recomputation, the uncompensated baseline, dwells, events, the motion checks and run.csv."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.spatial.transform import Rotation
+
+from tentacle import env, ik
+from tentacle.driver import BaseMotion, DriverError, JointLimits, Transmission, time_parameterize
+from tentacle.driver.handheld import (
+    RUN_COLUMNS,
+    TIMING_SCALE,
+    HandheldSettings,
+    RunLog,
+    WorldReference,
+    check_hand_motion,
+    run_handheld,
+)
+from tentacle.driver.tour_timing import time_tour
+from tentacle.env.geometry import transform_from_pose
+
+ARM = ik.Arm()
+LIMITS = JointLimits.from_servos(ARM, Transmission())
+SLOW = LIMITS.scaled(TIMING_SCALE, TIMING_SCALE, TIMING_SCALE)
+T_PLAN = transform_from_pose((0.1, -0.2, 0.8), (0.0, 0.0, 0.3))
+# Two configurations well inside the workspace (elbows bent), both reachable at level 5.
+QA = np.array([0.3, -0.9, 1.3, 0.2, 0.6, 0.1])
+QB = np.array([0.6, -0.7, 1.1, -0.1, 0.8, 0.3])
+QC = np.array([0.1, -1.0, 1.4, 0.3, 0.5, -0.1])
+FREE = env.Scene(name="free", base_position=(0.1, -0.2, 0.8), base_rpy=(0.0, 0.0, 0.3))
+CHECKER = env.CollisionChecker(FREE, ARM)
+EXPECTED_COLUMNS = ["time_s", "ref_time_s", "level", *[f"q_{k}" for k in range(6)],
+                    *[f"base_position_m_{k}" for k in range(3)], *[f"base_rpy_rad_{k}" for k in range(3)],
+                    "tool_error_m", "direction_error_rad", "event"]
+
+
+def motion(offset_fn, duration_s=30.0, rate_hz=1000.0, rpy_fn=None, T0=T_PLAN) -> BaseMotion:
+    """The plan's base displaced by ``offset_fn(t) -> (N, 3)`` metres (world), optionally
+    rotated by ``rpy_fn(t) -> (N, 3)`` radians."""
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    R0 = Rotation.from_matrix(T0[:3, :3])
+    R = R0 if rpy_fn is None else Rotation.from_euler("xyz", rpy_fn(t)) * R0
+    q = np.tile(R0.as_quat(), (len(t), 1)) if rpy_fn is None else R.as_quat()
+    return BaseMotion(t, T0[:3, 3] + offset_fn(t), q)
+
+
+def still(t):
+    return np.zeros((len(t), 3))
+
+
+def drift(t):  # 3 mm, 0.3 Hz: slow, well inside the servos' reach
+    return 0.003 * np.stack([np.sin(2 * np.pi * 0.3 * t), np.cos(2 * np.pi * 0.3 * t) - 1.0,
+                             0.5 * np.sin(2 * np.pi * 0.2 * t)], axis=1)
+
+
+@pytest.fixture(scope="module")
+def traj():
+    return time_parameterize(np.array([QA, QB, QC]), SLOW, "exact", 200.0)
+
+
+def slow_reference(traj, tau):
+    """The world tool pose, recomputed from its definition (FK at the plan's base)."""
+    q = traj.sample(tau)[0]
+    p, d = ARM.fk(q)
+    return T_PLAN[:3, :3] @ p + T_PLAN[:3, 3], T_PLAN[:3, :3] @ d
+
+
+# -- the reference --------------------------------------------------------------------------
+
+@settings(max_examples=25, deadline=None)
+@given(st.floats(0.0, 1.0))
+def test_reference_is_the_plans_fk_at_its_base(traj, f):
+    ref = WorldReference.of(traj, T_PLAN, ARM)
+    tau = f * traj.duration_s
+    p, d = ref.pose(tau)
+    p_slow, d_slow = slow_reference(traj, tau)
+    np.testing.assert_allclose(p, p_slow, atol=1e-12)
+    np.testing.assert_allclose(d, d_slow, atol=1e-12)
+
+
+def test_still_hand_streams_the_plan(traj):
+    r = run_handheld(traj, motion(still), T_PLAN, ARM, checker=CHECKER, limits=LIMITS)
+    assert r.status == "completed"
+    lg = r.log
+    np.testing.assert_allclose(lg.q, traj.sample(lg.ref_time_s)[0], atol=1e-3)
+    assert lg.tool_error_m.max() < 5e-4  # ruckig reaches each planned state to within its discretisation
+    assert np.all(lg.level == 5) and r.summary.n_pauses == 0
+    # the reference clock ran at full speed: the fixed-base duration plus the settling
+    assert r.summary.duration_s == pytest.approx(traj.duration_s + 0.3, abs=0.02)
+
+
+def test_compensated_error_is_small_and_matches_a_slow_recomputation(traj):
+    m = motion(drift)
+    r = run_handheld(traj, m, T_PLAN, ARM, checker=CHECKER, limits=LIMITS)
+    assert r.status == "completed"
+    lg = r.log
+    for k in range(0, len(lg), 7):  # the logged error, recomputed from its definition
+        p_ref, d_ref = slow_reference(traj, lg.ref_time_s[k])
+        T = m.pose(lg.time_s[k])
+        p, d = ARM.fk(lg.q[k])
+        assert lg.tool_error_m[k] == pytest.approx(np.linalg.norm(T[:3, :3] @ p + T[:3, 3] - p_ref), abs=1e-9)
+        cos = np.clip(np.dot(T[:3, :3] @ d, d_ref), -1.0, 1.0)
+        assert lg.direction_error_rad[k] == pytest.approx(math.acos(cos), abs=1e-6)
+        np.testing.assert_allclose(lg.base_position_m[k], T[:3, 3], atol=1e-12)
+    assert r.summary.fraction_at_level5 == 1.0
+    # the hand moves up to ~6 mm; compensated, the tool stays within 2 mm of its path
+    assert r.summary.position_error_m["p99"] < 0.002
+
+
+def test_uncompensated_error_is_the_hand_motion(traj):
+    m = motion(drift)
+    r = run_handheld(traj, m, T_PLAN, ARM, settings=HandheldSettings(compensate=False))
+    lg = r.log
+    assert r.status == "completed" and np.all(lg.level == -1)
+    offsets = np.linalg.norm(lg.base_position_m - T_PLAN[:3, 3], axis=1)
+    # a pure translation of the base moves the tool by exactly as much
+    np.testing.assert_allclose(lg.tool_error_m, offsets, atol=1e-9)
+    np.testing.assert_allclose(lg.q, traj.sample(lg.ref_time_s)[0], atol=1e-12)
+    assert offsets.max() > 0.004
+
+
+def test_a_tours_dwell_holds_the_target_in_the_world():
+    tr = time_tour([np.array([QA, QB]), np.array([QB, QC])], SLOW, "exact", 200.0, dwell_s=0.4)
+    ref = WorldReference.of(tr, T_PLAN, ARM)
+    assert len(ref.dwells_s) == 2 and len(ref.goals_s) == 3  # each dwell begins at a goal; the end
+    r = run_handheld(tr, motion(lambda t: 0.5 * drift(t)), T_PLAN, ARM, checker=CHECKER, limits=LIMITS)
+    assert r.status == "completed" and r.in_dwell.sum() >= 2 * 0.4 * 200 - 2
+    assert r.summary.dwell_position_error_max_m < 0.0015
+    # during a dwell the reference does not move in the world, whatever the base does
+    for a, b in ref.dwells_s:
+        np.testing.assert_allclose(ref.pose(a)[0], ref.pose(b)[0], atol=1e-12)
+
+
+def test_replaced_reference_keeps_the_past_and_shifts_the_rest():
+    tr = time_tour([np.array([QA, QB]), np.array([QB, QC])], SLOW, "exact", 200.0, dwell_s=0.4)
+    ref = WorldReference.of(tr, T_PLAN, ARM)
+    tau = 0.5 * ref.goals_s[0]
+    q_now = tr.sample(tau)[0]
+    new = time_parameterize(np.array([q_now, QB]), SLOW, "exact", 200.0)
+    out = ref.replaced(tau, new, T_PLAN)
+    shift = tau + new.duration_s - ref.goals_s[0]
+    assert out.duration_s == pytest.approx(ref.duration_s + shift)
+    np.testing.assert_allclose(out.pose(0.5 * tau)[0], ref.pose(0.5 * tau)[0], atol=1e-12)
+    np.testing.assert_allclose(out.pose(tau + new.duration_s)[0], ref.pose(ref.goals_s[0])[0], atol=1e-9)
+    np.testing.assert_allclose(out.pose(out.duration_s)[0], ref.pose(ref.duration_s)[0], atol=1e-12)
+    assert out.goals_s[0] == pytest.approx(ref.goals_s[0] + shift)
+
+
+# -- degradation and events -----------------------------------------------------------------
+
+def away_and_back(t):
+    """Out of reach (30 cm away) between 0.3 s and 2.3 s, then back."""
+    a = np.clip((t - 0.3) / 0.3, 0, 1) - np.clip((t - 2.0) / 0.3, 0, 1)
+    return np.stack([0.3 * a, 0 * t, 0 * t], axis=1)
+
+
+def test_out_of_reach_pauses_the_reference_and_replans(traj):
+    calls = []
+
+    def replanner(start, T, p, d):
+        calls.append((np.array(start), np.array(T)))
+        return None  # nothing found: the loop waits for the hand
+
+    s = HandheldSettings(replan_after_s=0.5)
+    r = run_handheld(traj, motion(away_and_back), T_PLAN, ARM, checker=CHECKER, limits=LIMITS,
+                     replanner=replanner, settings=s)
+    kinds = [e.kind for e in r.events]
+    assert r.status == "completed"
+    assert "pause" in kinds and "resume" in kinds and "level" in kinds and "replan_failed" in kinds
+    assert calls and not np.allclose(calls[0][1], T_PLAN)  # planned at the base where it was
+    lg = r.log
+    # while paused the reference clock stood still; the run lasted longer than at a fixed base
+    assert r.summary.duration_s > traj.duration_s + 1.0
+    assert np.all(np.diff(lg.ref_time_s) >= -1e-12)
+    assert sum(1 for e in lg.event if "pause" in e) == kinds.count("pause")
+    # back in reach at the end: level 5 again and on the path
+    assert lg.level[-1] == 5 and lg.tool_error_m[-1] < 0.002
+
+
+class BlockedChecker:
+    """``env.CollisionChecker``'s interface: a free scene where the tool tip may not enter a
+    ball (world frame) around ``centre_m``, with the base where it is."""
+
+    def __init__(self, centre_m, radius_m):
+        self.centre, self.radius = np.asarray(centre_m), radius_m
+
+    def is_valid_many(self, Q, T_world_base=T_PLAN):
+        T = np.asarray(T_world_base)
+        tips = np.array([T[:3, :3] @ ARM.fk(q)[0] + T[:3, 3] for q in np.atleast_2d(Q)])
+        return np.linalg.norm(tips - self.centre, axis=1) > self.radius
+
+
+def ik_replanner(start, T, p, d):
+    """The straight line to the goal's level-5 solution nearest QC, in the base frame T."""
+    from tentacle.core.frames import pose_base_from_world
+
+    res = ik.solve(ARM, *pose_base_from_world(T, p, d))
+    if res.level != 5:
+        return None
+    Q = np.concatenate([r.at_many(np.linspace(r.s_min, r.s_max, 201)) for r in res.ranges])
+    return np.array([start, Q[np.argmin(np.abs(Q - QC).max(axis=1))]])
+
+
+def test_a_blocked_route_is_replanned_and_the_new_route_taken(traj):
+    blocked = BlockedChecker(T_PLAN[:3, :3] @ ARM.fk(QB)[0] + T_PLAN[:3, 3], 0.01)
+    s = HandheldSettings(replan_after_s=0.3, max_replans=1)
+    r = run_handheld(traj, motion(drift), T_PLAN, ARM, checker=blocked, limits=LIMITS,
+                     replanner=ik_replanner, settings=s)
+    kinds = [e.kind for e in r.events]
+    assert "pause" in kinds and kinds.count("replan") == 1, kinds
+    assert r.summary.n_replans == 1 and r.summary.replan_latency_s[0] > 0.0
+    assert r.status == "completed"
+    # the commanded tool never entered the forbidden ball, and the goal was reached
+    assert all(blocked.is_valid_many(q[None], r.log.T_world_base(k))[0] for k, q in enumerate(r.log.q))
+    assert r.log.tool_error_m[-1] < 0.002
+    p_goal = slow_reference(traj, traj.duration_s)[0]
+    T = motion(drift).pose(r.log.time_s[-1])
+    p, _ = ARM.fk(r.log.q[-1])
+    assert np.linalg.norm(T[:3, :3] @ p + T[:3, 3] - p_goal) < 0.002
+
+
+# -- bad input and the log --------------------------------------------------------------------
+
+def test_motion_checks():
+    with pytest.raises(DriverError, match="sampled at"):
+        check_hand_motion(motion(still, rate_hz=20.0), T_PLAN)
+    with pytest.raises(DriverError, match="starts 6.0 cm"):
+        check_hand_motion(motion(lambda t: np.tile([0.06, 0, 0], (len(t), 1))), T_PLAN)
+    with pytest.raises(DriverError, match="12.0 deg"):
+        check_hand_motion(motion(still, rpy_fn=lambda t: np.tile([0, 0, math.radians(12)], (len(t), 1))), T_PLAN)
+    check_hand_motion(motion(lambda t: np.tile([0.04, 0, 0], (len(t), 1))), T_PLAN)  # within 5 cm
+
+
+def test_run_log_columns_and_round_trip(traj, tmp_path):
+    r = run_handheld(traj, motion(away_and_back, duration_s=8.0), T_PLAN, ARM, checker=CHECKER,
+                     limits=LIMITS, settings=HandheldSettings(replan_after_s=0.5))
+    path = r.log.write(tmp_path / "run.csv")
+    assert path.read_text().splitlines()[0].split(",") == EXPECTED_COLUMNS == list(RUN_COLUMNS)
+    back = RunLog.read(path)
+    assert len(back) == len(r.log)
+    for name in ("time_s", "ref_time_s", "level", "q", "base_position_m", "base_rpy_rad", "tool_error_m",
+                 "direction_error_rad"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(r.log, name))
+    assert back.event == r.log.event and any(back.event)
+    np.testing.assert_allclose(back.T_world_base(0), T_PLAN, atol=1e-12)
+    (tmp_path / "bad.csv").write_text("time_s,x\n0,1\n")
+    with pytest.raises(DriverError, match="not a handheld run log"):
+        RunLog.read(tmp_path / "bad.csv")
