@@ -449,6 +449,8 @@ def _tool_error(arm, q, T, p_world, d_world) -> tuple[float, float]:
 class _Compensated:
     """The compensating loop's state: the reference, its clock, the shared step, the events."""
 
+    settles = True  # the run ends with the tool settled on the goal
+
     def __init__(self, reference: WorldReference, motion: BaseMotion, stepper: TrackingStep,
                  settings: HandheldSettings, replanner: Replanner | None, limits, rate_hz: float):
         self.ref = reference
@@ -556,6 +558,8 @@ class _Compensated:
 
 class _Uncompensated:
     """The baseline: the joint path streamed as planned while the hand moves the base."""
+
+    settles = False  # the tool is where the hand puts it: the run ends after settle_s
 
     def __init__(self, reference: WorldReference, motion: BaseMotion, rate_hz: float):
         self.ref = reference
@@ -665,7 +669,7 @@ def _run(loop, t0: float, s: HandheldSettings, ref_duration_s: float, rate: floa
             if on_cycle is not None:
                 on_cycle({c: v[-1] for c, v in rows.cols.items()})
             after_end = after_end + 1 if loop.done else 0
-            if after_end > settle and rows.cols["tool_error_m"][-1] <= SETTLED_M:
+            if after_end > settle and (not loop.settles or rows.cols["tool_error_m"][-1] <= SETTLED_M):
                 status = "completed"
                 break
     except KeyboardInterrupt:
