@@ -521,6 +521,22 @@ class TrackingStep:
         rec["cycle_cpu_s"] = time.thread_time() - cpu_start
 
 
+def _update_relaxed(otg, inp, out):
+    """``otg.update``; a target state ruckig finds infeasible (a velocity that its
+    acceleration would carry past the bound) is relaxed: first without its acceleration,
+    then at rest."""
+    for relax in range(3):
+        try:
+            return otg.update(inp, out)
+        except ruckig.RuckigError:
+            if relax == 2:
+                raise
+            inp.target_acceleration = [0.0] * 6
+            if relax == 1:
+                inp.target_velocity = [0.0] * 6
+    return None
+
+
 class _SplitFilter:
     """Two online ruckigs whose sum is the command: one follows a moving reference's own
     state (its position, velocity and acceleration, feasible under ``reference`` bounds as
@@ -573,7 +589,7 @@ class _SplitFilter:
         ic.target_velocity = list(np.clip(sp_c.from_joint(corr_rate), -0.9 * sp_c.velocity, 0.9 * sp_c.velocity))
         x = np.zeros((3, 6))
         for otg, inp, out, sp in zip(self.otg, self.inp, self.out, (sp_r, sp_c)):
-            res = otg.update(inp, out)
+            res = _update_relaxed(otg, inp, out)
             if res not in OK:
                 raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
             out.pass_to_input(inp)

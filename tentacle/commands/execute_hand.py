@@ -9,7 +9,6 @@ with ``tentacle view RUN.csv --plan plan.json``).
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -45,23 +44,11 @@ def _hand_motion(args, T_world_base, duration_s: float):
 
 
 def _replanner(scene, arm, model: str, clearance_m: float, seed: int):
-    """Plans with the base where the hand has it now (``planner.plan``: certified re-check)."""
-    from tentacle import planner
-    from tentacle.env.geometry import rpy_from_rotation
+    """Plans with the base where the hand has it now (``planner.plan``: certified re-check);
+    the benchmark's, so the figures are the command's."""
+    from tentacle.benchmarks.handheld import replanner
 
-    rng = np.random.default_rng(seed)
-
-    def replan(start, T_world_base, position, direction):
-        moved = dataclasses.replace(scene, base_position=tuple(T_world_base[:3, 3]),
-                                    base_rpy=tuple(rpy_from_rotation(T_world_base[:3, :3])),
-                                    start=tuple(float(v) for v in start))
-        res = planner.plan(moved, (position, direction), start=start, time_limit_s=0.2, rng=rng,
-                           arm=arm, model=model,
-                           settings=planner.PlanSettings(clearance_m=clearance_m)
-                           if clearance_m else None)
-        return res.path if res.solved else None
-
-    return replan
+    return replanner(scene, arm, model, clearance_m, np.random.default_rng(seed))
 
 
 def _timed(plan, args, checker, limits):

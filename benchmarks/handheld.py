@@ -1,0 +1,179 @@
+"""Handheld execution (issue 26 part 5): plans and tours of every scene family executed under
+the synthetic hand at three intensities, with compensation and without, in the same run.
+
+Run as ``python -m benchmarks.handheld [--out handheld.csv] [--families shelf,...] [--seeds N]
+[--smoke]``. One flat row per trial (family x motion kind x intensity x seed x mode): world
+tool error (median, p99; at level 5 with the direction too), time at level 5, pauses,
+replans and their latency, collisions at the logged base poses (the FCL back-end, densely
+between cycles), cycle compute p99, and the duration against the fixed-base duration.
+The replanner is also what ``tentacle execute --hand`` uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from tentacle import env, planner
+from tentacle.driver import JointLimits, Transmission, synthetic_hand_motion, time_parameterize
+from tentacle.driver.handheld import TIMING_SCALE, HandheldSettings, run_handheld
+from tentacle.driver.handmotion import HAND_INTENSITIES
+from tentacle.driver.tour_timing import time_tour
+from tentacle.env.geometry import rpy_from_rotation
+from tentacle.ik import Arm
+
+ROOT = Path(__file__).resolve().parent.parent
+FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
+RATE_HZ = 200.0
+DWELL_S = 0.5
+TOUR_TARGETS = 3
+REPLAN_TIME_LIMIT_S = 0.2
+#: Samples checked per control cycle between two logged commands (the collision audit).
+AUDIT_SAMPLES = 4
+
+
+def replanner(scene, arm, model: str = "capsules", clearance_m: float | None = None,
+              rng: np.random.Generator | None = None, time_limit_s: float = REPLAN_TIME_LIMIT_S):
+    """A ``driver.handheld.Replanner``: ``planner.plan`` with the base where the hand has it
+    (the scene's base moved, its own certified checker), from the arm's configuration to the
+    remaining goal's world pose; None when nothing is found."""
+    rng = rng or np.random.default_rng(0)
+    settings = planner.PlanSettings() if clearance_m is None else planner.PlanSettings(clearance_m=clearance_m)
+
+    def replan(start, T_world_base, position, direction):
+        moved = dataclasses.replace(scene, base_position=tuple(T_world_base[:3, 3]),
+                                    base_rpy=tuple(rpy_from_rotation(T_world_base[:3, :3])),
+                                    start=tuple(float(v) for v in start))
+        res = planner.plan(moved, (position, direction), start=start, time_limit_s=time_limit_s,
+                           rng=rng, arm=arm, model=model, settings=settings)
+        return res.path if res.solved else None
+
+    return replan
+
+
+def motions(scene, arm, checker, rng) -> dict:
+    """``{"plan": (trajectory, fixed-base duration), "tour": ...}`` timed under the scaled
+    limits (the handheld timing); a kind the scene cannot give is left out."""
+    full = JointLimits.from_servos(arm, Transmission())
+    slow = full.scaled(TIMING_SCALE, TIMING_SCALE, TIMING_SCALE)
+    out = {}
+    for t in scene.targets:
+        p = planner.plan(scene, t.name, rng=rng, arm=arm, checker=checker)
+        if p.solved:
+            out["plan"] = (time_parameterize(p.path, slow, "exact", RATE_HZ),
+                           time_parameterize(p.path, full, "exact", RATE_HZ).duration_s)
+            break
+    names = [t.name for t in scene.targets[:TOUR_TARGETS]]
+    tour = planner.plan_tour(scene, names, rng=rng, arm=arm, checker=checker)
+    if tour.solved:
+        paths = [leg.path for leg in tour.legs]
+        out["tour"] = (time_tour(paths, slow, "exact", RATE_HZ, DWELL_S),
+                       time_tour(paths, full, "exact", RATE_HZ, DWELL_S).duration_s)
+    return out
+
+
+def collisions(result, motion, fcl) -> int:
+    """Cycles whose swept command (``AUDIT_SAMPLES`` between it and the next) collides with
+    the base where the motion had it (the FCL back-end: independent of the compiled one)."""
+    lg = result.log
+    f = np.linspace(0.0, 1.0, AUDIT_SAMPLES, endpoint=False)
+    n = 0
+    for k in range(len(lg)):
+        q1 = lg.q[min(k + 1, len(lg) - 1)]
+        Q = lg.q[k] + f[:, None] * (q1 - lg.q[k])
+        T = motion.pose(lg.time_s[k])
+        n += int(not fcl.is_valid_many(Q, T_world_base=T).all())
+    return n
+
+
+def trial(family, kind, intensity, seed, compensate, traj, fixed_s, scene, arm, checker, fcl) -> dict:
+    rng = np.random.default_rng(seed)
+    s = HandheldSettings(compensate=compensate)
+    span = s.max_duration_factor * traj.duration_s + s.max_wait_s + 5.0
+    motion = synthetic_hand_motion(scene.T_world_base, span, rng, HAND_INTENSITIES[intensity])
+    full = JointLimits.from_servos(arm, Transmission())
+    t0 = time.perf_counter()
+    r = run_handheld(traj, motion, scene.T_world_base, arm, checker=checker, limits=full,
+                     replanner=replanner(scene, arm, rng=np.random.default_rng(seed)) if compensate else None,
+                     settings=s)
+    wall = time.perf_counter() - t0
+    S = r.summary
+    lat = S.replan_latency_s
+    return {
+        "family": family, "kind": kind, "intensity": intensity, "seed": seed,
+        "mode": "compensated" if compensate else "uncompensated", "status": r.status,
+        "n_cycles": len(r.log),
+        "tool_error_p50_m": S.position_error_m["p50"], "tool_error_p99_m": S.position_error_m["p99"],
+        "tool_error_level5_p99_m": S.position_error_level5_m["p99"],
+        "direction_error_level5_p99_rad": S.direction_error_level5_rad["p99"],
+        "dwell_error_max_m": S.dwell_position_error_max_m,
+        "level5_fraction": S.fraction_at_level5 if compensate else math.nan,
+        "n_pauses": S.n_pauses, "n_replans": S.n_replans, "n_failed_replans": S.n_failed_replans,
+        "replan_latency_p50_s": float(np.median(lat)) if lat else math.nan,
+        "collisions": collisions(r, motion, fcl),
+        "cycle_compute_p99_s": S.cycle_compute_s["p99"],
+        "duration_s": S.duration_s, "timed_duration_s": traj.duration_s, "fixed_base_duration_s": fixed_s,
+        "wall_s": wall,
+    }
+
+
+def _parse(argv):
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--out", default="handheld.csv", help="CSV of one row per trial")
+    ap.add_argument("--families", default=",".join(FAMILIES))
+    ap.add_argument("--intensities", default=",".join(HAND_INTENSITIES))
+    ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--smoke", action="store_true", help="pipes, plan only, normal hand, one seed")
+    return ap.parse_args(argv)
+
+
+def _summary(rows) -> None:
+    print(f"{'family':9s} {'kind':5s} {'hand':7s} {'mode':13s} {'err p50/p99 mm':>15s} "
+          f"{'L5 p99 mm/deg':>14s} {'L5 %':>5s} {'pause':>5s} {'repl':>4s} {'coll':>4s} {'cyc p99':>7s} {'dur/fixed':>9s}")
+    for r in rows:
+        print(f"{r['family']:9s} {r['kind']:5s} {r['intensity']:7s} {r['mode']:13s} "
+              f"{1e3 * r['tool_error_p50_m']:6.2f}/{1e3 * r['tool_error_p99_m']:7.2f} "
+              f"{1e3 * r['tool_error_level5_p99_m']:6.2f}/{math.degrees(r['direction_error_level5_p99_rad']):6.2f} "
+              f"{100 * r['level5_fraction']:5.1f} {r['n_pauses']:5d} {r['n_replans']:4d} {r['collisions']:4d} "
+              f"{1e3 * r['cycle_compute_p99_s']:5.2f}ms {r['duration_s'] / r['fixed_base_duration_s']:9.2f}")
+
+
+def main(argv=None) -> int:
+    args = _parse(argv)
+    logging.basicConfig(level=logging.WARNING)
+    families = ["pipes"] if args.smoke else args.families.split(",")
+    intensities = ["normal"] if args.smoke else args.intensities.split(",")
+    seeds = 1 if args.smoke else args.seeds
+    arm = Arm()
+    rows = []
+    for fam in families:
+        scene = env.Scene.load(ROOT / "examples" / "scenes" / f"{fam}-01.yaml")
+        checker = env.CollisionChecker(scene, arm)
+        fcl = env.CollisionChecker(scene, arm, backend="fcl")
+        kinds = motions(scene, arm, checker, np.random.default_rng(1))
+        if args.smoke:
+            kinds = {k: v for k, v in kinds.items() if k == "plan"}
+        for kind, (traj, fixed_s) in kinds.items():
+            for intensity in intensities:
+                for seed in range(seeds):
+                    for compensate in (True, False):
+                        rows.append(trial(fam, kind, intensity, seed, compensate, traj, fixed_s,
+                                          scene, arm, checker, fcl))
+    with open(args.out, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    _summary(rows)
+    print(f"wrote {args.out} ({len(rows)} trials)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
