@@ -52,7 +52,35 @@ def register(sub) -> None:
                    "free one)")
     p.add_argument("--host", default="127.0.0.1",
                    help="address to bind (default 127.0.0.1: this machine only)")
+    p.add_argument("--plan", metavar="PLAN.json", default=None,
+                   help="with a run log (RUN.csv of `tentacle execute --hand`): the plan or tour it "
+                   "executed, whose scene is drawn; the run is replayed on the logged base poses")
     p.set_defaults(func=run)
+
+
+def _replay(args) -> int:
+    """``tentacle view RUN.csv --plan PLAN.json``: replay a handheld run until Ctrl-C."""
+    from tentacle.driver.handheld import RunLog
+    from tentacle.runview import base_motion_of, replay
+    from tentacle.viewer import TrackView
+
+    if args.plan is None:
+        raise CommandInputError(f"{args.file}: a run log is replayed in its plan's scene: "
+                                "give the plan or tour it executed with --plan PLAN.json")
+    log = RunLog.read(args.file)
+    args.file, plan_file = args.plan, args.plan
+    content = load_content(args)
+    refuse_taken_port(args.host, args.port)
+    view = TrackView(content, base_motion_of(log), host=args.host,
+                     port=DEFAULT_PORT if args.port is None else args.port)
+    check_port(view.viewer.server.get_port(), args.host, args.port, view.close)
+    print(f"replaying {len(log)} cycles ({log.time_s[-1] - log.time_s[0]:.2f} s) of {plan_file}")
+    print(f"open {view.url}  (Ctrl-C to stop)", flush=True)
+    try:
+        replay(view, log)
+    finally:
+        view.close()
+    return 0
 
 
 def port_taken(host: str, port: int) -> bool:
@@ -92,6 +120,10 @@ def check_port(served: int, host: str, asked: int | None, close, option: str = "
 def run(args) -> int:
     import time
 
+    if str(args.file).lower().endswith(".csv"):
+        return _replay(args)
+    if args.plan is not None:
+        raise CommandInputError("--plan: only with a run log (RUN.csv)")
     content = load_content(args)
     from tentacle.viewer import Viewer
 

@@ -104,3 +104,34 @@ def test_hand_flags_without_hand(plan_file, tmp_path, capsys, flags, words):
     assert code == 1
     assert len(cap.err.strip().splitlines()) == 1 and words in cap.err
     assert "simulated bus" not in cap.out
+
+
+def test_view_replays_a_run_log(plan_file, tmp_path, capsys):
+    from tentacle.runview import base_motion_of, records_of, replay
+
+    log = tmp_path / "run.csv"
+    motion = write_motion(tmp_path / "hand.csv", base_pose(plan_file), duration_s=10.0)
+    assert main(["execute", str(plan_file), "--hand", str(motion), "--port", "sim", "--log", str(log)]) == 0
+    run = RunLog.read(log)
+    m = base_motion_of(run)
+    for k in (0, len(run) // 2, len(run) - 1):  # the logged base poses, back as transforms
+        np.testing.assert_allclose(m.pose(run.time_s[k]), run.T_world_base(k), atol=1e-9)
+    rec = records_of(run)
+    np.testing.assert_array_equal(rec["q"], run.q)
+
+    class View:  # what replay drives: TrackView's update (and its rate limiter's state)
+        _last = -math.inf
+
+        def __init__(self):
+            self.times = []
+
+        def update(self, r):
+            self.times.append(float(r["time_s"]))
+
+    view, slept = View(), []
+    replay(view, run, speed=1e9, loops=2, sleep=slept.append)
+    assert view.times == 2 * run.time_s.tolist()
+    capsys.readouterr()
+    assert main(["view", str(log)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--plan PLAN.json" in err[0]
