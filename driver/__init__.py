@@ -21,8 +21,18 @@ from tentacle.driver.simbus import SimulatedBus, SimulatedBusConfig, power_up_ca
 from tentacle.driver.handmotion import BaseMotion, HandMotionSettings, load_base_motion, synthetic_hand_motion
 from tentacle.driver.guidance import Guidance, GuidanceSettings, guidance_search
 from tentacle.driver.tracking import RECORD_DTYPE, TrackSettings, TrackingResult, TrackingSummary, branch_of, track
+from tentacle.driver.handheld import (HandheldEvent, HandheldResult, HandheldSettings, HandheldSummary, RunLog,
+                                      WorldReference, check_hand_motion, run_handheld)
 
 __all__ = [
+    "HandheldEvent",
+    "HandheldResult",
+    "HandheldSettings",
+    "HandheldSummary",
+    "RunLog",
+    "WorldReference",
+    "check_hand_motion",
+    "run_handheld",
     "BaseMotion",
     "Guidance",
     "GuidanceSettings",

@@ -483,8 +483,9 @@ class TrackingStep:
                                              self.q_prev, t)
             q_cmd = np.clip(q_cmd, -self.qmax, self.qmax)
             self.approach_end_s = t if self.approach_end_s is None else self.approach_end_s
-            if self.checker is not None and self.q_cmd_prev is not None \
-                    and not self.checker.is_valid_many(q_cmd[None], T)[0]:
+            bad = not np.all(np.isfinite(q_cmd))  # ruckig gave up on the relaxed target
+            if self.q_cmd_prev is not None and (bad or (
+                    self.checker is not None and not self.checker.is_valid_many(q_cmd[None], T)[0])):
                 # the filtered command would collide where the base is now: stop on the last
                 # valid command (an abrupt stop, beyond the jerk bound for this cycle)
                 q_cmd, qd, qdd = self.q_cmd_prev, np.zeros(6), np.zeros(6)

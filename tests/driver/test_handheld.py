@@ -251,3 +251,18 @@ def test_run_log_columns_and_round_trip(traj, tmp_path):
     (tmp_path / "bad.csv").write_text("time_s,x\n0,1\n")
     with pytest.raises(DriverError, match="not a handheld run log"):
         RunLog.read(tmp_path / "bad.csv")
+
+
+def test_track_logs_the_base_orientation(tmp_path):
+    from tentacle.driver import track
+
+    p, d = ARM.fk(QA)
+    tgt = env.Target("t", tuple(T_PLAN[:3, :3] @ p + T_PLAN[:3, 3]), tuple(T_PLAN[:3, :3] @ d))
+    scene = env.Scene(name="free", base_position=(0.1, -0.2, 0.8), base_rpy=(0.0, 0.0, 0.3), targets=(tgt,))
+    m = motion(still, duration_s=0.2, rpy_fn=lambda t: np.stack([0 * t, 0.02 * t, 0 * t], axis=1))
+    r = track(scene, "t", m, rate_hz=100, checker=CHECKER, q0=QA)
+    header = r.save_csv(tmp_path / "track.csv").read_text().splitlines()[0].split(",")
+    assert [f"base_rpy_rad_{k}" for k in range(3)] == [h for h in header if h.startswith("base_rpy")]
+    for rec in r.records:
+        R = m.pose(rec["time_s"])[:3, :3]
+        np.testing.assert_allclose(transform_from_pose((0, 0, 0), rec["base_rpy_rad"])[:3, :3], R, atol=1e-12)
