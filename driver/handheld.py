@@ -56,6 +56,8 @@ TIMING_SCALE = 0.7
 #: The run ends once the reference is over, ``settle_s`` has passed and the tool is this
 #: close to the goal (metres), or at the time-out.
 SETTLED_M = 0.002
+#: The first back-off of the aim (metres) when a held arm is pushed into an obstacle.
+RETREAT_STEP_M = 0.005
 #: Two consecutive waypoints closer than this (radians) with time between them are a dwell.
 DWELL_TOL_RAD = 1e-12
 
@@ -83,6 +85,9 @@ class HandheldSettings:
     ramp_s : float, seconds for the reference clock to go from full speed to a pause, and back
     replan_after_s : float, seconds paused before replanning
     max_replans : int, replans in one run
+    max_retreat_m : float, metres: how far the aim may back off along the tool axis while
+        the hand pushes a held arm into an obstacle
+    retreat_return_m_s : float, m/s: how fast the aim returns to the reference afterwards
     settle_s : float, seconds run at least after the reference ended (then until the tool is
         within :data:`SETTLED_M` of the goal)
     max_duration_factor : float, the run stops (status "timeout") after this many times the
@@ -99,6 +104,8 @@ class HandheldSettings:
     replan_after_s: float = 1.0
     max_replans: int = 3
     settle_s: float = 0.3
+    max_retreat_m: float = 0.08
+    retreat_return_m_s: float = 0.05
     max_duration_factor: float = 4.0
     max_wait_s: float = 20.0
     max_start_offset_m: float = 0.05
@@ -106,7 +113,7 @@ class HandheldSettings:
     min_motion_rate_hz: float = 50.0
 
     def __post_init__(self):
-        for name in ("ramp_s", "replan_after_s", "max_duration_factor", "max_wait_s",
+        for name in ("ramp_s", "replan_after_s", "max_retreat_m", "retreat_return_m_s", "max_duration_factor", "max_wait_s",
                      "max_start_offset_m", "max_start_offset_rad", "min_motion_rate_hz"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
@@ -331,7 +338,9 @@ class RunLog:
 @dataclass(frozen=True)
 class HandheldEvent:
     """Something that happened: ``kind`` is "level" (detail: the new level), "pause",
-    "resume", "replan" (detail: the latency, seconds), "replan_failed", or "timeout"."""
+    "resume", "replan" (detail: the latency, seconds), "replan_failed", "retreat" (the aim
+    backs off along the tool axis, out of an obstacle the hand pushes the arm into), or
+    "timeout"."""
 
     time_s: float
     ref_time_s: float
@@ -468,6 +477,7 @@ class _Compensated:
         self.accel = 0.0  # the clock speed's rate, 1/s
         self.paused_s = 0.0
         self.level = None
+        self.retreat_m = 0.0  # the aim backed off along the tool axis (metres)
         self.pending = None  # (time the replan is ready, the replanned reference)
         self.n_replans = 0
         self.events: list[HandheldEvent] = []
@@ -494,10 +504,13 @@ class _Compensated:
         # near the planned configuration at the current base: its branch and its range; the
         # plan's velocity and acceleration (at the reference clock's speed) as feed-forward
         p_b, d_b = self.step.arm.fk(q_plan)
-        self.step.step(t, T, p, d, rec, q_near=q_plan, branch=branch_of(self.step.arm, q_plan, p_b, d_b)[0],
+        self.step.step(t, T, p - self.retreat_m * d, d, rec, q_near=q_plan,
+                       branch=branch_of(self.step.arm, q_plan, p_b, d_b)[0],
                        qd_near=self.speed * qd_plan,
                        qdd_near=self.speed ** 2 * qdd_plan + self.accel * qd_plan)
         self.records.append(rec)
+        self._retreat(t, T, rec, ev)
+        err_p, err_d = _tool_error(self.step.arm, np.array(rec["q"]), T, p, d)
         level = int(rec["level"])
         if level != self.level:
             if self.level is not None:
@@ -513,10 +526,22 @@ class _Compensated:
             self.paused_s = 0.0
         rows.add(time_s=t, ref_time_s=self.tau, level=level, q=np.array(rec["q"]),
                  base_position_m=T[:3, 3].copy(), base_rpy_rad=np.array(rec["base_rpy_rad"]),
-                 tool_error_m=float(rec["position_error_m"]),
-                 direction_error_rad=float(rec["direction_error_rad"]),
+                 tool_error_m=err_p, direction_error_rad=err_d,
                  event="; ".join(e.text() for e in ev), in_dwell=self.ref.in_dwell(self.tau),
                  compute_s=time.perf_counter() - t0, held=bool(rec["held"]))
+
+    def _retreat(self, t: float, T, rec, ev: list) -> None:
+        """Back the tool off along its axis while the hand pushes a held arm into an obstacle
+        (the held command collides with the base where it is now): the aim retreats, doubling
+        up to ``max_retreat_m``, until some solution is free; it returns to the reference at
+        ``retreat_return_m_s`` once the arm moves again."""
+        checker = self.step.checker
+        if rec["held"] and checker is not None and not checker.is_valid_many(np.array(rec["q"])[None], T)[0]:
+            if self.retreat_m == 0.0:
+                ev.append(self._event(t, "retreat"))
+            self.retreat_m = min(self.s.max_retreat_m, max(RETREAT_STEP_M, 2.0 * self.retreat_m))
+        elif not rec["held"]:
+            self.retreat_m = max(0.0, self.retreat_m - self.s.retreat_return_m_s * self.dt)
 
     def _clock(self, t: float, go: bool, ev: list) -> None:
         """Run the reference clock up toward full speed while the reference is held, down to

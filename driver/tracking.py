@@ -427,6 +427,12 @@ class TrackingStep:
                 a = self.dt / (self.s.feedforward_time_constant_s + self.dt)
                 self.ff += a * (step / self.dt - self.ff)
 
+    def _escaping(self, q_cmd, T) -> bool:
+        """The command may be sent: it is free with the base at ``T``, or the last command is
+        not (the hand pushed the arm in: moving toward a free target is the way out)."""
+        ok = self.checker.is_valid_many(np.array([q_cmd, self.q_cmd_prev]), T)
+        return bool(ok[0] or not ok[1])
+
     def _reference_feedforward(self, q_t, held: bool, qd_near, qdd_near) -> None:
         """A moving reference's feed-forward: its own joint velocity and acceleration, plus
         the low-passed rate of the correction ``q_t - q_near`` (the hand's part)."""
@@ -485,7 +491,7 @@ class TrackingStep:
             self.approach_end_s = t if self.approach_end_s is None else self.approach_end_s
             bad = not np.all(np.isfinite(q_cmd))  # ruckig gave up on the relaxed target
             if self.q_cmd_prev is not None and (bad or (
-                    self.checker is not None and not self.checker.is_valid_many(q_cmd[None], T)[0])):
+                    self.checker is not None and not self._escaping(q_cmd, T))):
                 # the filtered command would collide where the base is now: stop on the last
                 # valid command (an abrupt stop, beyond the jerk bound for this cycle)
                 q_cmd, qd, qdd = self.q_cmd_prev, np.zeros(6), np.zeros(6)
@@ -525,17 +531,15 @@ class TrackingStep:
 def _update_relaxed(otg, inp, out):
     """``otg.update``; a target state ruckig finds infeasible (a velocity that its
     acceleration would carry past the bound) is relaxed: first without its acceleration,
-    then at rest."""
+    then at rest; None when even that fails (ruckig's own numerical corner cases)."""
     for relax in range(3):
         try:
             return otg.update(inp, out)
         except ruckig.RuckigError:
-            if relax == 2:
-                raise
             inp.target_acceleration = [0.0] * 6
-            if relax == 1:
+            if relax >= 1:
                 inp.target_velocity = [0.0] * 6
-    return None
+    return None  # no profile even to a target at rest: the caller stops
 
 
 class _SplitFilter:
@@ -591,6 +595,8 @@ class _SplitFilter:
         x = np.zeros((3, 6))
         for otg, inp, out, sp in zip(self.otg, self.inp, self.out, (sp_r, sp_c)):
             res = _update_relaxed(otg, inp, out)
+            if res is None:
+                return np.full(6, np.nan), np.zeros(6), np.zeros(6)  # the step holds and stops
             if res not in OK:
                 raise DriverError(f"ruckig failed ({res}) at t = {t:.3f} s", fault="trajectory")
             out.pass_to_input(inp)
