@@ -6,14 +6,13 @@ Run as ``python -m benchmarks.handheld [--out handheld.csv] [--families shelf,..
 tool error (median, p99; at level 5 with the direction too), time at level 5, pauses,
 replans and their latency, collisions at the logged base poses (the FCL back-end, densely
 between cycles), cycle compute p99, and the duration against the fixed-base duration.
-The replanner is also what ``tentacle execute --hand`` uses.
+The replanner (``planner.replan``) is the one ``tentacle execute --hand`` uses.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
-import dataclasses
 import logging
 import math
 import time
@@ -26,36 +25,16 @@ from tentacle.driver import JointLimits, Transmission, synthetic_hand_motion, ti
 from tentacle.driver.handheld import TIMING_SCALE, HandheldSettings, run_handheld
 from tentacle.driver.handmotion import HAND_INTENSITIES
 from tentacle.driver.tour_timing import time_tour
-from tentacle.env.geometry import rpy_from_rotation
 from tentacle.ik import Arm
+from tentacle.planner.replan import replanner
 
 ROOT = Path(__file__).resolve().parent.parent
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
 RATE_HZ = 200.0
 DWELL_S = 0.5
 TOUR_TARGETS = 3
-REPLAN_TIME_LIMIT_S = 0.2
 #: Samples checked per control cycle between two logged commands (the collision audit).
 AUDIT_SAMPLES = 4
-
-
-def replanner(scene, arm, model: str = "capsules", clearance_m: float | None = None,
-              rng: np.random.Generator | None = None, time_limit_s: float = REPLAN_TIME_LIMIT_S):
-    """A ``driver.handheld.Replanner``: ``planner.plan`` with the base where the hand has it
-    (the scene's base moved, its own certified checker), from the arm's configuration to the
-    remaining goal's world pose; None when nothing is found."""
-    rng = rng or np.random.default_rng(0)
-    settings = planner.PlanSettings() if clearance_m is None else planner.PlanSettings(clearance_m=clearance_m)
-
-    def replan(start, T_world_base, position, direction):
-        moved = dataclasses.replace(scene, base_position=tuple(T_world_base[:3, 3]),
-                                    base_rpy=tuple(rpy_from_rotation(T_world_base[:3, :3])),
-                                    start=tuple(float(v) for v in start))
-        res = planner.plan(moved, (position, direction), start=start, time_limit_s=time_limit_s,
-                           rng=rng, arm=arm, model=model, settings=settings)
-        return res.path if res.solved else None
-
-    return replan
 
 
 def motions(scene, arm, checker, rng) -> dict:

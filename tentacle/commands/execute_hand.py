@@ -46,7 +46,7 @@ def _hand_motion(args, T_world_base, duration_s: float):
 def _replanner(scene, arm, model: str, clearance_m: float, seed: int):
     """Plans with the base where the hand has it now (``planner.plan``: certified re-check);
     the benchmark's, so the figures are the command's."""
-    from tentacle.benchmarks.handheld import replanner
+    from tentacle.planner.replan import replanner
 
     return replanner(scene, arm, model, clearance_m, np.random.default_rng(seed))
 
