@@ -144,7 +144,9 @@ def test_the_readme_has_examples_of_every_command():
 #: they run in a second work folder, in a test of their own, so that the two halves of the
 #: README run on two pytest-xdist workers. Each of them keeps its README order.
 APART = ("tentacle inspect", "tentacle render torus", "tentacle execute torus", "tentacle bench",
-         "python -m tentacle.benchmarks.batch", "tentacle track")
+         "python -m tentacle.benchmarks.batch", "tentacle track",
+         "tentacle plan examples/scenes/pipes-01.yaml", "tentacle execute pipes.json",
+         "tentacle view run.csv")
 
 
 def _apart(kind: str, example: str) -> bool:
