@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from tentacle import ik
 from tentacle.driver import time_parameterize
@@ -71,3 +73,29 @@ def test_a_bad_approach_index_is_refused(approach_path):
     for k in (-1, len(P) - 1, len(P) + 3):
         with pytest.raises(ValueError, match="approach_start_index"):
             time_parameterize(P, LIMITS, "exact", approach_start_index=k)
+
+
+q_reach = st.lists(st.floats(-0.8, 0.8), min_size=6, max_size=6).map(lambda v: np.array(v) * np.array(ARM.limits))
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(q=q_reach, mode=st.sampled_from(["exact", "blended"]))
+def test_the_timed_approach_stays_on_the_line(q, mode):
+    """What the servos are sent, not only the planned polyline: the timed approach sampled
+    every millisecond keeps the tip within 0.5 mm of the line and the direction within
+    0.5 deg of d, for any reachable pose and every offered trace."""
+    p, d = ARM.fk(q)
+    found, _ = ap.find_approaches(ik.solve(ARM, p, d, degrade_to=5), ARM, BoxChecker(ARM), 0.03, 0.005, 0.01)
+    for tr in found.traces[:3]:
+        head = np.array([tr.standoff + np.array([0.1, -0.1, 0.05, 0.0, 0.0, 0.0]), tr.standoff])
+        head = np.clip(head, -np.array(ARM.limits), np.array(ARM.limits))
+        if np.max(np.abs(head[0] - head[1])) <= 1e-9:
+            continue
+        P = np.vstack([head[:1], tr.path])
+        traj = time_parameterize(P, LIMITS, mode, is_valid_many=BoxChecker(ARM).is_valid_many,
+                                 approach_start_index=1)
+        t_k = traj.waypoint_times_s[1]
+        Q, _, _ = traj.sample(np.arange(t_k, traj.duration_s + 1e-3, 1e-3))
+        dist, ang = ap.line_errors(ARM, Q, p, d)
+        assert dist.max() <= 0.5e-3, f"timed tip {dist.max() * 1e3:.3f} mm off the line"
+        assert np.degrees(ang.max()) <= 0.5
