@@ -173,30 +173,47 @@ class _Line:
     def configs(self, t: float, branches: np.ndarray, s0: np.ndarray) -> np.ndarray:
         """(n, 6) configurations of traces (``branches`` (n, 3), ``s0`` (n,) metres) at
         distance t; NaN rows where the pose has no range of the trace's branch."""
+        return self.configs_many(np.array([t]), branches, s0)[:, 0]
+
+    def configs_many(self, T: np.ndarray, branches: np.ndarray, s0: np.ndarray) -> np.ndarray:
+        """(n, m, 6): :meth:`configs` at each distance of ``T`` (m,), the range choice of
+        every (trace, distance) pair made in one pass and each (distance, range) pair's
+        configurations in one kernel call."""
         from tentacle.ik import kernel
 
-        self.solve([t])
-        table = self._ik[t].range_table
-        out = np.full((len(s0), 6), np.nan)
-        if table.shape[0] == 0:
+        T = np.asarray(T, dtype=float)
+        self.solve(T)
+        tables = [self._ik[t].range_table for t in T.tolist()]
+        n, m = len(s0), len(T)
+        out = np.full((n, m, 6), np.nan)
+        R = max((tb.shape[0] for tb in tables), default=0)
+        if R == 0:
             return out
-        s = s0 + branches[:, 0] * t * self.d_xy
-        same = np.all(branches[:, None, :] == table[None, :, :3], axis=2)  # (n, ranges)
-        clipped = np.clip(s[:, None], table[None, :, 3], table[None, :, 4])
-        gap = np.where(same, np.abs(clipped - s[:, None]), np.inf)
-        pick = np.argmin(gap, axis=1)
-        has = np.isfinite(gap[np.arange(len(s)), pick])
-        p_n = self.point(t) / self.scale
-        for k in range(table.shape[0]):
-            rows = np.flatnonzero(has & (pick == k))
-            if rows.size == 0:
+        table = np.full((m, R, 5), np.nan)
+        for j, tb in enumerate(tables):
+            table[j, : tb.shape[0]] = tb
+        s = s0[:, None] + branches[:, 0:1] * T[None, :] * self.d_xy  # (n, m)
+        same = np.all(branches[:, None, None, :] == table[None, :, :, :3], axis=3)  # (n, m, R)
+        clipped = np.clip(s[:, :, None], table[None, :, :, 3], table[None, :, :, 4])
+        gap = np.where(same, np.abs(clipped - s[:, :, None]), np.inf)
+        pick = np.argmin(gap, axis=2)  # (n, m)
+        has = np.isfinite(np.take_along_axis(gap, pick[:, :, None], axis=2)[:, :, 0])
+        S_all = np.take_along_axis(clipped, pick[:, :, None], axis=2)[:, :, 0]
+        rows_i, cols_j = np.nonzero(has)
+        keys = cols_j * R + pick[rows_i, cols_j]
+        order = np.argsort(keys, kind="stable")
+        bounds = np.flatnonzero(np.diff(keys[order])) + 1
+        for grp in np.split(order, bounds):
+            if grp.size == 0:
                 continue
-            r = table[k]
-            S = np.ascontiguousarray(clipped[rows, k] / self.scale)
-            Q = np.empty((len(rows), 6))
+            j, k = int(cols_j[grp[0]]), int(pick[rows_i[grp[0]], cols_j[grp[0]]])
+            r = table[j, k]
+            p_n = self.point(float(T[j])) / self.scale
+            S = np.ascontiguousarray(S_all[rows_i[grp], j] / self.scale)
+            Q = np.empty((len(grp), 6))
             kernel.q_at_many(self.L, self.M, p_n[0], p_n[1], p_n[2], self.d[0], self.d[1], self.d[2],
                              float(r[0]), float(r[1]), float(r[2]), S, Q)
-            out[rows] = Q
+            out[rows_i[grp], j] = Q
         return out
 
 
@@ -234,7 +251,7 @@ def trace_all(line: _Line, branches: np.ndarray, s0: np.ndarray, grid: np.ndarra
     """
     line.solve(grid)
     n, m = len(s0), len(grid)
-    G = np.stack([line.configs(t, branches, s0) for t in grid.tolist()], axis=1)  # (n, m, 6)
+    G = line.configs_many(grid, branches, s0)  # (n, m, 6)
     alive = np.cumprod(~np.isnan(G[:, :, 0]), axis=1).astype(bool)
     ok = np.zeros((n, m - 1), dtype=bool)
     both = alive[:, 1:]

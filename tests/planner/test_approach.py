@@ -98,6 +98,41 @@ def test_every_offered_approach_runs_straight_along_the_tool_axis(q, length):
         assert offered == (a.reason is None and a.extent_m >= found.length_m - 1e-12 > 0)
 
 
+def _configs_reference(p, d, t, branch, s0):
+    """The slow definition of a trace's configuration at distance t: the IK of the pose
+    ``p - t d``, among its ranges of the trace's branch the one nearest joint 4 held still
+    (``s0 + l3_sign t |d_xy|``, clipped into the range), evaluated there by the range."""
+    ikr = ik.solve(ARM, p - t * d, d, degrade_to=5)
+    s = s0 + branch[0] * t * math.hypot(d[0], d[1])
+    best = None
+    for r in ikr.ranges:
+        if r.branch != tuple(int(b) for b in branch):
+            continue
+        c = min(max(s, r.s_min), r.s_max)
+        if best is None or abs(c - s) < best[0]:
+            best = (abs(c - s), r, c)
+    return np.full(6, np.nan) if best is None else best[1].at_many([best[2]])[0]
+
+
+@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(q=q_strategy)
+def test_batched_trace_configurations_match_the_per_pose_reference(q):
+    p, d = _pose(q)
+    ikr = ik.solve(ARM, p, d, degrade_to=5)
+    if not ikr.ranges:
+        return
+    branches = np.array([r.branch for r in ikr.ranges] * 2, dtype=float)
+    s0 = np.array([r.s_min for r in ikr.ranges] + [r.s_max for r in ikr.ranges])
+    T = np.array([0.0, 0.004, 0.0125, 0.03, 0.07])
+    got = ap._Line(ARM, p, d).configs_many(T, branches, s0)
+    for i in range(len(s0)):
+        for j, t in enumerate(T):
+            want = _configs_reference(p, d, float(t), branches[i], float(s0[i]))
+            assert np.array_equal(np.isnan(got[i, j]), np.isnan(want))
+            # (ik.solve and the batched ik.solve_many agree to ~1e-8 rad at a stretched arm)
+            assert np.allclose(got[i, j][~np.isnan(want)], want[~np.isnan(want)], atol=1e-6, rtol=0)
+
+
 def test_a_coarse_grid_is_refined_until_the_tip_stays_on_the_line(monkeypatch):
     p, d = _pose(Q_REACH)
     ikr = ik.solve(ARM, p, d)
