@@ -733,6 +733,32 @@ def _approach_pieces(P: np.ndarray, limits: JointLimits, space: str, rate_hz: fl
     return pieces, np.array(times), V, calc
 
 
+#: Largest joint-space distance (radians, any joint) the approach's smooth curve may keep from
+#: the straight pieces between its samples, which are what the planner certified: at most
+#: ~0.3 mm of any point of the arm, inside the default 1 mm clearance.
+APPROACH_CURVE_TOL_RAD = 1e-3
+#: Points per piece at which the curve is compared with its piece.
+APPROACH_CURVE_CHECKS = 16
+
+
+def _curve_stays(curve, P: np.ndarray, limits: JointLimits, is_valid_many) -> bool:
+    """Whether the C2 curve through the approach's samples ``P`` (K, 6) stays within
+    :data:`APPROACH_CURVE_TOL_RAD` of each straight piece, within the position limits, and
+    (with ``is_valid_many``) in free space. A spline overshoots where the samples turn
+    sharply, e.g. where the trace clips joint 4 into its range or a joint rests at its limit."""
+    u = curve.x
+    f = np.linspace(0.0, 1.0, APPROACH_CURVE_CHECKS)
+    U = (u[:-1, None] + np.diff(u)[:, None] * f[None, :])  # (K-1, n)
+    Q = curve(U.reshape(-1)).reshape(len(u) - 1, len(f), 6)
+    lines = P[:-1, None, :] + (P[1:] - P[:-1])[:, None, :] * f[None, :, None]
+    if np.max(np.abs(Q - lines)) > APPROACH_CURVE_TOL_RAD:
+        return False
+    Q = Q.reshape(-1, 6)
+    if np.any(np.abs(Q) > np.array(limits.position_rad)):
+        return False
+    return is_valid_many is None or bool(np.all(np.asarray(is_valid_many(Q), dtype=bool)))
+
+
 def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_resolution_rad,
                    blend_factor, space) -> Trajectory:
     """``path[:k+1]`` timed as asked, then its approach ``path[k:]`` as one motion."""
@@ -743,6 +769,14 @@ def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_res
     if np.any(np.max(np.abs(np.diff(P[k:], axis=0)), axis=1) <= DUPLICATE_TOL_RAD):
         raise ValueError("the approach repeats a waypoint")
     pieces, times, V, calc = _approach_pieces(P[k:], limits, space, rate_hz)
+    straight = not _curve_stays(pieces[0].curve, P[k:], limits, is_valid_many)
+    if straight:  # the certified straight pieces, rest to rest (stops at every sample)
+        log.warning("the smooth approach curve leaves its certified straight pieces; timing the "
+                    "approach rest to rest through its samples instead")
+        tail = time_parameterize(P[k:], limits, "exact", rate_hz, None, check_resolution_rad,
+                                 blend_factor, space)
+        pieces, times = list(tail._segments), np.array(tail.waypoint_times_s)
+        V, calc = np.zeros((len(times), 6)), float(np.sum(tail.calculation_times_s))
     if k == 0:
         head = None
     else:
@@ -758,8 +792,9 @@ def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_res
         waypoint_velocities=_readonly(np.concatenate([np.zeros((0, 6)) if head is None
                                                       else head.waypoint_velocities[:-1], V])),
         segment_blended=np.concatenate([np.zeros(0, bool) if head is None else head.segment_blended,
-                                        np.arange(len(pieces)) > -1]),
-        fallback_segments=() if head is None else head.fallback_segments,
+                                        np.full(len(pieces), not straight)]),
+        fallback_segments=(() if head is None else head.fallback_segments)
+        + (tuple(range(n_head, n_head + len(pieces))) if straight else ()),
         calculation_times_s=_readonly(np.concatenate([np.zeros(0) if head is None else head.calculation_times_s,
                                                       np.full(len(pieces), calc / len(pieces))])),
         limits=limits, space=space,

@@ -99,3 +99,41 @@ def test_the_timed_approach_stays_on_the_line(q, mode):
         dist, ang = ap.line_errors(ARM, Q, p, d)
         assert dist.max() <= 0.5e-3, f"timed tip {dist.max() * 1e3:.3f} mm off the line"
         assert np.degrees(ang.max()) <= 0.5
+
+
+def _off_pieces(traj, P, t0):
+    """Largest joint distance (radians) of the timed motion after ``t0`` from the polyline P."""
+    q, _, _ = traj.sample(np.arange(t0, traj.duration_s, 2e-3))
+    A, D = P[:-1], np.diff(P, axis=0)
+    f = np.clip(np.einsum("nij,ij->ni", q[:, None, :] - A[None], D) / np.einsum("ij,ij->i", D, D)[None], 0, 1)
+    return float(np.abs(A[None] + f[..., None] * D[None] - q[:, None, :]).max(axis=2).min(axis=1).max())
+
+
+@pytest.mark.parametrize("mode", ["exact", "blended"])
+def test_an_approach_whose_smooth_curve_would_leave_its_pieces_is_timed_straight(mode):
+    """Samples turning sharply (here a right angle, the last at joint 6's limit): a spline
+    through them overshoots the certified straight pieces and the limit, so the approach is
+    timed rest to rest along the pieces instead."""
+    lim = np.array(ARM.limits)
+    a = np.array([0.3, -0.4, 0.2, 0.5, -0.5, lim[5] - 0.2])
+    b = a + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.2])  # up to the limit of joint 6
+    c = b + np.array([0.0, 0.0, 0.0, 0.0, 0.15, 0.0])
+    P = np.array([np.zeros(6), a, b, c])
+    traj = time_parameterize(P, LIMITS, mode, is_valid_many=BoxChecker(ARM).is_valid_many,
+                             approach_start_index=1)
+    t_k = traj.waypoint_times_s[1]
+    assert _off_pieces(traj, P[1:], t_k) <= 1e-9  # on the certified pieces
+    q, _, _ = traj.sample(np.arange(t_k, traj.duration_s, 1e-3))
+    assert np.all(np.abs(q) <= lim + 1e-12)
+    assert set(traj.fallback_segments) >= {1, 2} and not traj.segment_blended[1:].any()
+    for j in range(1, len(P)):  # it stops at each sample
+        assert np.allclose(traj.sample(traj.waypoint_times_s[j])[1], 0.0, atol=1e-9)
+
+
+def test_a_smooth_approach_stays_within_the_curve_tolerance_of_its_pieces(approach_path):
+    from tentacle.driver.timing import APPROACH_CURVE_TOL_RAD
+
+    P, k, _, _ = approach_path
+    traj = time_parameterize(P, LIMITS, "exact", approach_start_index=k)
+    assert traj.segment_blended[k:].all() and not traj.fallback_segments  # one smooth motion
+    assert _off_pieces(traj, P[k:], traj.waypoint_times_s[k]) <= APPROACH_CURVE_TOL_RAD
