@@ -15,8 +15,8 @@ errors by FK of its dense path (``path[approach_start_index:]`` densified at
 :data:`LINE_CHECK_RES_RAD`) against the target's line, ``timed_line_error_mm`` and
 ``timed_direction_error_deg`` those of the blended trajectory sampled every
 :data:`LINE_CHECK_DT_S` over the approach's time (what the servos are sent);
-``approach_timed_straight`` is 1 where the approach is timed rest to rest along its pieces
-(its smooth curve would leave them: ``driver.timing.APPROACH_CURVE_TOL_RAD``). ``--quick``: cavity and shelf, 3 seeds, 0.1 s (a smoke run, not the figures).
+``approach_stops`` counts the inner samples where the approach stops at rest (its smooth
+curve would leave the certified pieces there: ``driver.timing.APPROACH_CURVE_TOL_RAD``). ``--quick``: cavity and shelf, 3 seeds, 0.1 s (a smoke run, not the figures).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ COLUMNS = ["family", "seed", "target", "strategy", "time_limit_s", "status", "so
            "approach_status", "approach_m", "solve_s", "ik_time_s", "goal_time_s",
            "planning_time_s", "simplification_time_s", "validation_time_s", "goals_offered",
            "duration_exact_s", "duration_blended_s", "approach_duration_s", "line_error_mm",
-           "direction_error_deg", "timed_line_error_mm", "timed_direction_error_deg", "approach_timed_straight", "load_1min"]
+           "direction_error_deg", "timed_line_error_mm", "timed_direction_error_deg", "approach_stops", "load_1min"]
 FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
 STRATEGIES = ("all-ranges", "approach")
 FIRST_UNSEEN_SEED = 1000
@@ -58,8 +58,9 @@ def _durations(r, arm, checker) -> dict:
            "approach_duration_s": exact.duration_s - float(exact.waypoint_times_s[k]) if k is not None else 0.0}
     if k is not None:
         out.update(line_errors(r, arm, blended, k))
-        # 1 where the smooth approach curve would leave its certified pieces (timed rest to rest)
-        out["approach_timed_straight"] = int(not exact.segment_blended[-(len(r.path) - 1 - k):].all())
+        # inner samples where the approach stops (its smooth curve would leave the pieces)
+        n = len(r.path) - 1 - k
+        out["approach_stops"] = int(np.sum(np.all(exact.waypoint_velocities[-n:-1] == 0.0, axis=1)))
     return out
 
 

@@ -759,6 +759,22 @@ def _curve_stays(curve, P: np.ndarray, limits: JointLimits, is_valid_many) -> bo
     return is_valid_many is None or bool(np.all(np.asarray(is_valid_many(Q), dtype=bool)))
 
 
+def _approach_runs(P: np.ndarray, limits: JointLimits, space: str, rate_hz: float, is_valid_many):
+    """:func:`_approach_pieces` of ``P`` (K, 6) as one motion if its curve stays on the pieces
+    (:func:`_curve_stays`), else split at rest at the inner sample where the polyline turns
+    most and each side timed the same way (a run of two samples is its certified piece)."""
+    pieces, times, V, calc = _approach_pieces(P, limits, space, rate_hz)
+    if len(P) == 2 or _curve_stays(pieces[0].curve, P, limits, is_valid_many):
+        return pieces, times, V, calc
+    D = np.diff(P, axis=0)
+    D = D / np.linalg.norm(D, axis=1)[:, None]
+    j = 1 + int(np.argmin(np.einsum("ij,ij->i", D[:-1], D[1:])))  # the sharpest turn
+    a = _approach_runs(P[: j + 1], limits, space, rate_hz, is_valid_many)
+    b = _approach_runs(P[j:], limits, space, rate_hz, is_valid_many)
+    return (list(a[0]) + list(b[0]), np.concatenate([a[1], a[1][-1] + b[1][1:]]),
+            np.concatenate([a[2], b[2][1:]]), a[3] + b[3])
+
+
 def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_resolution_rad,
                    blend_factor, space) -> Trajectory:
     """``path[:k+1]`` timed as asked, then its approach ``path[k:]`` as one motion."""
@@ -768,15 +784,11 @@ def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_res
     _waypoints(P, limits)  # the limit checks of every waypoint
     if np.any(np.max(np.abs(np.diff(P[k:], axis=0)), axis=1) <= DUPLICATE_TOL_RAD):
         raise ValueError("the approach repeats a waypoint")
-    pieces, times, V, calc = _approach_pieces(P[k:], limits, space, rate_hz)
-    straight = not _curve_stays(pieces[0].curve, P[k:], limits, is_valid_many)
-    if straight:  # the certified straight pieces, rest to rest (stops at every sample)
-        log.warning("the smooth approach curve leaves its certified straight pieces; timing the "
-                    "approach rest to rest through its samples instead")
-        tail = time_parameterize(P[k:], limits, "exact", rate_hz, None, check_resolution_rad,
-                                 blend_factor, space)
-        pieces, times = list(tail._segments), np.array(tail.waypoint_times_s)
-        V, calc = np.zeros((len(times), 6)), float(np.sum(tail.calculation_times_s))
+    pieces, times, V, calc = _approach_runs(P[k:], limits, space, rate_hz, is_valid_many)
+    split = len(pieces) > 1 and bool(np.any(np.all(V[1:-1] == 0.0, axis=1)))
+    if split:
+        log.info("the approach's smooth curve would leave its certified pieces; it stops at %d "
+                 "of its %d inner samples", int(np.sum(np.all(V[1:-1] == 0.0, axis=1))), len(V) - 2)
     if k == 0:
         head = None
     else:
@@ -792,9 +804,9 @@ def _with_approach(path, k: int, limits, mode, rate_hz, is_valid_many, check_res
         waypoint_velocities=_readonly(np.concatenate([np.zeros((0, 6)) if head is None
                                                       else head.waypoint_velocities[:-1], V])),
         segment_blended=np.concatenate([np.zeros(0, bool) if head is None else head.segment_blended,
-                                        np.full(len(pieces), not straight)]),
+                                        np.any(V[:-1] != 0.0, axis=1) | np.any(V[1:] != 0.0, axis=1)]),
         fallback_segments=(() if head is None else head.fallback_segments)
-        + (tuple(range(n_head, n_head + len(pieces))) if straight else ()),
+        + (tuple(range(n_head, n_head + len(pieces))) if split else ()),
         calculation_times_s=_readonly(np.concatenate([np.zeros(0) if head is None else head.calculation_times_s,
                                                       np.full(len(pieces), calc / len(pieces))])),
         limits=limits, space=space,

@@ -110,10 +110,10 @@ def _off_pieces(traj, P, t0):
 
 
 @pytest.mark.parametrize("mode", ["exact", "blended"])
-def test_an_approach_whose_smooth_curve_would_leave_its_pieces_is_timed_straight(mode):
+def test_an_approach_whose_smooth_curve_would_leave_its_pieces_stops_at_the_turn(mode):
     """Samples turning sharply (here a right angle, the last at joint 6's limit): a spline
-    through them overshoots the certified straight pieces and the limit, so the approach is
-    timed rest to rest along the pieces instead."""
+    through them overshoots the certified straight pieces and the limit, so the approach
+    stops at the turn and each side is timed on its own (here: its straight piece)."""
     lim = np.array(ARM.limits)
     a = np.array([0.3, -0.4, 0.2, 0.5, -0.5, lim[5] - 0.2])
     b = a + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.2])  # up to the limit of joint 6
@@ -137,3 +137,17 @@ def test_a_smooth_approach_stays_within_the_curve_tolerance_of_its_pieces(approa
     traj = time_parameterize(P, LIMITS, "exact", approach_start_index=k)
     assert traj.segment_blended[k:].all() and not traj.fallback_segments  # one smooth motion
     assert _off_pieces(traj, P[k:], traj.waypoint_times_s[k]) <= APPROACH_CURVE_TOL_RAD
+
+
+def test_a_split_approach_stops_only_at_its_sharp_turn():
+    lim = np.array(ARM.limits)
+    a = np.array([0.3, -0.4, 0.2, 0.5, -0.5, 0.4])
+    run1 = a + np.outer(np.linspace(0, 0.1, 6), np.eye(6)[5])  # straight along joint 6
+    run2 = run1[-1] + np.outer(np.linspace(0, 0.08, 5)[1:], np.eye(6)[4])  # then joint 5
+    P = np.vstack([np.zeros(6), run1, run2])
+    traj = time_parameterize(P, LIMITS, "exact", approach_start_index=1)
+    stops = np.all(traj.waypoint_velocities[2:-1] == 0.0, axis=1)
+    assert stops.sum() == 1 and stops[len(run1) - 2]  # at the corner only
+    assert _off_pieces(traj, P[1:], traj.waypoint_times_s[1]) <= 1e-9
+    q, _, _ = traj.sample(np.arange(traj.waypoint_times_s[1], traj.duration_s, 1e-3))
+    assert np.all(np.abs(q) <= lim)
