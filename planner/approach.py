@@ -35,7 +35,11 @@ CHECK_FRACTIONS = np.linspace(0.0, 1.0, 17)[1:-1]
 #: A segment shorter than this along the line (metres) that still leaves the line is a
 #: jump of the IK solution (its range vanished or split): the trace ends before it.
 MIN_STEP_M = 2e-5
-#: Relative places in each range where traces start (the middle first).
+#: Relative places in each range where traces start: the middle first, the others only
+#: when no middle reaches the full length (``find_approaches``). On the first targets of 10
+#: development scenes each of shelf, cavity and clutter at 0.1 s, offering the middles alone
+#: solved as many (10, 4, 10 against 10, 3, 10) in less time (median solve 17.6, 102, 3.2 ms
+#: against 19.1, 103, 4.5, under load).
 SEED_FRACTIONS = (0.5, 0.2, 0.8)
 
 #: ``Approach.status`` values.
@@ -322,6 +326,10 @@ def find_approaches(ik_result, arm, checker, approach_m: float, min_m: float,
                     resolution_rad: float) -> tuple[Approach, list]:
     """Trace every range of ``ik_result`` back along its achieved pose's line.
 
+    Traces start at the middle of every range; only when none of them is free over the
+    full ``approach_m`` are the other :data:`SEED_FRACTIONS` traced as well (in one more
+    batch), so the common case pays for one trace per range.
+
     Parameters
     ----------
     ik_result : ik.IKResult
@@ -342,14 +350,31 @@ def find_approaches(ik_result, arm, checker, approach_m: float, min_m: float,
     line = _Line(arm, ik_result.position, ik_result.direction)
     lengths = lengths_to_try(approach_m, min_m)
     grid = _grid(approach_m, lengths)
+    # the middle of every range first; the other seeds only when no middle goes the full length
+    attempts = _attempts(ik_result, line, grid, checker, resolution_rad, SEED_FRACTIONS[:1])
+    found = _best(attempts, lengths, approach_m, min_m)
+    if found.status == FULL:
+        return found, attempts
+    more = _attempts(ik_result, line, grid, checker, resolution_rad, SEED_FRACTIONS[1:])
+    if not more:
+        return found, attempts
+    attempts = sorted(attempts + more, key=lambda a: (a.range_index, SEED_FRACTIONS.index(a.seed_fraction)))
+    return _best(attempts, lengths, approach_m, min_m), attempts
+
+
+def _attempts(ik_result, line: _Line, grid: np.ndarray, checker, resolution_rad: float,
+              fractions: tuple) -> list:
+    """The traces started at ``fractions`` of every range (only the middle, 0.5, of a
+    single-point range), all in one batch: their states and valid extents."""
     seeds, Qs = [], []
     for i, r in enumerate(ik_result.ranges):
-        fr = SEED_FRACTIONS if r.s_max > r.s_min else (0.5,)
+        fr = fractions if r.s_max > r.s_min else tuple(f for f in fractions if f == 0.5)
         S = [r.s_min + f * (r.s_max - r.s_min) for f in fr]
         seeds += [(i, f, r.branch, s) for f, s in zip(fr, S)]
-        Qs.append(r.at_many(S))
+        if S:
+            Qs.append(r.at_many(S))
     if not seeds:
-        return _best([], lengths, approach_m, min_m), []
+        return []
     Q0 = np.concatenate(Qs)
     free = np.asarray(checker.is_valid_many(Q0), dtype=bool).reshape(-1)
     live = np.flatnonzero(free)
@@ -365,7 +390,7 @@ def find_approaches(ik_result, arm, checker, approach_m: float, min_m: float,
         else:
             attempts.append(Attempt(i, f, Q0[k], np.zeros(1), Q0[k][None], 0.0,
                                     "target configuration in collision"))
-    return _best(attempts, lengths, approach_m, min_m), attempts
+    return attempts
 
 
 def _cut(a: Attempt, length_m: float) -> Trace:

@@ -320,3 +320,19 @@ def test_a_tour_enters_and_leaves_every_target_along_its_axis():
     for i, leg in enumerate(tour.legs):
         moves = ap.move_time_s(traces[i], model) + (ap.move_time_s(traces[i - 1], model) if i else 0.0)
         assert leg.duration_s >= moves > 0
+
+
+def test_other_seeds_are_traced_only_when_no_middle_goes_the_full_length():
+    p, d = _pose(Q_REACH)
+    ikr = ik.solve(ARM, p, d)
+    wide = [i for i, r in enumerate(ikr.ranges) if r.s_max > r.s_min]
+    assert wide  # the test needs a range with more than one point
+    found, attempts = ap.find_approaches(ikr, ARM, BoxChecker(ARM), 0.03, 0.005, 0.01)
+    assert found.status == ap.FULL and {a.seed_fraction for a in attempts} == {0.5}
+    assert len(attempts) == len(ikr.ranges)
+    blocked = TipWall(ARM, p, d, wall_m=0.012)  # no trace goes past 12 mm: shortened
+    found, attempts = ap.find_approaches(ikr, ARM, blocked, 0.03, 0.005, 0.01)
+    assert found.status == ap.SHORTENED
+    assert len(attempts) == len(ikr.ranges) + 2 * len(wide)
+    keys = [(a.range_index, ap.SEED_FRACTIONS.index(a.seed_fraction)) for a in attempts]
+    assert keys == sorted(keys)  # each range's seeds together, the middle first
