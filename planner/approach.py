@@ -35,7 +35,11 @@ CHECK_FRACTIONS = np.linspace(0.0, 1.0, 17)[1:-1]
 #: A segment shorter than this along the line (metres) that still leaves the line is a
 #: jump of the IK solution (its range vanished or split): the trace ends before it.
 MIN_STEP_M = 2e-5
-#: Relative places in each range where traces start (the middle first).
+#: Relative places in each range where traces start: the middle first, the others only
+#: when no middle reaches the full length (``find_approaches``). On the first targets of 10
+#: development scenes each of shelf, cavity and clutter at 0.1 s, offering the middles alone
+#: solved as many (10, 4, 10 against 10, 3, 10) in less time (median solve 17.6, 102, 3.2 ms
+#: against 19.1, 103, 4.5, under load).
 SEED_FRACTIONS = (0.5, 0.2, 0.8)
 
 #: ``Approach.status`` values.
@@ -173,30 +177,47 @@ class _Line:
     def configs(self, t: float, branches: np.ndarray, s0: np.ndarray) -> np.ndarray:
         """(n, 6) configurations of traces (``branches`` (n, 3), ``s0`` (n,) metres) at
         distance t; NaN rows where the pose has no range of the trace's branch."""
+        return self.configs_many(np.array([t]), branches, s0)[:, 0]
+
+    def configs_many(self, T: np.ndarray, branches: np.ndarray, s0: np.ndarray) -> np.ndarray:
+        """(n, m, 6): :meth:`configs` at each distance of ``T`` (m,), the range choice of
+        every (trace, distance) pair made in one pass and each (distance, range) pair's
+        configurations in one kernel call."""
         from tentacle.ik import kernel
 
-        self.solve([t])
-        table = self._ik[t].range_table
-        out = np.full((len(s0), 6), np.nan)
-        if table.shape[0] == 0:
+        T = np.asarray(T, dtype=float)
+        self.solve(T)
+        tables = [self._ik[t].range_table for t in T.tolist()]
+        n, m = len(s0), len(T)
+        out = np.full((n, m, 6), np.nan)
+        R = max((tb.shape[0] for tb in tables), default=0)
+        if R == 0:
             return out
-        s = s0 + branches[:, 0] * t * self.d_xy
-        same = np.all(branches[:, None, :] == table[None, :, :3], axis=2)  # (n, ranges)
-        clipped = np.clip(s[:, None], table[None, :, 3], table[None, :, 4])
-        gap = np.where(same, np.abs(clipped - s[:, None]), np.inf)
-        pick = np.argmin(gap, axis=1)
-        has = np.isfinite(gap[np.arange(len(s)), pick])
-        p_n = self.point(t) / self.scale
-        for k in range(table.shape[0]):
-            rows = np.flatnonzero(has & (pick == k))
-            if rows.size == 0:
+        table = np.full((m, R, 5), np.nan)
+        for j, tb in enumerate(tables):
+            table[j, : tb.shape[0]] = tb
+        s = s0[:, None] + branches[:, 0:1] * T[None, :] * self.d_xy  # (n, m)
+        same = np.all(branches[:, None, None, :] == table[None, :, :, :3], axis=3)  # (n, m, R)
+        clipped = np.clip(s[:, :, None], table[None, :, :, 3], table[None, :, :, 4])
+        gap = np.where(same, np.abs(clipped - s[:, :, None]), np.inf)
+        pick = np.argmin(gap, axis=2)  # (n, m)
+        has = np.isfinite(np.take_along_axis(gap, pick[:, :, None], axis=2)[:, :, 0])
+        S_all = np.take_along_axis(clipped, pick[:, :, None], axis=2)[:, :, 0]
+        rows_i, cols_j = np.nonzero(has)
+        keys = cols_j * R + pick[rows_i, cols_j]
+        order = np.argsort(keys, kind="stable")
+        bounds = np.flatnonzero(np.diff(keys[order])) + 1
+        for grp in np.split(order, bounds):
+            if grp.size == 0:
                 continue
-            r = table[k]
-            S = np.ascontiguousarray(clipped[rows, k] / self.scale)
-            Q = np.empty((len(rows), 6))
+            j, k = int(cols_j[grp[0]]), int(pick[rows_i[grp[0]], cols_j[grp[0]]])
+            r = table[j, k]
+            p_n = self.point(float(T[j])) / self.scale
+            S = np.ascontiguousarray(S_all[rows_i[grp], j] / self.scale)
+            Q = np.empty((len(grp), 6))
             kernel.q_at_many(self.L, self.M, p_n[0], p_n[1], p_n[2], self.d[0], self.d[1], self.d[2],
                              float(r[0]), float(r[1]), float(r[2]), S, Q)
-            out[rows] = Q
+            out[rows_i[grp], j] = Q
         return out
 
 
@@ -234,7 +255,7 @@ def trace_all(line: _Line, branches: np.ndarray, s0: np.ndarray, grid: np.ndarra
     """
     line.solve(grid)
     n, m = len(s0), len(grid)
-    G = np.stack([line.configs(t, branches, s0) for t in grid.tolist()], axis=1)  # (n, m, 6)
+    G = line.configs_many(grid, branches, s0)  # (n, m, 6)
     alive = np.cumprod(~np.isnan(G[:, :, 0]), axis=1).astype(bool)
     ok = np.zeros((n, m - 1), dtype=bool)
     both = alive[:, 1:]
@@ -305,6 +326,10 @@ def find_approaches(ik_result, arm, checker, approach_m: float, min_m: float,
                     resolution_rad: float) -> tuple[Approach, list]:
     """Trace every range of ``ik_result`` back along its achieved pose's line.
 
+    Traces start at the middle of every range; only when none of them is free over the
+    full ``approach_m`` are the other :data:`SEED_FRACTIONS` traced as well (in one more
+    batch), so the common case pays for one trace per range.
+
     Parameters
     ----------
     ik_result : ik.IKResult
@@ -325,14 +350,31 @@ def find_approaches(ik_result, arm, checker, approach_m: float, min_m: float,
     line = _Line(arm, ik_result.position, ik_result.direction)
     lengths = lengths_to_try(approach_m, min_m)
     grid = _grid(approach_m, lengths)
+    # the middle of every range first; the other seeds only when no middle goes the full length
+    attempts = _attempts(ik_result, line, grid, checker, resolution_rad, SEED_FRACTIONS[:1])
+    found = _best(attempts, lengths, approach_m, min_m)
+    if found.status == FULL:
+        return found, attempts
+    more = _attempts(ik_result, line, grid, checker, resolution_rad, SEED_FRACTIONS[1:])
+    if not more:
+        return found, attempts
+    attempts = sorted(attempts + more, key=lambda a: (a.range_index, SEED_FRACTIONS.index(a.seed_fraction)))
+    return _best(attempts, lengths, approach_m, min_m), attempts
+
+
+def _attempts(ik_result, line: _Line, grid: np.ndarray, checker, resolution_rad: float,
+              fractions: tuple) -> list:
+    """The traces started at ``fractions`` of every range (only the middle, 0.5, of a
+    single-point range), all in one batch: their states and valid extents."""
     seeds, Qs = [], []
     for i, r in enumerate(ik_result.ranges):
-        fr = SEED_FRACTIONS if r.s_max > r.s_min else (0.5,)
+        fr = fractions if r.s_max > r.s_min else tuple(f for f in fractions if f == 0.5)
         S = [r.s_min + f * (r.s_max - r.s_min) for f in fr]
         seeds += [(i, f, r.branch, s) for f, s in zip(fr, S)]
-        Qs.append(r.at_many(S))
+        if S:
+            Qs.append(r.at_many(S))
     if not seeds:
-        return _best([], lengths, approach_m, min_m), []
+        return []
     Q0 = np.concatenate(Qs)
     free = np.asarray(checker.is_valid_many(Q0), dtype=bool).reshape(-1)
     live = np.flatnonzero(free)
@@ -348,7 +390,7 @@ def find_approaches(ik_result, arm, checker, approach_m: float, min_m: float,
         else:
             attempts.append(Attempt(i, f, Q0[k], np.zeros(1), Q0[k][None], 0.0,
                                     "target configuration in collision"))
-    return _best(attempts, lengths, approach_m, min_m), attempts
+    return attempts
 
 
 def _cut(a: Attempt, length_m: float) -> Trace:
