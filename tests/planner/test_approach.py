@@ -92,7 +92,10 @@ def test_every_offered_approach_runs_straight_along_the_tool_axis(q, length):
         for q_k in tr.path:
             for joint, sign in ((1, r.base_elbow), (4, r.tip_elbow)):
                 assert q_k[joint] * sign >= -1e-9
-        assert np.allclose(tr.path[-1], r.at(r.s_min + tr.seed_fraction * (r.s_max - r.s_min)))
+        # atol 1e-7: at a straight elbow the batched and the single IK differ by ~5e-8 rad
+        # (an arccos at 1: tests/ik/test_solve.py FOLD_TOL); elsewhere they agree to 1e-12
+        assert np.allclose(tr.path[-1], r.at(r.s_min + tr.seed_fraction * (r.s_max - r.s_min)),
+                           atol=1e-7, rtol=0)
     for a in attempts:  # an attempt is offered iff it is free over the whole length
         offered = ap.reason_of(a, found.length_m) is None
         assert offered == (a.reason is None and a.extent_m >= found.length_m - 1e-12 > 0)
