@@ -10,6 +10,7 @@ the joint limits they touch up to that bulge (the arm folds up).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import logging
 import math
@@ -61,7 +62,8 @@ class CarvedLinks:
     half_width_m : float, half the side of each stock block's square section
     step_deg : float, largest angle between consecutive poses of a sweep
     density_kg_m3 : float
-    files : tuple of str, the STL files written (empty when none were)
+    files : tuple of str, the STL files written (empty when none were), and the cover
+    covers : tuple of 7 ``env.cover.LinkCover`` or (), the capsule covers (``cover=True``)
     """
 
     links: tuple
@@ -69,6 +71,7 @@ class CarvedLinks:
     step_deg: float
     density_kg_m3: float
     files: tuple = ()
+    covers: tuple = ()
 
     @property
     def total_mass_kg(self) -> float:
@@ -114,7 +117,8 @@ def _swept(arm, k: int, n: int, lo, hi, step_deg: float):
 
 def carve_links(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
                 step_deg: float = DEFAULT_STEP_DEG, out_dir=None,
-                density_kg_m3: float = ABS_DENSITY_KG_M3) -> CarvedLinks:
+                density_kg_m3: float = ABS_DENSITY_KG_M3, cover: bool | None = None
+                ) -> CarvedLinks:
     """Carve the 7 links of ``arm`` and optionally write ``l0.stl`` .. ``l6.stl``.
 
     Parameters
@@ -129,6 +133,9 @@ def carve_links(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
         Folder to write the STL files into (created if needed).
     density_kg_m3 : float
         Material density for the reported masses; ABS by default.
+    cover : bool or None
+        Cover each link with capsules (``env.cover``; a few seconds a link), written as
+        ``cover.json`` beside the STLs with their hashes. None: when ``out_dir`` is given.
 
     Returns
     -------
@@ -160,15 +167,28 @@ def carve_links(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
         links.append(CarvedLink(LINK_NAMES[k], v, f, vol, vol * density_kg_m3, stock_volume))
         log.info("carved %s: %.2f cm^3 of %.2f cm^3 stock, %.1f g", LINK_NAMES[k],
                  vol * 1e6, stock_volume * 1e6, vol * density_kg_m3 * 1e3)
-    files = ()
+    carved = CarvedLinks(tuple(links), w, float(step_deg), float(density_kg_m3))
+    if cover or (cover is None and out_dir is not None):
+        carved = dataclasses.replace(carved, covers=cover_links(carved.links))
     if out_dir is not None:
-        files = tuple(write_carved_links(links, out_dir))
-    return CarvedLinks(tuple(links), w, float(step_deg), float(density_kg_m3), files)
+        carved = dataclasses.replace(carved, files=tuple(write_carved_links(
+            carved.links, out_dir, carved.covers)))
+    return carved
 
 
-def write_carved_links(links, out_dir) -> list[str]:
-    """Write one binary STL per link (``l0.stl`` ...) into ``out_dir``; returns the paths."""
+def cover_links(links) -> tuple:
+    """The capsule cover of each carved link (``env.cover.cover_link``)."""
+    from tentacle.env.cover import cover_link
+
+    return tuple(cover_link(link.vertices, link.faces, link.name) for link in links)
+
+
+def write_carved_links(links, out_dir, covers=()) -> list[str]:
+    """Write one binary STL per link (``l0.stl`` ...) into ``out_dir``, and ``cover.json``
+    when ``covers`` are given (with each STL's SHA-256); returns the paths."""
     import trimesh
+
+    from tentacle.env.cover import file_sha256, write_cover
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -177,7 +197,25 @@ def write_carved_links(links, out_dir) -> list[str]:
         p = out / f"{link.name}.stl"
         trimesh.Trimesh(link.vertices, link.faces, process=False).export(str(p))
         paths.append(str(p))
+    if covers:
+        covers = [dataclasses.replace(c, stl_sha256=file_sha256(p)) for c, p in zip(covers, paths)]
+        paths.append(write_cover(covers, out))
     return paths
+
+
+def load_carved_cover(folder, meshes=None) -> tuple:
+    """The covers of ``folder``'s links: its ``cover.json`` checked against the STLs
+    (``SceneError`` when it does not match), or, when the folder has none (carved before
+    covers existed), covers built now from ``meshes`` (``load_carved_links``' pairs)."""
+    from tentacle.env.cover import COVER_FILE, cover_link, load_cover
+
+    folder = Path(folder)
+    if (folder / COVER_FILE).exists():
+        return load_cover(folder, LINK_NAMES)
+    log.warning("%s has no %s: covering the carved links now (tentacle carve writes it)",
+                folder, COVER_FILE)
+    meshes = load_carved_links(folder) if meshes is None else meshes
+    return tuple(cover_link(v, f, name) for name, (v, f) in zip(LINK_NAMES, meshes))
 
 
 def load_carved_links(folder) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -196,12 +234,39 @@ def load_carved_links(folder) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 @functools.lru_cache(maxsize=8)
-def _cached(arm, half_width_m: float, step_deg: float) -> tuple:
-    carved = carve_links(arm, half_width_m, step_deg)
-    return tuple((link.vertices, link.faces) for link in carved.links)
+def _cached(arm, half_width_m: float, step_deg: float) -> CarvedLinks:
+    return carve_links(arm, half_width_m, step_deg, cover=True)
 
 
 def default_carved_meshes(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
                           step_deg: float = DEFAULT_STEP_DEG) -> tuple:
     """Carved link meshes for ``arm`` with the defaults, carved once per process."""
-    return _cached(arm, float(half_width_m), float(step_deg))
+    carved = _cached(arm, float(half_width_m), float(step_deg))
+    return tuple((link.vertices, link.faces) for link in carved.links)
+
+
+def default_carved_cover(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
+                         step_deg: float = DEFAULT_STEP_DEG) -> tuple:
+    """The capsule covers of :func:`default_carved_meshes` (built with them, once)."""
+    return _cached(arm, float(half_width_m), float(step_deg)).covers
+
+
+#: Covers built from in-memory meshes this process, by the meshes' content hash.
+_COVERS: dict = {}
+
+
+def cover_of_meshes(pairs) -> tuple:
+    """Covers of 7 link meshes given in memory (``(vertices, faces)`` pairs), built once per
+    distinct set of meshes in a process."""
+    import hashlib
+
+    from tentacle.env.cover import cover_link
+
+    h = hashlib.sha256()
+    for v, f in pairs:
+        h.update(np.ascontiguousarray(v, float).tobytes())
+        h.update(np.ascontiguousarray(f, np.int64).tobytes())
+    key = h.hexdigest()
+    if key not in _COVERS:
+        _COVERS[key] = tuple(cover_link(v, f, name) for name, (v, f) in zip(LINK_NAMES, pairs))
+    return _COVERS[key]

@@ -5,8 +5,10 @@ Capsule links against primitives and each other are decided by the kernels exact
 capsules are thickened by ``clearance_m``, so a certified edge keeps ``clearance_m`` from
 everything at every point, not only at its evaluated states. Scene meshes are compiled and
 certified the same way (``env.meshphase``: a BVH over each mesh's triangles, exact distances).
-Carved links go to FCL (``env.checker_fcl.FclWorld``) on the pairs the compiled broad phase
-cannot clear, at the samples of ``resolution``: those edges are not certified.
+Carved links are checked as their capsule covers (``env.cover``, ``env.coverphase``), which
+contain them, so carved edges are certified too (:class:`CarvedBackend`); carved links
+without a cover go to FCL (``env.checker_fcl.FclWorld``) on the pairs the compiled broad
+phase cannot clear, at the samples of ``resolution``: those edges are not certified.
 """
 
 from __future__ import annotations
@@ -172,6 +174,61 @@ class CompiledBackend(CheckerBackend):
         return max(self.world.clearance(q), 0.0)
 
 
+class CarvedBackend(CheckerBackend):
+    """Carved links as their capsule covers (``env.coverphase``): compiled states and
+    certified edges; the clearance of the true carved meshes is FCL's (``FclWorld``)."""
+
+    certified = True
+
+    def __init__(self, setup: CheckerSetup, exact):
+        from tentacle.env import coverphase as cp
+        from tentacle.env import fastcheck as fc
+
+        self.setup = setup
+        self._cp = cp
+        self._fc = fc
+        self.exact = exact
+        self.cov_f, self.cov_i, segments, radii = cp.pack_cover(
+            setup.arm.lengths_array, setup.links.cover, setup.clearance_m)
+        sync = fc.SYNC_FRACTION if setup.sync_fraction is None else float(setup.sync_fraction)
+        self.arm_f = fc.pack_arm(setup.arm.lengths_array, setup.limits, segments, radii,
+                                 setup.T_world_base, CA_FLOOR_M, CA_MAX_EVALUATIONS,
+                                 setup.precheck_rad, sync)
+        self._counts = setup.counters.kernel
+        self._world = None
+        self.valid_many(np.zeros((1, 6)), setup.T_world_base)  # load the kernels now
+        self.edges(np.zeros((1, 6)), np.zeros((1, 6)), 1.0)
+
+    def _arm_at(self, T_world_base) -> np.ndarray:
+        if T_world_base is self.setup.T_world_base:
+            return self.arm_f
+        f = self.arm_f.copy()
+        f[self._fc.A_T:self._fc.A_T + 16] = np.asarray(T_world_base, float).reshape(16)
+        return f
+
+    def valid_many(self, Q, T_world_base) -> np.ndarray:
+        codes = np.empty(Q.shape[0], dtype=np.int8)
+        self._cp.states_codes(np.ascontiguousarray(Q), self._arm_at(T_world_base), self.cov_f,
+                              self.cov_i, *self.exact, codes)
+        return codes == 0
+
+    def edges(self, Q0, Q1, resolution) -> np.ndarray:
+        s = np.empty(Q0.shape[0])
+        self._cp.edges_kernel(np.ascontiguousarray(Q0), np.ascontiguousarray(Q1), self.arm_f,
+                              self.cov_f, self.cov_i, *self.exact, self._counts, s)
+        if np.any(s == self._fc.BAD_INPUT):
+            raise ValueError("q0 and q1 must be finite")
+        return np.where(s == self._fc.FREE, np.nan, s)
+
+    def clearance(self, q) -> float:
+        """FCL's distance of the true carved meshes (the covers only bound it from below)."""
+        from tentacle.env import checker_fcl
+
+        if self._world is None:
+            self._world = checker_fcl.build(self.setup)
+        return self._world.clearance(np.ascontiguousarray(q, float))
+
+
 def build(setup: CheckerSetup) -> CompiledBackend:
     """Pack the scene for the kernels and make the back-end: with capsule links every object
     (primitives and meshes) goes to the exact compiled narrow phase; with carved links every
@@ -181,6 +238,8 @@ def build(setup: CheckerSetup) -> CompiledBackend:
     from tentacle.env.checker_fcl import FclWorld
 
     objs = setup.scene.objects
+    if setup.links.model == "carved" and setup.links.cover is not None:
+        return CarvedBackend(setup, fc.pack_objects(objs, range(len(objs))))
     if setup.links.model == "capsules":
         exact = fc.pack_objects(objs, range(len(objs)))
         mesh = None

@@ -333,17 +333,19 @@ def _resolution(resolution) -> float:
 
 
 def _link_geometry(arm, model, radius_m, link_meshes) -> LinkGeometry:
+    """The link shapes; carved links come with their capsule covers (``env.cover``): the
+    folder's ``cover.json`` (checked against its STLs), else built from the meshes."""
     if model == "capsules":
         return capsule_geometry(arm, radius_m)
+    from tentacle.env import carving
+
     if link_meshes is None:
-        from tentacle.env.carving import default_carved_meshes
-
-        link_meshes = default_carved_meshes(arm)
-    elif isinstance(link_meshes, (str, bytes)) or hasattr(link_meshes, "__fspath__"):
-        from tentacle.env.carving import load_carved_links
-
-        link_meshes = load_carved_links(link_meshes)
-    return mesh_geometry(link_meshes)
+        return mesh_geometry(carving.default_carved_meshes(arm), carving.default_carved_cover(arm))
+    if isinstance(link_meshes, (str, bytes)) or hasattr(link_meshes, "__fspath__"):
+        meshes = carving.load_carved_links(link_meshes)
+        return mesh_geometry(meshes, carving.load_carved_cover(link_meshes, meshes))
+    geometry = mesh_geometry(link_meshes)
+    return dataclasses.replace(geometry, cover=carving.cover_of_meshes(geometry.meshes))
 
 
 class NaiveChecker(CollisionChecker):

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 from tentacle.core import jitcache
 
-JIT_MODULES = ("tolerances", "narrowphase", "broadphase", "links", "meshphase", "fastcheck")
+JIT_MODULES = ("tolerances", "narrowphase", "broadphase", "links", "meshphase", "fastcheck",
+               "cover", "coverphase")
 COLD_COMPILE_S = 50.0  # the whole group, once, on the 2-core development machine
 
 

@@ -135,12 +135,16 @@ class LinkGeometry:
         pre-filter uses these capsules; every link shape lies inside its capsule.
     meshes : tuple of 7 ``(vertices (V, 3), faces (F, 3))`` or None
         The carved shapes (``"carved"`` only), link frame, metres.
+    cover : tuple of 7 ``env.cover.LinkCover`` or None
+        Capsules containing each carved shape (``"carved"`` only): what the compiled checker
+        certifies on (``env.coverphase``); None leaves carved links to FCL, sampled.
     """
 
     model: str
     segments: np.ndarray = field(repr=False)
     radii: np.ndarray
     meshes: tuple | None = field(default=None, repr=False)
+    cover: tuple | None = field(default=None, repr=False)
 
     def fcl_geometry(self, k: int):
         """A new python-fcl geometry of link ``k`` and its (4, 4) pose in the link frame."""
@@ -170,13 +174,15 @@ def capsule_geometry(arm: Arm, radius_m=DEFAULT_RADIUS_M) -> LinkGeometry:
     return LinkGeometry("capsules", segments, radii)
 
 
-def mesh_geometry(meshes) -> LinkGeometry:
+def mesh_geometry(meshes, cover=None) -> LinkGeometry:
     """Carved (or any) link meshes, link frames; bounding capsules fitted along link x.
 
     Parameters
     ----------
     meshes : 7 pairs ``(vertices (V, 3), faces (F, 3))`` or 7 objects with
         ``.vertices`` and ``.faces`` (e.g. trimesh.Trimesh), metres, link frames
+    cover : 7 ``env.cover.LinkCover`` or None
+        Their capsule covers (``env.cover.cover_link``), kept as they are.
     """
     pairs = []
     for m in meshes:
@@ -198,4 +204,7 @@ def mesh_geometry(meshes) -> LinkGeometry:
         r = np.sqrt((v[:, 0] - xc) ** 2 + v[:, 1] ** 2 + v[:, 2] ** 2).max()
         segments[k] = (x0, x1)
         radii[k] = max(float(r), 1e-9)
-    return LinkGeometry("carved", segments, radii, tuple(pairs))
+    if cover is not None and len(cover) != N_LINKS:
+        raise ValueError(f"need {N_LINKS} link covers, got {len(cover)}")
+    return LinkGeometry("carved", segments, radii, tuple(pairs),
+                        None if cover is None else tuple(cover))
