@@ -43,12 +43,14 @@ DEPTH_LEVELS_M = tuple(max(t - 0.00005, 0.00002) for t in (
     0.0, 0.0005, 0.001, 0.0015, 0.002, 0.003, 0.004, 0.005, 0.006, 0.007, 0.008, 0.010, 0.012,
     0.015))
 #: Spacing of the surface samples the greedy choice covers.
-SURFACE_STEP_M = 0.0006
+SURFACE_STEP_M = 0.001
 #: Starting and smallest half side of the containment proof's cubes.
 START_CELL_M = 0.001
 MIN_CELL_M = 0.000005
+#: Most cubes a level of the proof may hold (beyond, the cover is refined first).
+MAX_CELLS = 400_000
 #: Greedy rounds (a round adds the proof's uncovered cubes as targets).
-MAX_ROUNDS = 4
+MAX_ROUNDS = 8
 
 
 @dataclass(frozen=True)
@@ -239,24 +241,33 @@ _CORNERS = np.array([[i, j, k] for i in (-1, 1) for j in (-1, 1) for k in (-1, 1
 
 
 def prove_contained(solid: _Solid, lo, hi, A, B, R) -> np.ndarray:
-    """Centres of the cubes of half side ``MIN_CELL_M`` the proof could not settle (none:
-    every point of the link lies in a capsule). Cubes start at ``START_CELL_M``."""
+    """Points of the link no capsule contains, found on the way (none: every point of the
+    link lies in a capsule, proven). Cubes start at half side ``START_CELL_M`` and split
+    while they straddle capsules; the centre of a cube inside the link and in no capsule is
+    such a point, and so is every cube still unsettled at ``MIN_CELL_M`` (or beyond
+    ``MAX_CELLS``: a few of them are returned)."""
     h = START_CELL_M
     C = np.stack(np.meshgrid(*[np.arange(lo[i] + h, hi[i] + h, 2 * h) for i in range(3)],
                              indexing="ij"), axis=-1).reshape(-1, 3)
     while len(C):
         half_diag = h * math.sqrt(3.0)
-        out = solid.depth(C) < -half_diag * (1.0 + 1e-9)
-        C = C[~out]
+        depth = solid.depth(C)
+        keep = depth >= -half_diag * (1.0 + 1e-9)
+        C, depth = C[keep], depth[keep]
         settled = np.zeros(len(C), bool)
+        missed = np.zeros(len(C), bool)
         for c0 in range(0, len(C), 4096):
             cc = C[c0:c0 + 4096]
             corners = (cc[:, None, :] + h * _CORNERS[None]).reshape(-1, 3)
             ins = _inside_capsules(corners, A, B, R).reshape(len(A), len(cc), 8).all(axis=2)
             settled[c0:c0 + 4096] = ins.any(axis=0)
+            missed[c0:c0 + 4096] = ~_inside_capsules(cc, A, B, R).any(axis=0)
+        missed &= depth > 0.0
+        if missed.any():
+            return C[missed]
         C = C[~settled]
-        if h <= MIN_CELL_M:
-            return C
+        if h <= MIN_CELL_M or len(C) > MAX_CELLS:
+            return C[:: max(1, len(C) // 1000)]
         h *= 0.5
         C = (C[:, None, :] + h * _CORNERS[None]).reshape(-1, 3)
     return np.zeros((0, 3))

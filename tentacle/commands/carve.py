@@ -1,4 +1,5 @@
-"""``tentacle carve --out links/``: space-carve the arm's links (paper II-A.2) into STL files."""
+"""``tentacle carve --out links/``: space-carve the arm's links (paper II-A.2) into STL files,
+with the capsule cover of each (``cover.json``) the compiled checker certifies carved edges on."""
 
 from __future__ import annotations
 
@@ -18,7 +19,10 @@ def register(sub) -> None:
     p = sub.add_parser("carve", help="space-carve the link shapes into STL files",
                        description="Start from a stock block per link, subtract what the "
                        "neighbouring links sweep through their joint ranges, write one STL "
-                       "per link and report volumes and masses (ABS, 1.04 g/cm^3).")
+                       "per link and report volumes and masses (ABS, 1.04 g/cm^3). Each link "
+                       "is also covered by capsules proven to contain it (at most 0.8 mm "
+                       "outside it), written to cover.json with the STLs' hashes: the "
+                       "compiled checker certifies carved edges on them.")
     p.add_argument("--out", type=output_folder, required=True, help="output folder for l0.stl .. l6.stl")
     p.add_argument("--half-width-mm", type=number(*HALF_WIDTH_MM_RANGE, unit="mm"), default=8.0,
                    help="half side of each stock block's square section, [1, 20] mm (default 8 mm)")
@@ -36,14 +40,18 @@ def run(args) -> int:
     print(f"carving 7 links (stock half-width {args.half_width_mm:g} mm, "
           f"sweep step {args.step_deg:g} deg) ...", flush=True)
     try:
-        carved = env.carve_links(arm, half_width_m=args.half_width_mm * 1e-3, step_deg=args.step_deg)
+        carved = env.carve_links(arm, half_width_m=args.half_width_mm * 1e-3, step_deg=args.step_deg,
+                                 cover=True)
     except ValueError as exc:  # env.carving's "carved away entirely": the stock is too thick
         raise CommandInputError(f"--half-width-mm {args.half_width_mm:g}: {exc}") from exc
     carved = _written(carved, args.out)
-    print(f"{'link':<5} {'stock cm^3':>11} {'carved cm^3':>12} {'mass g':>8}  file")
-    for link, path in zip(carved.links, carved.files):
+    print(f"{'link':<5} {'stock cm^3':>11} {'carved cm^3':>12} {'mass g':>8} {'capsules':>9} "
+          f"{'excess mm':>10}  file")
+    for link, cover, path in zip(carved.links, carved.covers, carved.files):
         print(f"{link.name:<5} {link.stock_volume_m3 * 1e6:>11.2f} {link.volume_m3 * 1e6:>12.2f} "
-              f"{link.mass_kg * 1e3:>8.2f}  {path}")
+              f"{link.mass_kg * 1e3:>8.2f} {len(cover.radii):>9d} {cover.excess_m * 1e3:>10.3f}  "
+              f"{path}")
+    print(f"cover: {carved.files[-1]} (each link inside its capsules, proven)")
     print(f"total mass {carved.total_mass_kg * 1e3:.1f} g (ABS {carved.density_kg_m3:g} kg/m^3)")
     return 0
 
@@ -62,7 +70,7 @@ def _written(carved, out_dir):
     out.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".carve-", dir=out))
     try:
-        names = [Path(f).name for f in write_carved_links(carved.links, tmp)]
+        names = [Path(f).name for f in write_carved_links(carved.links, tmp, carved.covers)]
         for name in names:
             os.replace(tmp / name, out / name)
     finally:

@@ -29,7 +29,8 @@ def test_files_volumes_and_masses(carved_dir):
     for link in carved.links:
         assert 0 < link.volume_m3 < link.stock_volume_m3
         assert link.mass_kg == pytest.approx(link.volume_m3 * ABS_DENSITY_KG_M3)
-    assert sorted(p.name for p in carved_dir.iterdir()) == [f"l{k}.stl" for k in range(7)]
+    assert sorted(p.name for p in carved_dir.iterdir()) == ["cover.json"] + [f"l{k}.stl"
+                                                                            for k in range(7)]
     import trimesh
 
     m = trimesh.load(str(carved_dir / "l3.stl"))

@@ -54,7 +54,10 @@ def test_certified_says_which_edges_are_proven(scene, mesh_scene, carved_dir):
     assert not CollisionChecker(scene, ARM, backend="fcl").certified
     assert not NaiveChecker(scene, ARM).certified
     assert not CollisionChecker(mesh_scene, ARM).certified
-    assert not CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir).certified
+    # carved links are certified on their capsule covers (tests/env/test_cover.py)
+    assert CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir).certified
+    assert not CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir,
+                                backend="fcl").certified
 
 
 def test_backends_agree_with_a_margin(margin_checkers):

@@ -1,0 +1,201 @@
+"""Capsule covers of the carved links (env.cover) and the certified carved checker on them
+(env.coverphase): containment, excess, agreement with FCL on the exact meshes, tunnelling,
+and covers that do not match their STLs."""
+
+import shutil
+
+import numpy as np
+import pytest
+import trimesh
+from hypothesis import given, settings, strategies as st
+
+from tentacle.env import CollisionChecker, Scene, Sphere, load_carved_links
+from tentacle.env.carving import load_carved_cover
+from tentacle.env.cover import (
+    COVER_FILE,
+    DESIGN_EXCESS_M,
+    _Solid,
+    capsule_surface_samples,
+    load_cover,
+    prove_contained,
+    seg_point_distances,
+    within,
+)
+from tentacle.env.errors import SceneError
+from tentacle.env.links import LINK_NAMES, N_LINKS, link_transforms
+from tentacle.ik import Arm
+
+from tests.env.helpers import random_scene, random_states
+
+ARM = Arm()
+EXCESS_LIMIT_M = 0.001  # the issue's bound on how far a cover may stick out
+
+
+@pytest.fixture(scope="module")
+def meshes(carved_dir):
+    return load_carved_links(carved_dir)
+
+
+@pytest.fixture(scope="module")
+def covers(carved_dir):
+    return load_cover(carved_dir, LINK_NAMES)
+
+
+def _in_cover(cover, P) -> np.ndarray:
+    A, B = cover.segments[:, 0], cover.segments[:, 1]
+    return (seg_point_distances(A, B, P) <= cover.radii[:, None] * (1 + 1e-12)).any(axis=0)
+
+
+def test_every_vertex_and_dense_surface_samples_inside(meshes, covers):
+    rng = np.random.default_rng(3)
+    for (v, f), cover in zip(meshes, covers):
+        m = trimesh.Trimesh(v, f, process=False)
+        P = np.concatenate([v, trimesh.sample.sample_surface(m, 20000, seed=rng)[0]])
+        assert _in_cover(cover, P).all(), cover.name
+
+
+@settings(max_examples=60, deadline=None)
+@given(k=st.integers(0, N_LINKS - 1), face=st.integers(0, 10**6),
+       ab=st.tuples(st.floats(0, 1), st.floats(0, 1)),
+       depth=st.floats(0.0, 1.0))
+def test_containment_hypothesis(meshes, covers, k, face, ab, depth):
+    """Any point of a face, or between a face point and the link's centroid (the carved
+    links are star-shaped about it), lies in the cover."""
+    v, f = meshes[k]
+    tri = v[f[face % len(f)]]
+    a, b = ab
+    if a + b > 1.0:
+        a, b = 1.0 - a, 1.0 - b
+    p = tri[0] + a * (tri[1] - tri[0]) + b * (tri[2] - tri[0])
+    q = p + depth * (v.mean(axis=0) - p)
+    assert _in_cover(covers[k], np.array([p, q])).all()
+
+
+def test_excess_is_within_1_mm_and_measured(meshes, covers):
+    """Every cover surface point is within the design excess of its link (trimesh's exact
+    point-mesh distance, the independent reference), and the reported figure is that max."""
+    for (v, f), cover in zip(meshes, covers):
+        m = trimesh.Trimesh(v, f, process=False)
+        A, B, R = cover.segments[:, 0], cover.segments[:, 1], cover.radii
+        P = capsule_surface_samples(A, B, R, n_ring=16, n_axis=5)
+        d = -trimesh.proximity.signed_distance(m, P)  # trimesh: positive inside
+        excess = max(float(d.max()), 0.0)
+        assert excess <= DESIGN_EXCESS_M + 1e-9 < EXCESS_LIMIT_M, cover.name
+        assert cover.excess_m == pytest.approx(excess, abs=2e-5), cover.name
+
+
+def test_proof_has_teeth(meshes, covers):
+    """Dropping the largest capsule leaves parts of the link the proof cannot settle."""
+    v, f = meshes[3]
+    c = covers[3]
+    keep = np.argsort(c.radii)[:-1]
+    left = prove_contained(_Solid(v, f), v.min(0), v.max(0), c.segments[keep, 0],
+                           c.segments[keep, 1], c.radii[keep])
+    assert len(left) > 0
+    assert prove_contained(_Solid(v, f), v.min(0), v.max(0), c.segments[:, 0],
+                           c.segments[:, 1], c.radii).shape == (0, 3)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 2**31))
+def test_compiled_within_matches_reference(seed):
+    rng = np.random.default_rng(seed)
+    A, B, X = rng.normal(size=(7, 3)), rng.normal(size=(7, 3)), rng.normal(size=(50, 3))
+    B[0] = A[0]  # a sphere
+    R = rng.uniform(0.1, 1.5, 7)
+    d = seg_point_distances(A, B, X)
+    got = within(A, B, R, X)
+    clear = np.abs(d - R[:, None]) > 1e-12
+    assert np.array_equal(got[clear], (d <= R[:, None])[clear])
+
+
+# -- the certified carved checker ------------------------------------------------------------
+@pytest.fixture(scope="module")
+def scene():
+    return random_scene(np.random.default_rng(7), n=30)
+
+
+def test_carved_compiled_is_certified_and_fcl_stays_the_reference(scene, carved_dir):
+    assert CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir).certified
+    assert not CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir,
+                                backend="fcl").certified
+
+
+def test_cover_only_adds_collisions_within_the_excess(scene, carved_dir, covers):
+    """Compiled (covers) vs FCL on the exact meshes: never free where FCL collides; where
+    only the cover collides the exact meshes are within the measured excess of contact (twice
+    it between two links)."""
+    fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
+    ref = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, backend="fcl")
+    Q = random_states(np.random.default_rng(11), ARM, 3000)
+    a, b = fast.is_valid_many(Q), ref.is_valid_many(Q)
+    assert not np.any(a & ~b)
+    extra = np.flatnonzero(~a & b)
+    assert len(extra) > 0  # the cover is a little bigger than the links
+    excess = max(c.excess_m for c in covers)
+    for i in extra:
+        assert ref.clearance(Q[i]) <= 2.0 * excess + 1e-6
+    # the counts are close: the cover is the links to within the excess
+    assert abs(int(a.sum()) - int(b.sum())) <= 0.05 * len(Q)
+
+
+def test_carved_edges_never_free_where_dense_samples_collide(scene, carved_dir):
+    fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
+    rng = np.random.default_rng(5)
+    Q0 = random_states(rng, ARM, 300, overshoot=0.9)
+    Q1 = Q0 + rng.normal(0.0, 0.25, Q0.shape)
+    s = fast.check_motions(Q0, Q1)
+    for i in np.flatnonzero(np.isnan(s))[:60]:
+        t = np.linspace(0.0, 1.0, 400)[:, None]
+        assert fast.is_valid_many(Q0[i] + t * (Q1[i] - Q0[i])).all()
+
+
+def _thin_tip_edge(carved_dir):
+    """An edge of joint 1 whose l6 wedge tip (the carved link's thinnest part) sweeps
+    through a 0.3 mm sphere midway between two 0.02 rad samples."""
+    meshes = load_carved_links(carved_dir)
+    v, f = meshes[6]
+    tip = v[np.argmin(v[:, 0])]  # the wedge's edge
+    p_link = tip + 0.0001 * (v.mean(axis=0) - tip) / np.linalg.norm(v.mean(axis=0) - tip)
+    q0 = np.array([-0.2, 0.3, 0.2, 0.1, 0.2, 0.3])
+    q1 = q0.copy()
+    q1[0] += 0.4  # 20 samples of 0.02 rad
+    s_mid = 0.5 * (9 + 10) / 20  # halfway between samples 9 and 10
+    T = link_transforms(ARM, q0 + s_mid * (q1 - q0))[6]
+    p = T[:3, :3] @ p_link + T[:3, 3]
+    scene = Scene("tip", objects=(Sphere("grain", tuple(p), radius=0.0003),))
+    return scene, q0, q1, s_mid
+
+
+def test_no_tunnelling_past_a_thin_carved_part(carved_dir):
+    scene, q0, q1, s_mid = _thin_tip_edge(carved_dir)
+    ref = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, backend="fcl")
+    assert ref.is_valid(q0) and ref.is_valid(q1)
+    assert not ref.is_valid(q0 + s_mid * (q1 - q0))
+    assert ref.check_motion(q0, q1, resolution=0.02) is None  # sampling misses the grain
+    fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
+    s = fast.check_motion(q0, q1, resolution=0.02)
+    assert s is not None and s <= s_mid
+    assert not fast.motion_is_valid(q0, q1, resolution=0.02)
+
+
+# -- covers that do not match ------------------------------------------------------------------
+def test_a_cover_that_does_not_match_its_stl_is_refused(carved_dir, tmp_path, scene):
+    bad = tmp_path / "links"
+    shutil.copytree(carved_dir, bad)
+    v, f = load_carved_links(bad)[3]
+    trimesh.Trimesh(v * 1.01, f, process=False).export(str(bad / "l3.stl"))
+    with pytest.raises(SceneError, match=r"cover of l3 does not match .*l3\.stl") as err:
+        CollisionChecker(scene, ARM, model="carved", link_meshes=bad)
+    assert "\n" not in str(err.value)
+    (bad / COVER_FILE).write_text("{not json")
+    with pytest.raises(SceneError, match="not a carved-link cover"):
+        load_carved_cover(bad)
+
+
+def test_carving_writes_the_cover_with_the_stls(carved_dir):
+    names = sorted(p.name for p in carved_dir.iterdir())
+    assert names == sorted([f"l{k}.stl" for k in range(7)] + [COVER_FILE])
+    covers = load_cover(carved_dir, LINK_NAMES)
+    assert [c.name for c in covers] == list(LINK_NAMES)
+    assert all(0.0 <= c.excess_m <= DESIGN_EXCESS_M + 1e-12 for c in covers)
