@@ -53,7 +53,7 @@ def test_certified_says_which_edges_are_proven(scene, mesh_scene, carved_dir):
     assert CollisionChecker(scene, ARM, clearance_m=0.003).certified
     assert not CollisionChecker(scene, ARM, backend="fcl").certified
     assert not NaiveChecker(scene, ARM).certified
-    assert not CollisionChecker(mesh_scene, ARM).certified
+    assert CollisionChecker(mesh_scene, ARM).certified  # scene meshes are certified (h1-mesh)
     # carved links are certified on their capsule covers (tests/env/test_cover.py)
     assert CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir).certified
     assert not CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir,
@@ -149,12 +149,19 @@ def test_mesh_scene_agrees_with_naive_with_a_margin(mesh_scene):
 
 
 def test_carved_with_a_margin_agrees_with_naive(scene, carved_dir):
-    fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, clearance_m=MARGIN_M)
+    fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, clearance_m=MARGIN_M,
+                            backend="fcl")
+    covers = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir,
+                              clearance_m=MARGIN_M)
     naive = NaiveChecker(scene, ARM, model="carved", link_meshes=carved_dir, clearance_m=MARGIN_M)
     exact = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
     Q = random_states(np.random.default_rng(5), ARM, 150)
     v = fast.is_valid_many(Q)
     assert np.array_equal(v, naive.is_valid_many(Q))
+    # the thickened covers keep the margin too: never valid where the exact meshes do not
+    assert not np.any(covers.is_valid_many(Q) & ~v)
+    for q in Q[covers.is_valid_many(Q)][:5]:
+        assert exact.clearance(q) >= MARGIN_M - 5e-5
     assert np.any(exact.is_valid_many(Q) & ~v)
     for q in Q[v][:5]:
         assert exact.clearance(q) >= MARGIN_M - 5e-5  # FCL's mesh distance (GJK)

@@ -89,15 +89,21 @@ def test_certified_motions_against_dense_naive(checkers, arm):
 
 
 def test_carved_model_agrees_with_naive(scene, arm, carved_dir):
-    fast = CollisionChecker(scene, arm, model="carved", link_meshes=carved_dir)
+    """FCL on the exact meshes agrees with naive; the compiled checker (the capsule covers,
+    tests/env/test_cover.py) is never free where they collide."""
+    fast = CollisionChecker(scene, arm, model="carved", link_meshes=carved_dir, backend="fcl")
+    covers = CollisionChecker(scene, arm, model="carved", link_meshes=carved_dir)
     naive = NaiveChecker(scene, arm, model="carved", link_meshes=carved_dir)
     Q = random_states(np.random.default_rng(4), arm, 400)
     assert np.array_equal(fast.is_valid_many(Q), naive.is_valid_many(Q))
+    assert not np.any(covers.is_valid_many(Q) & ~naive.is_valid_many(Q))
     rng = np.random.default_rng(5)
     Q0 = random_states(rng, arm, 15, 0.9)
     Q1 = Q0 + rng.normal(scale=0.3, size=Q0.shape)
     assert np.array_equal(fast.check_motions(Q0, Q1, 0.03), naive.check_motions(Q0, Q1, 0.03),
                           equal_nan=True)
+    assert not np.any(np.isnan(covers.check_motions(Q0, Q1, 0.03))
+                      & ~np.isnan(naive.check_motions(Q0, Q1, 0.03)))
     # The pre-filter's bounding capsules contain every carved vertex.
     from tentacle.env.links import link_transforms
 

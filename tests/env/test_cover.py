@@ -150,33 +150,41 @@ def test_carved_edges_never_free_where_dense_samples_collide(scene, carved_dir):
         assert fast.is_valid_many(Q0[i] + t * (Q1[i] - Q0[i])).all()
 
 
-def _thin_tip_edge(carved_dir):
-    """An edge of joint 1 whose l6 wedge tip (the carved link's thinnest part) sweeps
-    through a 0.3 mm sphere midway between two 0.02 rad samples."""
+def _thin_part_edges(carved_dir):
+    """Edges of joint 1 (0.4 rad, 0.02 rad samples) each of which sweeps a vertex of l5 or
+    l6 (edges of the carved wedges: the thin parts), 0.1 mm inside the link, through a
+    0.3 mm sphere midway between two samples."""
+    from tentacle.core.motion import motion_fractions
+
     meshes = load_carved_links(carved_dir)
-    v, f = meshes[6]
-    tip = v[np.argmin(v[:, 0])]  # the wedge's edge
-    p_link = tip + 0.0001 * (v.mean(axis=0) - tip) / np.linalg.norm(v.mean(axis=0) - tip)
     q0 = np.array([-0.2, 0.3, 0.2, 0.1, 0.2, 0.3])
     q1 = q0.copy()
-    q1[0] += 0.4  # 20 samples of 0.02 rad
-    s_mid = 0.5 * (9 + 10) / 20  # halfway between samples 9 and 10
-    T = link_transforms(ARM, q0 + s_mid * (q1 - q0))[6]
-    p = T[:3, :3] @ p_link + T[:3, 3]
-    scene = Scene("tip", objects=(Sphere("grain", tuple(p), radius=0.0003),))
-    return scene, q0, q1, s_mid
+    q1[0] += 0.4
+    s = motion_fractions(q0, q1, 0.02)
+    s_mid = 0.5 * (s[9] + s[10])
+    for k in (6, 5):
+        v, _ = meshes[k]
+        centre = v.mean(axis=0)
+        for vert in v:
+            p_link = vert + 0.0001 * (centre - vert) / np.linalg.norm(centre - vert)
+            T = link_transforms(ARM, q0 + s_mid * (q1 - q0))[k]
+            p = T[:3, :3] @ p_link + T[:3, 3]
+            yield Scene("grain", objects=(Sphere("grain", tuple(p), radius=0.0003),)), q0, q1, s_mid
 
 
 def test_no_tunnelling_past_a_thin_carved_part(carved_dir):
-    scene, q0, q1, s_mid = _thin_tip_edge(carved_dir)
-    ref = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, backend="fcl")
-    assert ref.is_valid(q0) and ref.is_valid(q1)
-    assert not ref.is_valid(q0 + s_mid * (q1 - q0))
-    assert ref.check_motion(q0, q1, resolution=0.02) is None  # sampling misses the grain
-    fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
-    s = fast.check_motion(q0, q1, resolution=0.02)
-    assert s is not None and s <= s_mid
-    assert not fast.motion_is_valid(q0, q1, resolution=0.02)
+    """Sampling at 0.02 rad misses the grain; the certified carved checker never does."""
+    missed = 0
+    for scene, q0, q1, s_mid in _thin_part_edges(carved_dir):
+        ref = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, backend="fcl")
+        if ref.is_valid(q0 + s_mid * (q1 - q0)) or not (ref.is_valid(q0) and ref.is_valid(q1)):
+            continue
+        fast = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
+        s = fast.check_motion(q0, q1, resolution=0.02)
+        assert s is not None and s <= s_mid
+        assert not fast.motion_is_valid(q0, q1, resolution=0.02)
+        missed += ref.check_motion(q0, q1, resolution=0.02) is None
+    assert missed >= 1  # the sampled reference jumps over the grain (twice here)
 
 
 # -- covers that do not match ------------------------------------------------------------------
