@@ -130,27 +130,27 @@ def seg_point_distances(P0, P1, X) -> np.ndarray:
 
 @numba.njit(cache=True)
 def _within(A, B, R, X, out):
-    """out[e, n] = point X[n] lies within R[e] of segment A[e]-B[e] (the compiled body of
-    ``seg_point_distances(A, B, X) <= R[:, None]``, tested against it)."""
-    for e in range(A.shape[0]):
-        dx, dy, dz = B[e, 0] - A[e, 0], B[e, 1] - A[e, 1], B[e, 2] - A[e, 2]
-        dd = dx * dx + dy * dy + dz * dz
-        r2 = R[e] * R[e]
-        for n in range(X.shape[0]):
+    """out[n, e] = point X[n] lies within R[e] of segment A[e]-B[e] (the compiled body of
+    ``seg_point_distances(A, B, X).T <= R``, tested against it)."""
+    for n in range(X.shape[0]):
+        for e in range(A.shape[0]):
+            dx, dy, dz = B[e, 0] - A[e, 0], B[e, 1] - A[e, 1], B[e, 2] - A[e, 2]
+            dd = dx * dx + dy * dy + dz * dz
             px, py, pz = X[n, 0] - A[e, 0], X[n, 1] - A[e, 1], X[n, 2] - A[e, 2]
             t = 0.0
             if dd > 0.0:
                 t = min(max((px * dx + py * dy + pz * dz) / dd, 0.0), 1.0)
             ex, ey, ez = px - t * dx, py - t * dy, pz - t * dz
-            out[e, n] = ex * ex + ey * ey + ez * ez <= r2
+            out[n, e] = ex * ex + ey * ey + ez * ez <= R[e] * R[e]
 
 
 def within(A, B, R, X) -> np.ndarray:
-    """(E, N) bool: point X[n] inside capsule A[e]-B[e] of radius R[e]."""
-    out = np.empty((len(A), len(X)), dtype=np.bool_)
+    """(E, N) bool: point X[n] inside capsule A[e]-B[e] of radius R[e] (a view of an (N, E)
+    array: ``.T`` is contiguous)."""
+    out = np.empty((len(X), len(A)), dtype=np.bool_)
     _within(np.ascontiguousarray(A, float), np.ascontiguousarray(B, float),
             np.ascontiguousarray(R, float), np.ascontiguousarray(X, float), out)
-    return out
+    return out.T
 
 
 # -- construction ----------------------------------------------------------------------------
@@ -217,17 +217,18 @@ def _surface_samples(vertices, faces, step) -> np.ndarray:
 
 
 def _greedy(covers: np.ndarray, chosen: list) -> list:
-    """Add candidates (rows of the (C, S) boolean ``covers``) until every sample is covered,
-    most newly covered samples first."""
-    left = ~covers[chosen].any(axis=0) if chosen else np.ones(covers.shape[1], bool)
-    if np.any(left & ~covers.any(axis=0)):
+    """Add candidates until every sample is covered, most newly covered samples first.
+    ``covers`` (S, C) bool: sample s lies in candidate c (one row per sample: the counts
+    update reads whole rows)."""
+    left = ~covers[:, chosen].any(axis=1) if chosen else np.ones(covers.shape[0], bool)
+    if np.any(left & ~covers.any(axis=1)):
         raise ValueError("a sample lies in no candidate capsule (candidate grid too coarse)")
-    counts = covers[:, left].sum(axis=1)
+    counts = covers[left].sum(axis=0)
     while left.any():
         e = int(np.argmax(counts))
         chosen.append(e)
-        new = covers[e] & left
-        counts -= covers[:, new].sum(axis=1)
+        new = covers[:, e] & left
+        counts -= covers[new].sum(axis=0)
         left &= ~new
     return chosen
 
@@ -315,7 +316,7 @@ def cover_link(vertices, faces, name: str = "", excess_m: float = DESIGN_EXCESS_
     targets = _surface_samples(v, faces, SURFACE_STEP_M)
     chosen: list = []
     for _ in range(MAX_ROUNDS):
-        covers = within(A, B, R - COVER_MARGIN_M, targets)
+        covers = within(A, B, R - COVER_MARGIN_M, targets).T  # (S, C), contiguous
         chosen = _greedy(covers, chosen)
         left = prove_contained(solid, lo, hi, A[chosen], B[chosen], R[chosen])
         if len(left) == 0:
