@@ -76,6 +76,8 @@ def test_cli_carve(tmp_path, capsys):
     assert main(["carve", "--out", str(tmp_path / "links"), "--step-deg", "15"]) == 0
     out = capsys.readouterr().out
     assert "total mass" in out and (tmp_path / "links" / "l6.stl").is_file()
+    # the cover is written beside the STLs, its excess reported per link
+    assert (tmp_path / "links" / "cover.json").is_file() and "excess mm" in out
     from tentacle.env import CollisionChecker, Scene
 
     chk = CollisionChecker(Scene("empty"), Arm(), model="carved", link_meshes=tmp_path / "links")
