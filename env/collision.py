@@ -3,8 +3,8 @@
 ``CollisionChecker`` is a thin front: it checks its inputs, keeps the counters and hands
 every question to one back-end (``env.checker_backend.CheckerBackend``): ``"compiled"``
 (default, ``env.checker_compiled``: one compiled call per state batch or edge, certified
-edges for capsules against primitives; FCL behind a compiled broad phase for meshes and
-carved links, sampled), ``"fcl"`` (``env.checker_fcl``: the previous checker, numpy
+edges for capsules against primitives and scene meshes, and for carved links as their
+capsule covers, ``env.cover``), ``"fcl"`` (``env.checker_fcl``: the previous checker, numpy
 pre-filter and FCL, sampled edges, the measured baseline) and ``"naive"``
 (``env.checker_naive``: one FCL test per pair per state, the reference of the agreement
 tests; ``NaiveChecker``).
@@ -115,7 +115,10 @@ class CollisionChecker:
     radius_m : float or 7 floats, metres
         Capsule radii (``"capsules"`` only); default 8 mm.
     link_meshes : None, a folder of ``l0.stl`` .. ``l6.stl``, or 7 meshes
-        Carved link meshes (``"carved"`` only); None carves them with the defaults.
+        Carved link meshes (``"carved"`` only); None carves them with the defaults. A
+        folder's ``cover.json`` (``tentacle carve``) gives their capsule covers and must
+        match its STLs (``SceneError`` otherwise); without one, or for meshes given in
+        memory, the covers are built here (``env.cover``, about 2 s a link).
     backend : ``"compiled"`` (default), ``"fcl"`` or ``"naive"``
         Compiled: ``env.checker_compiled`` decides every capsule pair with a primitive or
         another link in one compiled call and certifies edges; FCL decides what involves
@@ -148,10 +151,12 @@ class CollisionChecker:
     to keep ``clearance_m`` everywhere between its ends; the advancement gives up, and
     reports the motion invalid, where the thickened capsules' clearance of an evaluated
     state is at most ``CA_FLOOR_M`` (0.1 mm) or after ``CA_MAX_EVALUATIONS`` states. The
-    fraction returned is the first point not proven valid, and ``resolution`` is ignored
-    except for pairs involving a scene mesh, which FCL checks at those samples. Carved
-    links are meshes, so their edges are sampled at ``resolution`` (compiled broad phase,
-    FCL narrow phase, FCL distance for the margin). :attr:`certified` says which holds.
+    fraction returned is the first point not proven valid, and ``resolution`` is ignored.
+    Carved links are checked as their capsule covers, which contain them and lie at most
+    ``env.cover.DESIGN_EXCESS_M`` (0.8 mm) outside them: states and certified edges may be
+    called colliding up to that much before the exact meshes touch, never free when they
+    do; ``backend="fcl"`` checks the exact meshes at the samples of ``resolution``.
+    :attr:`certified` says which holds.
     """
 
     def __init__(self, scene: Scene, arm, model: str = "capsules", radius_m=DEFAULT_RADIUS_M,
@@ -193,7 +198,7 @@ class CollisionChecker:
     def certified(self) -> bool:
         """Whether every edge this checker calls free is proven free (keeping
         ``clearance_m``) between its ends, for this scene and link model; False where edges
-        are only checked at the samples of ``resolution`` (scene meshes, carved links, the
+        are only checked at the samples of ``resolution`` (carved links without a cover, the
         fcl and naive back-ends)."""
         return bool(self._backend.certified)
 
