@@ -188,7 +188,7 @@ class CarvedBackend(CheckerBackend):
         self._cp = cp
         self._fc = fc
         self.exact = exact
-        self.cov_f, self.cov_i, segments, radii = cp.pack_cover(
+        self.cov_f, self.cov_i, self.grp_f, segments, radii = cp.pack_cover(
             setup.arm.lengths_array, setup.links.cover, setup.clearance_m)
         sync = fc.SYNC_FRACTION if setup.sync_fraction is None else float(setup.sync_fraction)
         self.arm_f = fc.pack_arm(setup.arm.lengths_array, setup.limits, segments, radii,
@@ -209,13 +209,13 @@ class CarvedBackend(CheckerBackend):
     def valid_many(self, Q, T_world_base) -> np.ndarray:
         codes = np.empty(Q.shape[0], dtype=np.int8)
         self._cp.states_codes(np.ascontiguousarray(Q), self._arm_at(T_world_base), self.cov_f,
-                              self.cov_i, *self.exact, codes)
+                              self.cov_i, self.grp_f, *self.exact, codes)
         return codes == 0
 
     def edges(self, Q0, Q1, resolution) -> np.ndarray:
         s = np.empty(Q0.shape[0])
         self._cp.edges_kernel(np.ascontiguousarray(Q0), np.ascontiguousarray(Q1), self.arm_f,
-                              self.cov_f, self.cov_i, *self.exact, self._counts, s)
+                              self.cov_f, self.cov_i, self.grp_f, *self.exact, self._counts, s)
         if np.any(s == self._fc.BAD_INPUT):
             raise ValueError("q0 and q1 must be finite")
         return np.where(s == self._fc.FREE, np.nan, s)

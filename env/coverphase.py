@@ -44,6 +44,9 @@ from tentacle.env.meshphase import MESH_STACK
 from tentacle.env.narrowphase import seg_seg_dist
 from tentacle.env.tolerances import MESH_CA_SLACK
 
+#: Each link's cover is split along the link into this many groups of capsules, each with
+#: its own bounding capsule on the link's x axis: a group clear of the scene is skipped.
+N_GROUPS = 4
 #: A link (or link pair) whose bounding capsule is at least this clear is decided on it: the
 #: cover lies inside it, and measuring the cover's capsules costs tens of capsule checks.
 COVER_SWITCH_M = 0.004
@@ -55,25 +58,39 @@ def pack_cover(lengths, covers, clearance_m: float):
     Returns
     -------
     cov_f : (E, 7) float, each capsule's axis ends (0:6) and radius thickened by
-        ``clearance_m`` (6)
-    cov_i : (8,) int64, link k owns capsules ``cov_i[k]`` .. ``cov_i[k + 1] - 1``
-    segments : (7, 2) float, the bounding capsules' ``(0, a_k)`` along link x
+        ``clearance_m`` (6), link by link, each link's in ``N_GROUPS`` groups along x
+    cov_i : (7 N_GROUPS + 1,) int64, group g of link k owns capsules
+        ``cov_i[k N_GROUPS + g]`` .. ``cov_i[k N_GROUPS + g + 1] - 1``
+    grp_f : (7 N_GROUPS, 3) float, each group's bounding capsule: ``x0, x1`` along link x
+        and its radius (every capsule of the group inside it)
+    segments : (7, 2) float, the links' bounding capsules ``(0, a_k)`` along link x
     radii : (7,) float, their radii: the farthest cover point (thickened) from the segment
     """
     a = np.asarray(lengths, float)
-    rows, starts, radii = [], [0], []
+    rows, starts, radii, groups = [], [0], [], []
     for k, c in enumerate(covers):
-        P = np.asarray(c.segments, float).reshape(-1, 3)
-        r = np.repeat(np.asarray(c.radii, float) + clearance_m, 2)
+        seg = np.asarray(c.segments, float)
+        r = np.asarray(c.radii, float) + clearance_m
+        order = np.argsort(seg[:, :, 0].mean(axis=1), kind="stable")
+        for part in np.array_split(order, N_GROUPS):
+            if len(part):
+                part = part[np.argsort(-r[part], kind="stable")]  # big capsules first
+            P = seg[part].reshape(-1, 3)
+            rr = np.repeat(r[part], 2)
+            x0 = float(P[:, 0].min()) if len(P) else 0.0
+            x1 = float(P[:, 0].max()) if len(P) else 0.0
+            x = np.clip(P[:, 0], x0, x1)
+            reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + rr
+            groups.append((x0, x1, float(reach.max()) * (1.0 + 1e-12) + 1e-12 if len(P) else 0.0))
+            rows.append(np.concatenate([seg[part].reshape(-1, 6), r[part, None]], axis=1))
+            starts.append(starts[-1] + len(part))
+        P = seg.reshape(-1, 3)
         x = np.clip(P[:, 0], 0.0, a[k])
-        reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + r
+        reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + np.repeat(r, 2)
         radii.append(float(reach.max()) * (1.0 + 1e-12) + 1e-12)
-        rows.append(np.concatenate([np.asarray(c.segments, float).reshape(-1, 6),
-                                    (np.asarray(c.radii, float) + clearance_m)[:, None]], axis=1))
-        starts.append(starts[-1] + len(c.radii))
     segments = np.stack([np.zeros(N_LINKS), a], axis=1)
-    return (np.ascontiguousarray(np.concatenate(rows)), np.asarray(starts, np.int64), segments,
-            np.asarray(radii))
+    return (np.ascontiguousarray(np.concatenate(rows)), np.asarray(starts, np.int64),
+            np.asarray(groups, float), segments, np.asarray(radii))
 
 
 @numba.njit(cache=True)
@@ -84,7 +101,8 @@ def _scratch(n_elem):
     n = MESH_STACK_BASE + MESH_STACK
     return (np.empty((7, 3)), np.empty((7, 3)), np.empty((1, 7, 4, 4)), np.empty((1, 6)),
             np.empty((n_elem, 3)), np.empty((n_elem, 3)), np.zeros(N_LINKS + 1, np.int64),
-            np.empty(n, np.int64), np.empty(n), np.empty(3), np.empty(3), np.empty(8))
+            np.empty(n, np.int64), np.empty(n), np.empty(3), np.empty(3), np.empty(8),
+            np.empty((2 * N_GROUPS, 3)), np.empty((2 * N_GROUPS, 3)))
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -108,7 +126,7 @@ def _place(k, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed):
         placed[N_LINKS] = 1
     placed[k] = 1
     T = arm_f[A_T:A_T + 16]
-    for e in range(cov_i[k], cov_i[k + 1]):
+    for e in range(cov_i[k * N_GROUPS], cov_i[(k + 1) * N_GROUPS]):
         for end in range(2):
             px, py, pz = cov_f[e, 3 * end], cov_f[e, 3 * end + 1], cov_f[e, 3 * end + 2]
             bx = Tl[0, k, 0, 0] * px + Tl[0, k, 0, 1] * py + Tl[0, k, 0, 2] * pz + Tl[0, k, 0, 3]
@@ -120,93 +138,139 @@ def _place(k, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed):
 
 
 @numba.njit(cache=True, _nrt=False)
-def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, obj_f, obj_k, node_f,
-                        node_i, tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack,
-                        gstack, al, bl, brk):
-    """Clearance of link k's cover to the scene: exact when at most ``limit`` (slack 1),
-    else a lower bound above it; <= 0 when it touches."""
+def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k,
+                        node_f, node_i, tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed,
+                        stack, gstack, al, bl, brk, GA, GB):
+    """Clearance of link k's cover to the scene: exact when at most ``limit`` and
+    ``COVER_SWITCH_M`` (slack 1), else a lower bound above the smaller; <= 0 when it touches. The link's bounding capsule first,
+    then each group's, then the group's capsules: each bounds all it contains from below."""
     db = link_scene_distance(A, B, k, arm_f[A_RAD + k], max(limit, COVER_SWITCH_M), obj_f,
                              obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, stack, gstack, al,
                              bl, brk, inside, slack)
     if db >= COVER_SWITCH_M or db > limit:
         return db
     _place(k, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
+    ak = arm_f[A_LEN + k]
     best = math.inf
-    for e in range(cov_i[k], cov_i[k + 1]):
-        d = link_scene_distance(EA, EB, e, cov_f[e, 6], min(limit, best), obj_f, obj_k,
-                                node_f, node_i, tri_f, mnode_f, mnode_i, stack, gstack, al, bl,
-                                brk, inside, slack)
-        if d <= 0.0:
-            return d
-        best = min(best, d)
+    for g in range(k * N_GROUPS, (k + 1) * N_GROUPS):
+        if cov_i[g + 1] == cov_i[g]:
+            continue
+        for i in range(3):  # the group's axis: a piece of the link's [0, a_k] axis
+            GA[0, i] = A[k, i] + (grp_f[g, 0] / ak) * (B[k, i] - A[k, i])
+            GB[0, i] = A[k, i] + (grp_f[g, 1] / ak) * (B[k, i] - A[k, i])
+        # beyond COVER_SWITCH_M a lower bound steps the advancement as well as the exact value
+        cut = min(limit, COVER_SWITCH_M, best)
+        dg = link_scene_distance(GA, GB, 0, grp_f[g, 2], cut, obj_f, obj_k, node_f, node_i,
+                                 tri_f, mnode_f, mnode_i, stack, gstack, al, bl, brk, inside,
+                                 slack)
+        if dg > cut:  # every capsule of the group is at least this clear
+            best = min(best, dg)
+            continue
+        for e in range(cov_i[g], cov_i[g + 1]):
+            d = link_scene_distance(EA, EB, e, cov_f[e, 6], min(limit, COVER_SWITCH_M, best),
+                                    obj_f, obj_k,
+                                    node_f, node_i, tri_f, mnode_f, mnode_i, stack, gstack, al,
+                                    bl, brk, inside, slack)
+            if d <= 0.0:
+                return d
+            best = min(best, d)
     return max(best, db)
 
 
 @numba.njit(cache=True, _nrt=False)
-def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, A, B, Tl, Q1, EA, EB, placed):
-    """Clearance of the covers of links i and j: exact when at most ``cutoff``, else a lower
-    bound above it."""
+def _group_ends(k, slot, arm_f, grp_f, A, B, GA, GB):
+    """World axis ends of link k's group capsules into rows slot .. slot + N_GROUPS - 1."""
+    ak = arm_f[A_LEN + k]
+    for g in range(N_GROUPS):
+        for i in range(3):
+            GA[slot + g, i] = A[k, i] + (grp_f[k * N_GROUPS + g, 0] / ak) * (B[k, i] - A[k, i])
+            GB[slot + g, i] = A[k, i] + (grp_f[k * N_GROUPS + g, 1] / ak) * (B[k, i] - A[k, i])
+
+
+@numba.njit(cache=True, _nrt=False)
+def _seg_dist_rows(P, Q, i, R, S, j):
+    return seg_seg_dist(P[i, 0], P[i, 1], P[i, 2], Q[i, 0], Q[i, 1], Q[i, 2],
+                        R[j, 0], R[j, 1], R[j, 2], S[j, 0], S[j, 1], S[j, 2])
+
+
+@numba.njit(cache=True, _nrt=False)
+def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, EA, EB, placed,
+                        GA, GB):
+    """Clearance of the covers of links i and j: exact when at most ``cutoff`` (at most
+    ``COVER_SWITCH_M``), else a lower bound above it. Bounding capsules, then group pairs, then capsule pairs."""
     db = _pair_distance(A, B, arm_f, i, j, max(cutoff, COVER_SWITCH_M))
     if db >= COVER_SWITCH_M or db > cutoff:
         return db
     _place(i, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
     _place(j, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
+    _group_ends(i, 0, arm_f, grp_f, A, B, GA, GB)
+    _group_ends(j, N_GROUPS, arm_f, grp_f, A, B, GA, GB)
     best = math.inf
-    for e in range(cov_i[i], cov_i[i + 1]):
-        # capsule e against link j's bounding capsule first: most are far from it
-        lb = (seg_seg_dist(EA[e, 0], EA[e, 1], EA[e, 2], EB[e, 0], EB[e, 1], EB[e, 2],
-                           A[j, 0], A[j, 1], A[j, 2], B[j, 0], B[j, 1], B[j, 2])
-              - cov_f[e, 6] - arm_f[A_RAD + j])
-        if lb >= best:
+    for gi in range(N_GROUPS):
+        ci = i * N_GROUPS + gi
+        if cov_i[ci + 1] == cov_i[ci]:
             continue
-        for f in range(cov_i[j], cov_i[j + 1]):
-            d = (seg_seg_dist(EA[e, 0], EA[e, 1], EA[e, 2], EB[e, 0], EB[e, 1], EB[e, 2],
-                              EA[f, 0], EA[f, 1], EA[f, 2], EB[f, 0], EB[f, 1], EB[f, 2])
-                 - cov_f[e, 6] - cov_f[f, 6])
-            if d < best:
-                best = d
-                if best <= 0.0:
-                    return best
+        for gj in range(N_GROUPS):
+            cj = j * N_GROUPS + gj
+            if cov_i[cj + 1] == cov_i[cj]:
+                continue
+            dg = (_seg_dist_rows(GA, GB, gi, GA, GB, N_GROUPS + gj) - grp_f[ci, 2]
+                  - grp_f[cj, 2])
+            if dg > min(cutoff, best):  # every capsule pair of the two groups is this clear
+                best = min(best, dg)
+                continue
+            for e in range(cov_i[ci], cov_i[ci + 1]):
+                lb = _seg_dist_rows(EA, EB, e, GA, GB, N_GROUPS + gj) - cov_f[e, 6] - grp_f[cj, 2]
+                if lb > min(cutoff, best):
+                    best = min(best, lb)
+                    continue
+                for f in range(cov_i[cj], cov_i[cj + 1]):
+                    d = _seg_dist_rows(EA, EB, e, EA, EB, f) - cov_f[e, 6] - cov_f[f, 6]
+                    if d < best:
+                        best = d
+                        if best <= 0.0:
+                            return best
     return max(best, db)
 
 
 @numba.njit(cache=True, _nrt=False)
-def _state_free(q, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
-                A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk):
+def _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+                A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB):
     _set_state(q, arm_f, A, B, Q1, placed)
     for k in range(N_LINKS - 1, -1, -1):  # the tip moves most: test it first
-        if link_cover_distance(k, 0.0, True, 1.0, arm_f, cov_f, cov_i, obj_f, obj_k, node_f,
+        if link_cover_distance(k, 0.0, True, 1.0, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f,
                                node_i, tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed,
-                               stack, gstack, al, bl, brk) <= 0.0:
+                               stack, gstack, al, bl, brk, GA, GB) <= 0.0:
             return False
     for p in range(N_PAIRS):
         i, j = _pair(p)
-        if pair_cover_distance(i, j, 0.0, arm_f, cov_f, cov_i, A, B, Tl, Q1, EA, EB,
-                               placed) <= 0.0:
+        if pair_cover_distance(i, j, 0.0, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, EA, EB,
+                               placed, GA, GB) <= 0.0:
             return False
     return True
 
 
 @numba.njit(cache=True)
-def states_codes(Q, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+def states_codes(Q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
                  mnode_i, out):
     """Per row of Q (N, 6): 0 valid, 1 invalid (limits or collision), 2 not finite."""
-    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk = _scratch(cov_f.shape[0])
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
+        cov_f.shape[0])
     for n in range(Q.shape[0]):
         q = Q[n]
         c = _code(q, arm_f)
         if c >= 0:
             out[n] = c
         else:
-            out[n] = 0 if _state_free(q, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i,
+            out[n] = 0 if _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
                                       tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed,
-                                      stack, gstack, al, bl, brk) else 1
+                                      stack, gstack, al, bl, brk, GA, GB) else 1
 
 
 @numba.njit(cache=True, _nrt=False)
-def _edge(q0, q1, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
-          A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, q, dq, bound, front,
-          counts):
+def _edge(q0, q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+          A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB, q, dq, bound,
+          front, counts):
     """``fastcheck._edge`` on the covers: first fraction of q0 -> q1 not proven valid, FREE
     (-1) if all of it is, BAD_INPUT if not finite; counts[0] += evaluated states."""
     c0 = _code(q0, arm_f)
@@ -249,20 +313,20 @@ def _edge(q0, q1, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i, tri_f, mnod
                 return s  # undecided: colliding, never free
             if k < N_LINKS:
                 reach = bound[k] * (s_end - s) + floor
-                d = link_cover_distance(k, reach, s == 0.0, MESH_CA_SLACK, arm_f, cov_f, cov_i,
+                d = link_cover_distance(k, reach, s == 0.0, MESH_CA_SLACK, arm_f, cov_f, cov_i, grp_f,
                                         obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
                                         A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl,
-                                        brk)
+                                        brk, GA, GB)
                 if d <= floor and tri_f.shape[0] > 0:
                     # only the exact clearance (slack 1) decides a collision
-                    d = link_cover_distance(k, reach, s == 0.0, 1.0, arm_f, cov_f, cov_i,
+                    d = link_cover_distance(k, reach, s == 0.0, 1.0, arm_f, cov_f, cov_i, grp_f,
                                             obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
                                             mnode_i, A, B, Tl, Q1, EA, EB, placed, stack,
-                                            gstack, al, bl, brk)
+                                            gstack, al, bl, brk, GA, GB)
             else:
                 i, j = _pair(k - N_LINKS)
-                d = pair_cover_distance(i, j, math.inf, arm_f, cov_f, cov_i, A, B, Tl, Q1, EA,
-                                        EB, placed)
+                d = pair_cover_distance(i, j, COVER_SWITCH_M, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1,
+                                        EA, EB, placed, GA, GB)
             if d <= floor:
                 return s
             front[n_el + k] = s
@@ -271,15 +335,16 @@ def _edge(q0, q1, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i, tri_f, mnod
 
 
 @numba.njit(cache=True)
-def edges_kernel(Q0, Q1e, arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+def edges_kernel(Q0, Q1e, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
                  mnode_i, counts, out):
     """:func:`_edge` of each row pair of Q0, Q1e (M, 6) into out (M,)."""
-    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk = _scratch(cov_f.shape[0])
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
+        cov_f.shape[0])
     q = np.empty(6)
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
     front = np.empty(2 * (N_LINKS + N_PAIRS))
     for n in range(Q0.shape[0]):
-        out[n] = _edge(Q0[n], Q1e[n], arm_f, cov_f, cov_i, obj_f, obj_k, node_f, node_i,
+        out[n] = _edge(Q0[n], Q1e[n], arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
                        tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack,
-                       al, bl, brk, q, dq, bound, front, counts)
+                       al, bl, brk, GA, GB, q, dq, bound, front, counts)
