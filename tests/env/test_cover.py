@@ -207,3 +207,28 @@ def test_carving_writes_the_cover_with_the_stls(carved_dir):
     covers = load_cover(carved_dir, LINK_NAMES)
     assert [c.name for c in covers] == list(LINK_NAMES)
     assert all(0.0 <= c.excess_m <= DESIGN_EXCESS_M + 1e-12 for c in covers)
+
+
+def test_packed_groups_and_links_bound_their_capsules(covers):
+    """Every cover capsule lies inside its group's bounding capsule and its link's (the
+    kernels skip what those clear), with and without a margin."""
+    from tentacle.env.coverphase import N_GROUPS, pack_cover
+
+    for margin in (0.0, 0.002):
+        cov_f, cov_i, grp_f, segments, radii = pack_cover(ARM.lengths_array, covers, margin)
+        assert len(cov_f) == sum(len(c.radii) for c in covers)
+        for k in range(N_LINKS):
+            for g in range(k * N_GROUPS, (k + 1) * N_GROUPS):
+                e = cov_f[cov_i[g]:cov_i[g + 1]]
+                if not len(e):
+                    continue
+                P = e[:, :6].reshape(-1, 3)
+                r = np.repeat(e[:, 6], 2)
+                for (x0, x1), R in (((grp_f[g, 0], grp_f[g, 1]), grp_f[g, 2]),
+                                    (tuple(segments[k]), radii[k])):
+                    axis = np.array([[x0, 0, 0]]), np.array([[x1, 0, 0]])
+                    d = seg_point_distances(axis[0], axis[1], P)[0]
+                    assert np.all(d + r <= R), (k, g)
+            # the capsules of link k are the cover's, thickened by the margin
+            got = cov_f[cov_i[k * N_GROUPS]:cov_i[(k + 1) * N_GROUPS], 6]
+            assert np.allclose(np.sort(got), np.sort(covers[k].radii + margin))
