@@ -29,7 +29,8 @@ def test_files_volumes_and_masses(carved_dir):
     for link in carved.links:
         assert 0 < link.volume_m3 < link.stock_volume_m3
         assert link.mass_kg == pytest.approx(link.volume_m3 * ABS_DENSITY_KG_M3)
-    assert sorted(p.name for p in carved_dir.iterdir()) == [f"l{k}.stl" for k in range(7)]
+    assert sorted(p.name for p in carved_dir.iterdir()) == ["cover.json"] + [f"l{k}.stl"
+                                                                            for k in range(7)]
     import trimesh
 
     m = trimesh.load(str(carved_dir / "l3.stl"))
@@ -75,6 +76,8 @@ def test_cli_carve(tmp_path, capsys):
     assert main(["carve", "--out", str(tmp_path / "links"), "--step-deg", "15"]) == 0
     out = capsys.readouterr().out
     assert "total mass" in out and (tmp_path / "links" / "l6.stl").is_file()
+    # the cover is written beside the STLs, its excess reported per link
+    assert (tmp_path / "links" / "cover.json").is_file() and "excess mm" in out
     from tentacle.env import CollisionChecker, Scene
 
     chk = CollisionChecker(Scene("empty"), Arm(), model="carved", link_meshes=tmp_path / "links")
