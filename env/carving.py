@@ -233,9 +233,56 @@ def load_carved_links(folder) -> list[tuple[np.ndarray, np.ndarray]]:
     return out
 
 
+#: Sources whose code decides the carved links and their covers: the on-disk cache of
+#: :func:`_cached` is keyed on them (an edit of either carves again).
+_CARVE_SOURCES = ("carving.py", "cover.py", "links.py")
+
+
+def _disk_cache_file(arm, half_width_m: float, step_deg: float) -> Path | None:
+    """Where the default carved links of ``arm`` are kept between processes (beside numba's
+    cache of this module), keyed on the arm, the carving settings and the sources."""
+    import hashlib
+
+    from tentacle.core import jitcache
+
+    folder = jitcache.cache_dir_of(__file__)
+    if folder is None:
+        return None
+    h = hashlib.sha256(repr((tuple(map(float, arm.lengths)), tuple(map(float, arm.limits)),
+                             half_width_m, step_deg)).encode())
+    for name in _CARVE_SOURCES:
+        h.update(Path(__file__).with_name(name).read_bytes())
+    return folder / f"carved-{h.hexdigest()[:20]}.pickle"
+
+
 @functools.lru_cache(maxsize=8)
 def _cached(arm, half_width_m: float, step_deg: float) -> CarvedLinks:
-    return carve_links(arm, half_width_m, step_deg, cover=True)
+    """Carved and covered once per machine (on disk) and once per process (in memory):
+    carving and covering take about 15 s."""
+    import os
+    import pickle
+
+    path = _disk_cache_file(arm, half_width_m, step_deg)
+    if path is not None and path.is_file():
+        try:
+            with open(path, "rb") as fh:
+                carved = pickle.load(fh)
+            if isinstance(carved, CarvedLinks) and len(carved.covers) == N_LINKS:
+                return carved
+        except Exception as exc:  # a torn or foreign file: carve again and replace it
+            log.warning("ignoring the carved-link cache %s (%s)", path, exc)
+    log.info("carving and covering the links (about 15 s, once; cached in %s)", path)
+    carved = carve_links(arm, half_width_m, step_deg, cover=True)
+    if path is not None:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            with open(tmp, "wb") as fh:
+                pickle.dump(carved, fh, protocol=pickle.HIGHEST_PROTOCOL)
+            os.replace(tmp, path)
+        except OSError as exc:
+            log.warning("could not cache the carved links in %s (%s)", path, exc)
+    return carved
 
 
 def default_carved_meshes(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
