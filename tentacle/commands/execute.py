@@ -244,6 +244,13 @@ def _check_hand_flags(args) -> None:
         for flag, given in (("--no-compensation", args.no_compensation), ("--log", args.log is not None)):
             if given:
                 raise CommandInputError(f"{flag} needs --hand synthetic|MOTION.csv")
+    elif args.port != "sim":
+        # The hand's motion here is a model or a recording, not the base's live pose: on
+        # hardware the arm would compensate a motion that is not happening, away from what
+        # the pre-flight checked. Until a live base tracker exists (issue 26), sim only.
+        raise CommandInputError(f"--hand runs on the simulated bus only (--port sim), not on "
+                                f"{args.port!r}: the hand's motion is a model or a recording, "
+                                "not the live base pose")
     args.rate = args.rate if args.rate is not None else (HAND_RATE_HZ if args.hand else 100.0)
 
 

@@ -119,7 +119,8 @@ def run(args: argparse.Namespace) -> int:
 
     from tentacle import env, planner
     from tentacle.commands.ik import arm_from_args
-    from tentacle.commands.tour import executor_timed, time_model
+    from tentacle.commands.plan import with_clearance
+    from tentacle.commands.tour import executor_timed, time_model, write_files
 
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
@@ -131,30 +132,13 @@ def run(args: argparse.Namespace) -> int:
         strategy=args.strategy, time_limit_s=args.time, rng=np.random.default_rng(args.seed),
         spacing_m=args.spacing, arm=arm, checker=checker, time_model=time_model(arm),
         settings=planner.PlanSettings(clearance_m=args.clearance))
-    tour = executor_timed(result.tour) if result.tour.legs else result.tour
-    _write(tour, args)
+    tour = with_clearance(executor_timed(result.tour), checker) if result.tour.legs else result.tour
+    write_files(tour, args)
     print_summary(result, tour)
     print(f"tour -> {args.out}")
     if args.png:
         print(f"picture -> {args.png}")
     return 0 if result.reached else 2
-
-
-def _write(tour, args) -> None:
-    """tour.json and its picture: both or neither (the picture is drawn from the file)."""
-    import contextlib
-
-    from tentacle import planner
-    from tentacle.core.files import atomic_path
-
-    with contextlib.ExitStack() as stack:
-        tmp = stack.enter_context(atomic_path(args.out))
-        planner.write_tour(tour, tmp, scene_path=args.scene, seed=args.seed)
-        if args.png:
-            from tentacle.content import load
-            from tentacle.pictures import render
-
-            render(load(tmp), stack.enter_context(atomic_path(args.png)))
 
 
 def print_summary(result, tour) -> None:

@@ -107,14 +107,15 @@ def with_clearance(motion, checker):
     """``motion`` (a Plan or Tour) with ``min_clearance_m`` measured along its path: a
     certified lower bound of the arm's smallest distance to the scene and between its own
     links (``env.path_clearance``, the true link shapes, without the margin). Unsolved
-    plans and empty tours are returned as they are."""
+    plans, empty tours and carved links (whose distances are FCL's, which may overestimate:
+    no certified bound) are returned as they are."""
     import dataclasses
 
     from tentacle import env
 
     if not getattr(motion, "solved", True) or len(motion.path) == 0:
         return motion
-    if getattr(motion, "legs", None) == ():
+    if getattr(motion, "legs", None) == () or getattr(checker, "model", "capsules") != "capsules":
         return motion
     return dataclasses.replace(motion, min_clearance_m=env.path_clearance(motion.path, checker))
 
@@ -170,8 +171,9 @@ def run(args: argparse.Namespace) -> int:
         print(f"{name}: solved, level {result.level}, {result.planner}/{result.strategy}, "
               f"{len(result.path)} waypoints, {s.path_length_rad:.3f} rad "
               f"(raw {s.path_length_raw_rad:.3f}), planning {s.planning_time_s * 1e3:.1f} ms, "
-              f"{s.goals_offered} goals offered, edges {result.edges}, clearance >= "
-              f"{result.min_clearance_m * 1e3:.2f} mm -> {args.out}")
+              f"{s.goals_offered} goals offered, edges {result.edges}"
+              + (f", clearance >= {result.min_clearance_m * 1e3:.2f} mm"
+                 if result.min_clearance_m is not None else "") + f" -> {args.out}")
         if result.approach is not None:
             a = result.approach
             print(f"approach: {a.status}, {a.length_m * 1e3:.1f} mm along the tool axis"

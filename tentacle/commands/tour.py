@@ -120,10 +120,11 @@ def run(args: argparse.Namespace) -> int:
                                settings=planner.PlanSettings(clearance_m=args.clearance,
                                                              **approach_settings(args)))
     result = with_clearance(executor_timed(result), checker)
-    _write(result, args)
+    write_files(result, args)
     print_table(result)
     if result.legs:
-        print(f"clearance >= {result.min_clearance_m * 1e3:.2f} mm along the tour")
+        if result.min_clearance_m is not None:
+            print(f"clearance >= {result.min_clearance_m * 1e3:.2f} mm along the tour")
         warn_if_sampled(result, "tour")
     print(f"tour -> {args.out}")
     if args.png:
@@ -131,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     return 0 if result.complete else 2
 
 
-def _write(result, args) -> None:
+def write_files(result, args) -> None:
     """tour.json and its picture: both or neither (the picture is drawn from the file)."""
     import contextlib
 

@@ -77,8 +77,21 @@ def _warm_meshes(arm) -> None:
     SightTree(V[F]).blocked(np.zeros((1, 3)), np.ones((1, 3)))
 
 
+def _warm_carved(arm) -> None:
+    """The carved model: the default carved links and their covers (carved once per machine,
+    then read from disk: ``env.carving``) and the cover kernels' states and edges."""
+    import numpy as np
+
+    from tentacle import env
+
+    checker = env.CollisionChecker(env.Scene(name="warmup"), arm, model="carved")
+    Q = np.array([np.zeros(6), np.full(6, 0.3)])
+    checker.is_valid_many(Q)
+    checker.check_motions(Q[:1], Q[1:])
+
+
 STEPS = (("IK kernels", _warm_ik), ("collision kernels, scene generation, planning", _warm_scene_and_plan),
-         ("mesh and sight-line kernels", _warm_meshes))
+         ("mesh and sight-line kernels", _warm_meshes), ("carved links and their covers", _warm_carved))
 
 
 def run(args) -> int:

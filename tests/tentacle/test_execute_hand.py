@@ -106,6 +106,16 @@ def test_hand_flags_without_hand(plan_file, tmp_path, capsys, flags, words):
     assert "simulated bus" not in cap.out
 
 
+def test_hand_is_refused_on_hardware(plan_file, capsys):
+    """The hand's motion is a model or a recording: compensating it on real servos would
+    move the arm away from what the pre-flight checked, so --hand is simulated-bus only."""
+    code = main(["execute", str(plan_file), "--hand", "synthetic", "--port", "/dev/ttyUSB0"])
+    cap = capsys.readouterr()
+    assert code == 1
+    assert len(cap.err.strip().splitlines()) == 1 and "simulated bus only" in cap.err
+    assert cap.out == ""
+
+
 def test_view_replays_a_run_log(plan_file, tmp_path, capsys):
     from tentacle.runview import base_motion_of, records_of, replay
 
