@@ -234,7 +234,7 @@ def load_carved_links(folder) -> list[tuple[np.ndarray, np.ndarray]]:
 
 
 #: Sources whose code decides the carved links and their covers: the on-disk cache of
-#: :func:`_cached` is keyed on them (an edit of either carves again).
+#: :func:`cached_carved_links` is keyed on them (an edit of either carves again).
 _CARVE_SOURCES = ("carving.py", "cover.py", "links.py")
 
 
@@ -256,7 +256,7 @@ def _disk_cache_file(arm, half_width_m: float, step_deg: float) -> Path | None:
 
 
 @functools.lru_cache(maxsize=8)
-def _cached(arm, half_width_m: float, step_deg: float) -> CarvedLinks:
+def cached_carved_links(arm, half_width_m: float, step_deg: float) -> CarvedLinks:
     """Carved and covered once per machine (on disk) and once per process (in memory):
     carving and covering take about 15 s."""
     import os
@@ -288,14 +288,14 @@ def _cached(arm, half_width_m: float, step_deg: float) -> CarvedLinks:
 def default_carved_meshes(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
                           step_deg: float = DEFAULT_STEP_DEG) -> tuple:
     """Carved link meshes for ``arm`` with the defaults, carved once per process."""
-    carved = _cached(arm, float(half_width_m), float(step_deg))
+    carved = cached_carved_links(arm, float(half_width_m), float(step_deg))
     return tuple((link.vertices, link.faces) for link in carved.links)
 
 
 def default_carved_cover(arm, half_width_m: float = DEFAULT_HALF_WIDTH_M,
                          step_deg: float = DEFAULT_STEP_DEG) -> tuple:
     """The capsule covers of :func:`default_carved_meshes` (built with them, once)."""
-    return _cached(arm, float(half_width_m), float(step_deg)).covers
+    return cached_carved_links(arm, float(half_width_m), float(step_deg)).covers
 
 
 #: Covers built from in-memory meshes this process, by the meshes' content hash.

@@ -146,7 +146,7 @@ def test_the_readme_has_examples_of_every_command():
 APART = ("tentacle inspect", "tentacle render torus", "tentacle execute torus", "tentacle bench",
          "python -m tentacle.benchmarks.batch", "tentacle track",
          "tentacle plan examples/scenes/pipes-01.yaml", "tentacle execute pipes.json",
-         "tentacle view run.csv")
+         "tentacle view run.csv", "python -m benchmarks.approach_speed")
 
 
 def _apart(kind: str, example: str) -> bool:

@@ -33,15 +33,15 @@ def register(sub) -> None:
 
 
 def run(args) -> int:
-    from tentacle import env
     from tentacle.commands.ik import arm_from_args
+    from tentacle.env.carving import cached_carved_links
 
     arm = arm_from_args(args)
     print(f"carving 7 links (stock half-width {args.half_width_mm:g} mm, "
           f"sweep step {args.step_deg:g} deg) ...", flush=True)
     try:
-        carved = env.carve_links(arm, half_width_m=args.half_width_mm * 1e-3, step_deg=args.step_deg,
-                                 cover=True)
+        # carved and covered once per machine and settings (env.carving's disk cache)
+        carved = cached_carved_links(arm, args.half_width_mm * 1e-3, float(args.step_deg))
     except ValueError as exc:  # env.carving's "carved away entirely": the stock is too thick
         raise CommandInputError(f"--half-width-mm {args.half_width_mm:g}: {exc}") from exc
     carved = _written(carved, args.out)

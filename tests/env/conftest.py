@@ -9,6 +9,6 @@ def carved_dir(tmp_path_factory):
 
     out = tmp_path_factory.mktemp("links")
     # carved and covered once per machine (env.carving's disk cache), written out here
-    carved = carving._cached(Arm(), carving.DEFAULT_HALF_WIDTH_M, 15.0)
+    carved = carving.cached_carved_links(Arm(), carving.DEFAULT_HALF_WIDTH_M, 15.0)
     carving.write_carved_links(carved.links, out, carved.covers)
     return out

@@ -16,10 +16,10 @@ HW, STEP = carving.DEFAULT_HALF_WIDTH_M, carving.DEFAULT_STEP_DEG
 
 @pytest.fixture
 def fresh(monkeypatch):
-    """No in-memory copy: every _cached call goes to the disk cache (or carves)."""
-    carving._cached.cache_clear()
+    """No in-memory copy: every cached_carved_links call goes to the disk cache (or carves)."""
+    carving.cached_carved_links.cache_clear()
     yield
-    carving._cached.cache_clear()
+    carving.cached_carved_links.cache_clear()
 
 
 def _same(a, b):
@@ -31,16 +31,16 @@ def _same(a, b):
 
 
 def test_a_second_process_reads_the_links_from_disk(fresh, monkeypatch):
-    first = carving._cached(ARM, HW, STEP)  # carves, or reads an earlier run's file
+    first = carving.cached_carved_links(ARM, HW, STEP)  # carves, or reads an earlier run's file
     path = carving._disk_cache_file(ARM, HW, STEP)
     assert path is not None and path.is_file()
-    carving._cached.cache_clear()
+    carving.cached_carved_links.cache_clear()
 
     def no_carving(*a, **k):
         raise AssertionError("carved again although the cache holds the links")
 
     monkeypatch.setattr(carving, "carve_links", no_carving)
-    _same(carving._cached(ARM, HW, STEP), first)
+    _same(carving.cached_carved_links(ARM, HW, STEP), first)
 
 
 def test_the_key_follows_the_arm_and_the_settings():
@@ -51,15 +51,15 @@ def test_the_key_follows_the_arm_and_the_settings():
 
 
 def test_a_torn_cache_file_is_carved_again(fresh, monkeypatch, tmp_path):
-    good = carving._cached(ARM, HW, STEP)
-    carving._cached.cache_clear()
+    good = carving.cached_carved_links(ARM, HW, STEP)
+    carving.cached_carved_links.cache_clear()
     path = tmp_path / "carved.pickle"
     path.write_bytes(b"\x80\x05torn")
     monkeypatch.setattr(carving, "_disk_cache_file", lambda *a: path)
     calls = []
     monkeypatch.setattr(carving, "carve_links", lambda *a, **k: calls.append(1) or good)
-    _same(carving._cached(ARM, HW, STEP), good)
+    _same(carving.cached_carved_links(ARM, HW, STEP), good)
     assert calls == [1]
-    carving._cached.cache_clear()
+    carving.cached_carved_links.cache_clear()
     monkeypatch.setattr(carving, "carve_links", lambda *a, **k: pytest.fail("carved twice"))
-    _same(carving._cached(ARM, HW, STEP), good)  # the torn file was replaced
+    _same(carving.cached_carved_links(ARM, HW, STEP), good)  # the torn file was replaced
