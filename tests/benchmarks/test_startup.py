@@ -1,11 +1,12 @@
-"""benchmarks/startup.py reads ``-X importtime`` output right."""
+"""benchmarks/startup.py reads ``-X importtime`` output right, writes the mesh twin it times
+and refuses a baseline checkout without a venv."""
 
 import subprocess
 import sys
 
 import pytest
 
-from tentacle.benchmarks.startup import import_times
+from tentacle.benchmarks.startup import SCENE, baseline_tree, import_times, write_mesh_scene
 
 SAMPLE = """import time: self [us] | cumulative | imported package
 import time:       100 |        100 |   json.decoder
@@ -28,3 +29,20 @@ def test_it_reads_a_real_interpreter_output():
                        text=True, check=True)
     times, total = import_times(r.stderr)
     assert "json" in times and 0.0 < times["json"] <= total
+
+
+def test_the_mesh_scene_is_clutter_01_with_every_object_a_mesh_file(tmp_path):
+    from tentacle import env
+
+    path = write_mesh_scene(tmp_path / "m")
+    twin, scene = env.Scene.load(path), env.Scene.load(SCENE)
+    assert [o.name for o in twin.objects] == [o.name for o in scene.objects]
+    assert all(isinstance(o, env.Mesh) and (path.parent / o.file).is_file() for o in twin.objects)
+    assert [t.name for t in twin.targets] == [t.name for t in scene.targets]
+    for m, o in zip(twin.objects, scene.objects):  # same pose
+        assert m.position == pytest.approx(o.position, abs=1e-12)
+
+
+def test_a_baseline_without_a_venv_is_refused_in_one_line(tmp_path):
+    with pytest.raises(SystemExit, match="no .*python"):
+        baseline_tree(tmp_path)
