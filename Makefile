@@ -30,10 +30,11 @@ sysdeps:
 	    echo "note: chromium is missing and cannot be installed here; the viewer's browser test will fail"; \
 	  fi; }
 
-# Two workers (the machine's two cores); a module's tests stay on one worker, so its
-# module fixtures are built once.
+# Four workers on the machine's two cores: many tests wait on the fresh processes they
+# start, so two workers left a third of the CPU idle (305 s against 248-267 s with four). A
+# module's tests stay on one worker, so its module fixtures are built once.
 test: $(STAMP) sysdeps
-	$(PY) -m pytest -q -n 2 --dist loadscope
+	$(PY) -m pytest -q -n 4 --dist loadscope
 
 # Compile the kernels first (about a minute, once; then a second), solve one pose, generate
 # a scene, plan every target, draw one plan and execute it on the simulated servo bus

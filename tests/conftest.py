@@ -22,3 +22,21 @@ def generated_scene(family: str, seed: int, arm=None, **params):
     from tentacle.ik import Arm
 
     return _generated(family, int(seed), arm or Arm(), tuple(sorted(params.items())))
+
+
+#: The suite's longest test files, longest first (summed ``--durations=0`` of a
+#: ``make test`` run: the README's examples 199 s, the installed bench 58 s, ... 25 s).
+#: They are collected first, in this order, so that pytest-xdist (``make test``: ``-n 4
+#: --dist loadscope``, a module per worker) starts the long ones at once and fills the
+#: short ones in around them, instead of leaving one as the run's tail.
+LONG_FIRST = ("test_readme.py", "test_bench_installed.py", "test_batch.py",
+              "test_execute_safety.py", "test_families.py", "test_degrade.py",
+              "test_narrowphase.py", "test_viewer.py", "test_solve.py")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    def rank(item):
+        name = item.path.name
+        return LONG_FIRST.index(name) if name in LONG_FIRST else len(LONG_FIRST)
+
+    items.sort(key=rank)  # stable: the order is kept otherwise
