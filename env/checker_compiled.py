@@ -20,13 +20,25 @@ from tentacle.env.links import N_LINKS, SELF_PAIRS
 from tentacle.env.tolerances import CA_FLOOR_M, CA_MAX_EVALUATIONS, PREFILTER_MARGIN_M
 
 
-def pack_arm(setup: CheckerSetup, links, T_world_base) -> np.ndarray:
-    """The kernels' arm array (``fastcheck.pack_arm``) for ``links`` at ``T_world_base``."""
+def pack_arm(setup: CheckerSetup, segments, radii, T_world_base) -> np.ndarray:
+    """The kernels' arm array (``fastcheck.pack_arm``) for link capsules ``segments`` and
+    ``radii`` at ``T_world_base``."""
     from tentacle.env import fastcheck as fc
 
     sync = fc.SYNC_FRACTION if setup.sync_fraction is None else float(setup.sync_fraction)
-    return fc.pack_arm(setup.arm.lengths_array, setup.limits, links.segments, links.radii,
+    return fc.pack_arm(setup.arm.lengths_array, setup.limits, segments, radii,
                        T_world_base, CA_FLOOR_M, CA_MAX_EVALUATIONS, setup.precheck_rad, sync)
+
+
+def arm_at(arm_f: np.ndarray, setup: CheckerSetup, T_world_base) -> np.ndarray:
+    """``arm_f`` with its base pose set to ``T_world_base`` (a copy unless it is the setup's)."""
+    from tentacle.env import fastcheck as fc
+
+    if T_world_base is setup.T_world_base:
+        return arm_f
+    f = arm_f.copy()
+    f[fc.A_T:fc.A_T + 16] = np.asarray(T_world_base, float).reshape(16)
+    return f
 
 
 class CompiledBackend(CheckerBackend):
@@ -48,9 +60,11 @@ class CompiledBackend(CheckerBackend):
         self.exact = exact
         self.mesh = mesh
         self.world = world
-        self.arm_f = pack_arm(setup, setup.checked, setup.T_world_base)
+        self.arm_f = pack_arm(setup, setup.checked.segments, setup.checked.radii,
+                              setup.T_world_base)
         # The true capsules, limits not asked: what ``clearance`` measures.
-        self._arm_true = pack_arm(setup, setup.links, setup.T_world_base)
+        self._arm_true = pack_arm(setup, setup.links.segments, setup.links.radii,
+                                  setup.T_world_base)
         self._arm_true[fc.A_LIM:fc.A_LIM + 6] = np.inf
         self._counts = setup.counters.kernel
         self.certified = exact is not None and mesh is None
@@ -69,11 +83,7 @@ class CompiledBackend(CheckerBackend):
                         np.zeros(1, np.int64), np.empty(1))
 
     def _arm_at(self, T_world_base) -> np.ndarray:
-        if T_world_base is self.setup.T_world_base:
-            return self.arm_f
-        f = self.arm_f.copy()
-        f[self._fc.A_T:self._fc.A_T + 16] = np.asarray(T_world_base, float).reshape(16)
-        return f
+        return arm_at(self.arm_f, self.setup, T_world_base)
 
     # -- single state and edge: straight into the kernels where nothing needs FCL ----------
     def valid(self, q) -> bool:
@@ -190,21 +200,14 @@ class CarvedBackend(CheckerBackend):
         self.exact = exact
         self.cov_f, self.cov_i, self.grp_f, segments, radii = cp.pack_cover(
             setup.arm.lengths_array, setup.links.cover, setup.clearance_m)
-        sync = fc.SYNC_FRACTION if setup.sync_fraction is None else float(setup.sync_fraction)
-        self.arm_f = fc.pack_arm(setup.arm.lengths_array, setup.limits, segments, radii,
-                                 setup.T_world_base, CA_FLOOR_M, CA_MAX_EVALUATIONS,
-                                 setup.precheck_rad, sync)
+        self.arm_f = pack_arm(setup, segments, radii, setup.T_world_base)
         self._counts = setup.counters.kernel
         self._world = None
         self.valid_many(np.zeros((1, 6)), setup.T_world_base)  # load the kernels now
         self.edges(np.zeros((1, 6)), np.zeros((1, 6)), 1.0)
 
     def _arm_at(self, T_world_base) -> np.ndarray:
-        if T_world_base is self.setup.T_world_base:
-            return self.arm_f
-        f = self.arm_f.copy()
-        f[self._fc.A_T:self._fc.A_T + 16] = np.asarray(T_world_base, float).reshape(16)
-        return f
+        return arm_at(self.arm_f, self.setup, T_world_base)
 
     def valid_many(self, Q, T_world_base) -> np.ndarray:
         codes = np.empty(Q.shape[0], dtype=np.int8)
