@@ -21,6 +21,17 @@ $(DEMO_STAMP): pyproject.toml
 	$(PY) -m pip install -q -e '.[viewer]'
 	touch $(DEMO_STAMP)
 
+# Planner Arena, the viewer of tentacle bench's databases, in a venv of its own (it pins its
+# own dependencies; about 1 GB and 2 minutes, once): the suite loads a fresh database with it.
+ARENA := .venv-arena
+ARENA_STAMP := $(ARENA)/.installed-stamp
+PLANNERARENA := plannerarena==1.0.1
+$(ARENA_STAMP):
+	test -x $(ARENA)/bin/python || $(PYTHON) -m venv $(ARENA)
+	$(ARENA)/bin/python -m pip install -q --upgrade pip
+	$(ARENA)/bin/python -m pip install -q '$(PLANNERARENA)'
+	touch $(ARENA_STAMP)
+
 # Debian packages the tests use: Chromium for the viewer's browser test.
 sysdeps:
 	@command -v chromium >/dev/null 2>&1 || { \
@@ -33,8 +44,8 @@ sysdeps:
 # Four workers on the machine's two cores: many tests wait on the fresh processes they
 # start, so two workers left a third of the CPU idle (305 s against 248-267 s with four). A
 # module's tests stay on one worker, so its module fixtures are built once.
-test: $(STAMP) sysdeps
-	$(PY) -m pytest -q -n 4 --dist loadscope
+test: $(STAMP) $(ARENA_STAMP) sysdeps
+	TENTACLE_ARENA_PYTHON=$(CURDIR)/$(ARENA)/bin/python $(PY) -m pytest -q -n 4 --dist loadscope
 
 # Compile the kernels first (about a minute, once; then a second), solve one pose, generate
 # a scene, plan every target, draw one plan and execute it on the simulated servo bus
@@ -50,4 +61,4 @@ demo: $(DEMO_STAMP)
 	@echo "demo outputs in $(DEMO)/ (scene, plans, picture); try: $(VENV)/bin/tentacle view $(DEMO)/plan-t0.json"
 
 clean:
-	rm -rf $(VENV) .pytest_cache out
+	rm -rf $(VENV) $(ARENA) .pytest_cache out

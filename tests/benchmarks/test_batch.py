@@ -4,7 +4,11 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import sqlite3
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
 import yaml
@@ -378,13 +382,43 @@ def test_database_has_the_schema_planner_arena_reads(local_batch):
     assert con.execute("SELECT SUM(correct_solution_strict) FROM runs").fetchone()[0] == n_strict
 
 
+#: What the test asks of ``plannerarena.database.load_database``, run in the interpreter
+#: that has the package (its own venv: it pins its own dependencies).
+_ARENA_PROBE = """
+import json, sys
+from plannerarena.database import load_database
+data = load_database(sys.argv[1])
+print(json.dumps({
+    "problem_names": sorted(data["problem_names"]),
+    "planners": sorted(set(data["planner_configs"]["planner"].cast(str).to_list())),
+    "runs": data["runs"].height,
+    "attributes": list(data["attributes"]),
+    "parameters": list(data["parameters"]),
+}))
+"""
+
+
+def _arena_python() -> str:
+    """The interpreter with plannerarena: ``TENTACLE_ARENA_PYTHON`` (``make test`` sets it to
+    its ``.venv-arena``: there the test must run, never skip), else this one if it has the
+    package, else the test is skipped (a plain ``pytest`` without the arena venv)."""
+    arena = os.environ.get("TENTACLE_ARENA_PYTHON")
+    if arena:
+        assert Path(arena).is_file(), f"TENTACLE_ARENA_PYTHON={arena} does not exist"
+        return arena
+    pytest.importorskip("plannerarena.database")  # optional: its own venv
+    return sys.executable
+
+
 def test_planner_arena_loads_a_fresh_database(local_batch):
-    database = pytest.importorskip("plannerarena.database")  # optional: its own venv
     config, out, outcome, _ = local_batch
-    data = database.load_database(str(out / "benchmark.db"))
-    assert sorted(data["problem_names"]) == sorted({f"{config.name}-{s.family}" for s in config.scenes})
-    assert set(data["planner_configs"]["planner"].cast(str).to_list()) == _expected_configs(config)
-    assert data["runs"].height == N_TINY
+    r = subprocess.run([_arena_python(), "-c", _ARENA_PROBE, str(out / "benchmark.db")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout.strip().splitlines()[-1])
+    assert data["problem_names"] == sorted({f"{config.name}-{s.family}" for s in config.scenes})
+    assert set(data["planners"]) == _expected_configs(config)
+    assert data["runs"] == N_TINY
     assert "correct solution strict" in data["attributes"] and "family" in data["parameters"]
 
 
