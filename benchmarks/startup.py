@@ -11,20 +11,25 @@ outside view). One flat row per trial, units in the column names.
     python -m benchmarks.startup --out startup.csv
     python -m benchmarks.startup --mesh-scene DIR/scene.yaml   # plan-mesh on that scene
     python -m benchmarks.startup --commands plan plan-mesh --baseline ../old-checkout
+    python -m benchmarks.startup --commands ik plan --cold 2   # also 2 cold-cache trials each
 
 ``plan-mesh`` plans in the mesh twin of clutter-01 (every primitive written as an STL of
 its shape; :func:`tentacle.benchmarks.planning_speed.as_meshes`), made in the scratch folder unless
 ``--mesh-scene`` names one. ``--write-mesh-scene DIR`` only writes that twin, so that a
 tree from before a change can be timed on the same files. ``--baseline TREE`` times another
 checkout (its ``.venv``) trial by trial beside this one, as issue 21's start-up on a mesh
-scene before and after the compiled mesh checker.
+scene before and after the compiled mesh checker. ``--cold N`` adds N trials per command
+with an empty numba cache: the cache files of ``ik/`` and ``env/`` are moved aside for the
+trial (what it compiles is thrown away) and put back after it.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import re
+import shutil
 import statistics
 import subprocess
 import sys
@@ -105,12 +110,44 @@ def import_times(stderr: str) -> tuple[dict[str, float], float]:
     return out, total
 
 
+#: Folders of a tree that hold its numba cache (``core.jitcache``: beside each kernel group).
+CACHE_FOLDERS = ("ik/__pycache__", "env/__pycache__")
+
+
+@contextlib.contextmanager
+def cold_cache(tree: Tree):
+    """The tree's numba cache files moved aside while the block runs, then put back (what
+    the block compiled is removed)."""
+    aside = Path(tempfile.mkdtemp(prefix="nbcache-"))
+    moved = []
+    try:
+        for folder in CACHE_FOLDERS:
+            for f in (tree.cwd / folder).glob("*.nb[ic]"):
+                target = aside / f"{len(moved)}-{f.name}"
+                shutil.move(f, target)
+                moved.append((f, target))
+        yield
+    finally:
+        for folder in CACHE_FOLDERS:
+            for f in (tree.cwd / folder).glob("*.nb[ic]"):
+                f.unlink()
+        for f, target in moved:
+            shutil.move(target, f)
+        shutil.rmtree(aside, ignore_errors=True)
+
+
 def trial(tree: Tree, name: str, out: str, mesh: str) -> dict:
     t0 = time.perf_counter()
     r = subprocess.run(_argv(name, out, mesh, tree.python), capture_output=True, text=True,
                        cwd=tree.cwd)
     wall = time.perf_counter() - t0
-    return {"tree": tree.label, "command": name, "exit_code": r.returncode, "wall_s": round(wall, 4)}
+    return {"tree": tree.label, "command": name, "cache": "warm", "exit_code": r.returncode,
+            "wall_s": round(wall, 4)}
+
+
+def cold_trial(tree: Tree, name: str, out: str, mesh: str) -> dict:
+    with cold_cache(tree):
+        return dict(trial(tree, name, out, mesh), cache="cold")
 
 
 def evidence(tree: Tree, name: str, out: str, mesh: str) -> dict:
@@ -135,6 +172,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="only write clutter-01's mesh twin into DIR and exit")
     ap.add_argument("--baseline", type=Path, metavar="TREE",
                     help="also time another checkout (with its .venv), trial by trial beside this one")
+    ap.add_argument("--cold", type=int, default=0, metavar="N",
+                    help="also N trials per command with an empty numba cache (default 0)")
     args = ap.parse_args(argv)
     if args.write_mesh_scene:
         print(write_mesh_scene(args.write_mesh_scene))
@@ -146,17 +185,23 @@ def main(argv: list[str] | None = None) -> int:
         mesh = ""
         if "plan-mesh" in args.commands:
             mesh = str((args.mesh_scene or write_mesh_scene(Path(tmp) / "meshes")).resolve())
-        for tree in trees:  # warm each tree's cache
-            subprocess.run(_argv("warmup", tmp, python=tree.python), capture_output=True,
-                           check=True, cwd=tree.cwd)
+        for tree in trees:  # warm each tree's cache: one untimed run of every command
+            for name in args.commands:
+                trial(tree, name, tmp, mesh)
         for k in range(n):
             for name in args.commands:  # commands and trees alternate: load drifts hit all alike
                 rows += [dict(trial(tree, name, tmp, mesh), trial_index=k) for tree in trees]
+        for k in range(args.cold):
+            for name in args.commands:
+                rows += [dict(cold_trial(tree, name, tmp, mesh), trial_index=k) for tree in trees]
         ev = [evidence(tree, name, tmp, mesh) for name in args.commands for tree in trees]
     for e in ev:
-        _print_summary(e, [r for r in rows if (r["tree"], r["command"]) == (e["tree"], e["command"])])
+        for cache in ("warm", "cold"):
+            mine = [r for r in rows if (r["tree"], r["command"], r["cache"]) == (e["tree"], e["command"], cache)]
+            if mine:
+                _print_summary(e, mine, cache)
     if args.out:
-        fields = ["tree", "command", "trial_index", "exit_code", "wall_s"]
+        fields = ["tree", "command", "cache", "trial_index", "exit_code", "wall_s"]
         with open(args.out, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=fields + list(ev[0].keys())[2:])
             w.writeheader()
@@ -166,11 +211,11 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def _print_summary(e: dict, rows: list[dict]) -> None:
+def _print_summary(e: dict, rows: list[dict], cache: str) -> None:
     walls = sorted(r["wall_s"] for r in rows)
     codes = sorted({r["exit_code"] for r in rows})
     heavy = ", ".join(f"{m} {e[_column(m)]:.2f}s" for m in MODULES if e[_column(m)] != "")
-    print(f"{e['tree']:8s} {e['command']:12s} wall {walls[0]:.2f}-{walls[-1]:.2f} s, median "
+    print(f"{e['tree']:8s} {e['command']:12s} {cache} wall {walls[0]:.2f}-{walls[-1]:.2f} s, median "
           f"{statistics.median(walls):.2f} s (exit {codes}); imports {e['imports_total_s']:.2f} s: {heavy}")
 
 

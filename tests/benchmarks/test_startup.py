@@ -6,7 +6,8 @@ import sys
 
 import pytest
 
-from tentacle.benchmarks.startup import SCENE, baseline_tree, import_times, write_mesh_scene
+from tentacle.benchmarks.startup import (SCENE, Tree, baseline_tree, cold_cache, import_times,
+                                         write_mesh_scene)
 
 SAMPLE = """import time: self [us] | cumulative | imported package
 import time:       100 |        100 |   json.decoder
@@ -46,3 +47,16 @@ def test_the_mesh_scene_is_clutter_01_with_every_object_a_mesh_file(tmp_path):
 def test_a_baseline_without_a_venv_is_refused_in_one_line(tmp_path):
     with pytest.raises(SystemExit, match="no .*python"):
         baseline_tree(tmp_path)
+
+
+def test_a_cold_trial_sees_no_cache_and_leaves_the_cache_as_it_was(tmp_path):
+    cache = tmp_path / "ik" / "__pycache__"
+    cache.mkdir(parents=True)
+    (cache / "k.nbi").write_text("index")
+    (cache / "k.nbc").write_text("code")
+    (cache / "m.pyc").write_text("bytecode")  # not numba's: stays where it is
+    with cold_cache(Tree("t", sys.executable, tmp_path)):
+        assert sorted(p.name for p in cache.iterdir()) == ["m.pyc"]
+        (cache / "new.nbi").write_text("compiled in the trial")
+    assert sorted(p.name for p in cache.iterdir()) == ["k.nbc", "k.nbi", "m.pyc"]
+    assert (cache / "k.nbi").read_text() == "index"
