@@ -258,6 +258,10 @@ unit = st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=3).map(np.array).filt
 # Degraded (level 4 and 3) poses are most common from a half to 0.85 of the arm's reach:
 # nearer the base most poses are reachable (level 5), farther most are only pointed at
 # (level 2), and this test has nothing to check at either (test_level2_* covers level 2).
+#: Within this of +-90 degrees of pitch the yaw is not defined (hypothesis found a request
+#: 1.6e-10 rad off vertical whose yaw "changed" by 90 degrees to the same direction).
+POLE_RAD = 1e-6
+
 degradable = st.tuples(unit, st.floats(0.5 * ARM.reach_m, 0.85 * ARM.reach_m)).map(
     lambda ur: ur[0] * ur[1])
 
@@ -268,6 +272,8 @@ degradable = st.tuples(unit, st.floats(0.5 * ARM.reach_m, 0.85 * ARM.reach_m)).m
 @example(p=np.array([0.09375, 0.0, 0.0]), d=np.array([0.0, 1.0, 0.0]), seed=0)
 @example(p=np.array([0.0625, 0.0, 0.0]), d=np.array([1.0, 0.0, 0.0]), seed=0)
 @example(p=np.array([0.0625, 0.0, 0.001]), d=np.array([1.0, 0.0, 0.0]), seed=0)
+# a request 1.6e-10 rad off vertical: its pitch rounds to 90 degrees, where the yaw is undefined
+@example(p=np.array([0.0, 0.1875, 0.0]), d=np.array([1.64261079e-10, 0.0, 1.0]), seed=0)
 def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
     """Whatever the level, the answer is reached exactly, and no reachable direction
     sampled at random is nearer the request than the optimum (0.5 degree slack at level 3,
@@ -284,6 +290,14 @@ def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
         for c in samples / np.linalg.norm(samples, axis=1)[:, None]:
             if reachable(p, c):
                 assert res.direction_error <= math.acos(min(1.0, float(c @ d))) + math.radians(0.5)
+        return
+    if abs(abs(pitch) - math.pi / 2) < POLE_RAD:
+        # at the pole the yaw is undefined (every yaw is the same direction): no reachable
+        # direction sampled near the request is nearer it than the answer
+        for x in rng.uniform(-POLE_RAD, POLE_RAD, (300, 2)):
+            c = direction_from(yaw + x[0] / POLE_RAD, pitch - abs(x[1]) * math.copysign(1.0, pitch))
+            if reachable(p, c):
+                assert res.direction_error <= math.acos(min(1.0, float(c @ d))) + 1e-9
         return
     # level 4: no sampled direction keeping the yaw or the pitch changes the other less
     ya, pa = yaw_pitch(p, res.direction)
