@@ -22,11 +22,12 @@ curve would leave the certified pieces there: ``driver.timing.APPROACH_CURVE_TOL
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 from pathlib import Path
 
 import numpy as np
+
+from tentacle.benchmarks.rows import write_csv
 
 COLUMNS = ["family", "seed", "target", "strategy", "time_limit_s", "status", "solved",
            "approach_status", "approach_m", "solve_s", "ik_time_s", "goal_time_s",
@@ -179,11 +180,7 @@ def main(argv=None) -> int:
         args.families, args.seeds, args.times = ["cavity", "shelf"], [FIRST_UNSEEN_SEED, FIRST_UNSEEN_SEED + 2], [0.1]
     seeds = range(args.seeds[0], args.seeds[1] + 1)
     rows = list(run_queries(args.families, seeds, args.times, args.strategies))
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with args.out.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(args.out, rows, COLUMNS)
     print("\n".join(summary(rows)))
     print(f"{len(rows)} rows -> {args.out}")
     return 0

@@ -15,11 +15,11 @@ link's cover: capsules and measured excess (at most 1 mm).
 from __future__ import annotations
 
 import argparse
-import csv
 import os
-from pathlib import Path
 
 import numpy as np
+
+from tentacle.benchmarks.rows import write_csv
 
 COLUMNS = ["family", "seed", "target", "strategy", "model", "backend", "edges", "planner",
            "status", "solved", "time_limit_s", "load_1min", "planning_time_s",
@@ -111,12 +111,7 @@ def main(argv=None) -> int:
         print(f"  {row['link']}: {row['capsules']:3d} capsules, excess {row['excess_m'] * 1e3:.3f} mm")
     rows = list(run_queries(args.families, args.seeds, args.strategy, args.planner, args.time,
                             models, args.links))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    out = write_csv(args.out, rows, COLUMNS)
     print(f"wrote {len(rows)} rows to {out}")
     print(f"{'family':9s} {'queries':>7s} {'capsules':>8s} {'carved':>7s} {'only carved':>11s} "
           f"{'only caps':>9s} {'carved/caps time':>16s}")

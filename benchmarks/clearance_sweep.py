@@ -12,11 +12,11 @@ with the same seed one after the other, so their comparison survives the machine
 from __future__ import annotations
 
 import argparse
-import csv
 import os
-from pathlib import Path
 
 import numpy as np
+
+from tentacle.benchmarks.rows import write_csv
 
 COLUMNS = ["family", "seed", "target", "clearance_m", "status", "solved", "time_limit_s",
            "load_1min", "planning_time_s", "total_time_s", "path_length_rad",
@@ -91,12 +91,7 @@ def main(argv=None) -> int:
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     rows = list(run_queries(args.families, args.seeds, args.clearances, args.time,
                             args.first_target))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    out = write_csv(args.out, rows, COLUMNS)
     print(f"{len(rows)} rows -> {out}")
     print(f"{'family':10s} {'margin mm':>9s} {'solved':>9s} {'med plan ms':>11s} "
           f"{'med total ms':>12s} {'med min clr mm':>14s} {'<1 mm':>6s}")

@@ -24,12 +24,12 @@ The 1-minute load average is written beside every row: the machine is shared.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import time
-from pathlib import Path
 
 import numpy as np
+
+from tentacle.benchmarks.rows import write_csv
 
 
 def _best_time(fn, repeats: int) -> float:
@@ -273,12 +273,7 @@ def main(argv=None) -> int:
             print(f"seed {seed}, {n} objects done", flush=True)
     for r in rows:
         r.setdefault("cost_vs_box", "")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    out = write_csv(args.out, rows)
     cols = ["scene", "n_objects", "model", "query", "backend", "rate_per_s", "us_per_query",
             "speedup_vs_fcl", "valid_fraction", "load_1min", "cost_vs_box"]
     print(" ".join(f"{c:>14}" for c in cols))

@@ -14,12 +14,13 @@ tests/env/test_meshphase.py runs the same cases with fewer pairs.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import time
 from pathlib import Path
 
 import numpy as np
+
+from tentacle.benchmarks.rows import write_csv
 
 #: Pairs this close to contact (m) may disagree (both are exact methods near a contact).
 CONTACT_BAND_M = 1e-6
@@ -143,11 +144,7 @@ def main(argv=None) -> int:
     ok = all(r["max_diff_beyond_band_m"] <= CONTACT_BAND_M and r["max_overestimate_m"]
              <= CONTACT_BAND_M for r in rows)
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        with open(args.out, "w", newline="") as fh:
-            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-            w.writeheader()
-            w.writerows(rows)
+        write_csv(args.out, rows)
     print("PASS" if ok else "FAIL: a distance differs or is over-estimated beyond 1 um")
     return 0 if ok else 1
 

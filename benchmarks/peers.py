@@ -25,15 +25,14 @@ time ratio on the problems both solve.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Iterable, Iterator
 
 import numpy as np
 
 from tentacle.benchmarks.peers_model import tool_pose
+from tentacle.benchmarks.rows import write_csv
 
 COLUMNS = ["family", "seed", "target", "planner", "variant", "backend", "time_limit_s",
            "range_rad",
@@ -296,12 +295,7 @@ def main(argv=None) -> int:
         return 2
     print(f"load average at start: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     rows = list(run(args.families, args.seeds, args.time, args.backends))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    out = write_csv(args.out, rows, COLUMNS)
     print(f"{len(rows)} rows -> {out}")
     print(f"load average at end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     print_table(summarise(rows))

@@ -18,13 +18,13 @@ mesh to primitive total time on the queries both solved (issue 21: at most 1.5x)
 from __future__ import annotations
 
 import argparse
-import csv
 import cProfile
 import pstats
 import time
-from pathlib import Path
 
 import numpy as np
+
+from tentacle.benchmarks.rows import write_csv
 
 COLUMNS = ["family", "seed", "target", "strategy", "backend", "recheck", "planner", "level",
            "status", "solved", "time_limit_s", "load_1min", "planning_time_s", "ik_time_s",
@@ -254,12 +254,7 @@ def main(argv=None) -> int:
     rows = list(run_queries(args.families, args.seeds, args.strategies, args.planner,
                             args.time, backends=args.backends, first_target=args.first_target,
                             recheck=args.recheck, meshes=args.as_meshes))
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    with out.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    out = write_csv(args.out, rows, COLUMNS)
     print(f"{len(rows)} rows -> {out}")
     print(f"{'family':10s} {'strategy':11s} {'backend':21s} {'solved':>9s} {'no_goal':>7s} "
           f"{'med plan ms':>11s} {'med total ms':>12s} {'x total':>8s} {'x plan':>7s} "

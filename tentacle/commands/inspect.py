@@ -96,13 +96,9 @@ def register(sub) -> None:
 
 def _check_choices(args, scene) -> None:
     from tentacle import planner
+    from tentacle.commands.tour import check_leg_choices
 
-    if args.planner not in planner.PLANNERS:
-        raise CommandInputError(f"--planner: unknown planner {args.planner!r}; choose one of "
-                                f"{planner.planner_names()}")
-    if args.strategy not in planner.tour.TOUR_STRATEGIES:
-        raise CommandInputError(f"--strategy: unknown tour strategy {args.strategy!r}; choose "
-                                f"one of {list(planner.tour.TOUR_STRATEGIES)}")
+    check_leg_choices(args)
     names = [o.name for o in scene.objects]
     if args.part not in names:
         raise CommandInputError(f"--part: scene {scene.name!r} has no object {args.part!r}; it "

@@ -64,8 +64,9 @@ def parse_targets(text: str | None) -> list[str] | None:
     return names
 
 
-def _check_choices(args) -> None:
-    """The planner and strategy exist (before the scene is loaded or anything is planned)."""
+def check_leg_choices(args) -> None:
+    """``--planner`` and ``--strategy`` name a planner and a tour strategy (before the scene
+    is loaded or anything is planned); ``tentacle inspect`` plans its tour with them too."""
     from tentacle import planner
 
     if args.planner not in planner.PLANNERS:
@@ -74,6 +75,10 @@ def _check_choices(args) -> None:
     if args.strategy not in planner.tour.TOUR_STRATEGIES:
         raise CommandInputError(f"--strategy: unknown tour strategy {args.strategy!r}; choose "
                                 f"one of {list(planner.tour.TOUR_STRATEGIES)}")
+
+
+def _check_choices(args) -> None:
+    check_leg_choices(args)
     approach_settings(args)  # --approach only with --strategy approach (issue 23)
 
 
