@@ -10,6 +10,7 @@ the exact inverse of the transmission; the old per-joint box (``space="joint"``)
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -75,12 +76,26 @@ class TimingSpace:
 
     def joint_from(self, x) -> np.ndarray:
         """``q = M^-1 x`` for (6,) or (N, 6), by forward substitution (exact inverse)."""
+        if np.ndim(x) == 1 and len(x) == 6:  # one state (a control cycle): plain floats
+            rows, q = self._rows, []
+            for i, (r, m) in enumerate(rows):
+                acc = float(x[i])
+                for j, c in enumerate(r):
+                    acc -= q[j] * c
+                q.append(acc / m)
+            return np.array(q)
         X = np.atleast_2d(np.asarray(x, dtype=float))
         M = self.matrix
         Q = np.zeros_like(X)
         for i in range(6):  # lower triangular: row by row, no matrix inverse
             Q[:, i] = (X[:, i] - Q[:, :i] @ M[i, :i]) / M[i, i]
         return Q[0] if np.ndim(x) == 1 else Q
+
+    @functools.cached_property
+    def _rows(self) -> tuple:
+        """``((M[i, :i], M[i, i]) for each row i)`` as floats, for one state's substitution."""
+        M = self.matrix
+        return tuple((tuple(float(v) for v in M[i, :i]), float(M[i, i])) for i in range(6))
 
     def joint_speed_bound(self) -> float:
         """Largest joint speed (rad/s) any motion within the bounds can reach:

@@ -15,6 +15,7 @@ arm straight along ``+x``. With ``psi = q1 + q2 + q3``, link l3 points along
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,6 +123,8 @@ class Arm:
         points : (8, 3) or (N, 8, 3) float, metres, base frame
         """
         Q, single = as_configurations(q)
+        if single:
+            return np.array(_chain_one(self.lengths, Q[0])[0])
         a = self.lengths
         n = Q.shape[0]
         pts = np.zeros((n, 8, 3))
@@ -153,6 +156,9 @@ class Arm:
         direction : (3,) or (N, 3) float, unit
         """
         Q, single = as_configurations(q)
+        if single:
+            pts, d = _chain_one(self.lengths, Q[0])
+            return np.array(pts[7]), np.array(d)
         pts = self.joint_points(Q)
         psi = Q[:, 0] + Q[:, 1] + Q[:, 2]
         phi6 = Q[:, 3] + Q[:, 4] + Q[:, 5]
@@ -163,3 +169,28 @@ class Arm:
         if single:
             return p[0], d[0]
         return p, d
+
+
+def _chain_one(a, q) -> tuple[list, tuple]:
+    """``joint_points`` and the direction of one configuration, in plain floats: the same
+    sums in the same order as the batched path, without numpy's per-call cost (a control
+    cycle evaluates a few single configurations, each in microseconds)."""
+    q0, q1, q2, q3, q4, q5 = (float(v) for v in q)
+    pts = [(-a[0], 0.0, 0.0), (0.0, 0.0, 0.0)]
+    x = y = 0.0
+    ang = 0.0
+    for k, qk in enumerate((q0, q1, q2)):
+        ang = ang + qk
+        x, y = x + a[k + 1] * math.cos(ang), y + a[k + 1] * math.sin(ang)
+        pts.append((x, y, 0.0))
+    psi = (q0 + q1) + q2
+    ux, uy = math.cos(psi), math.sin(psi)
+    z, phi = 0.0, 0.0
+    for k, qk in enumerate((q3, q4, q5)):
+        phi = phi + qk
+        c, s = math.cos(phi), math.sin(phi)
+        x, y, z = x + a[k + 4] * c * ux, y + a[k + 4] * c * uy, z + a[k + 4] * s
+        pts.append((x, y, z))
+    phi6 = (q3 + q4) + q5
+    cp = math.cos(phi6)
+    return pts, (cp * math.cos(psi), cp * math.sin(psi), math.sin(phi6))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 from tentacle import ik
 from tentacle.ik.urdf import urdf_from_arm
@@ -43,6 +44,21 @@ def test_batched_fk_matches_single():
         p, d = ARM.fk(Q[i])
         np.testing.assert_allclose(P[i], p)
         np.testing.assert_allclose(D[i], d)
+
+
+@settings(max_examples=300, deadline=None)
+@given(q=st.lists(st.floats(-4.0, 4.0), min_size=6, max_size=6),
+       lengths=st.lists(st.floats(0.001, 1.0), min_size=7, max_size=7))
+def test_single_configuration_path_is_the_batched_one_bit_for_bit(q, lengths):
+    """One configuration takes a plain-float path (a control cycle's FK); it must give the
+    batched numpy path's numbers exactly, not merely close."""
+    arm = ik.Arm(lengths=tuple(lengths))
+    q = np.array(q)
+    p, d = arm.fk(q)
+    P, D = arm.fk(q[None])
+    assert np.array_equal(p, P[0]) and np.array_equal(d, D[0])
+    assert np.array_equal(arm.joint_points(q), arm.joint_points(q[None])[0])
+    assert p.shape == (3,) and d.shape == (3,) and arm.joint_points(q).shape == (8, 3)
 
 
 @pytest.mark.parametrize(
