@@ -11,6 +11,7 @@ from hypothesis import assume, event, example, given, settings
 from hypothesis import strategies as st
 
 from tentacle import ik
+from tentacle.core.frames import angle_between
 from tentacle.ik.degrade import direction_from, yaw_pitch
 from tests.helpers import assert_pose_close
 
@@ -274,6 +275,8 @@ degradable = st.tuples(unit, st.floats(0.5 * ARM.reach_m, 0.85 * ARM.reach_m)).m
 @example(p=np.array([0.0625, 0.0, 0.001]), d=np.array([1.0, 0.0, 0.0]), seed=0)
 # a request 1.6e-10 rad off vertical: its pitch rounds to 90 degrees, where the yaw is undefined
 @example(p=np.array([0.0, 0.1875, 0.0]), d=np.array([1.64261079e-10, 0.0, 1.0]), seed=0)
+# 3.9e-9 rad off the downward pole: acos(c . d) rounds to 0 for directions that close
+@example(p=np.array([0.11048543, 0.0, -0.11048543]), d=np.array([0.0, 3.93972732e-09, -1.0]), seed=0)
 def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
     """Whatever the level, the answer is reached exactly, and no reachable direction
     sampled at random is nearer the request than the optimum (0.5 degree slack at level 3,
@@ -297,7 +300,11 @@ def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
         for x in rng.uniform(-POLE_RAD, POLE_RAD, (300, 2)):
             c = direction_from(yaw + x[0] / POLE_RAD, pitch - abs(x[1]) * math.copysign(1.0, pitch))
             if reachable(p, c):
-                assert res.direction_error <= math.acos(min(1.0, float(c @ d))) + 1e-9
+                # (atan2, not acos: the request may be nanoradians off the pole, below what
+                # acos of a dot product resolves; 1e-8 rad: the IK answers at the pole
+                # itself, within a few nanoradians of such a request, and the reachability
+                # of a direction that close is decided at the same rounding)
+                assert res.direction_error <= angle_between(c, d) + 1e-8
         return
     # level 4: no sampled direction keeping the yaw or the pitch changes the other less
     ya, pa = yaw_pitch(p, res.direction)
