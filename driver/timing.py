@@ -16,7 +16,9 @@ never sets that field: every ruckig call is a single state-to-state segment
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
+import functools
 import logging
 import time
 from dataclasses import dataclass
@@ -126,6 +128,13 @@ class Trajectory:
         """
         ts = np.asarray(t, dtype=float)
         single = ts.ndim == 0
+        if single:  # one time (a control cycle): the same steps without the batch's arrays
+            x = min(max(float(ts), 0.0), self.duration_s)
+            starts = self._starts
+            k = min(max(bisect.bisect_right(starts, x) - 1, 0), self.n_segments - 1)
+            seg = self._segments[k]
+            out = seg.at_times(np.array([min(max(x - starts[k], 0.0), seg.duration)]))
+            return out[0, 0], out[1, 0], out[2, 0]
         ts = np.clip(np.atleast_1d(ts), 0.0, self.duration_s)
         starts = self.waypoint_times_s[:-1]
         idx = np.clip(np.searchsorted(starts, ts, side="right") - 1, 0, self.n_segments - 1)
@@ -137,6 +146,11 @@ class Trajectory:
         if single:
             return out[0, 0], out[1, 0], out[2, 0]
         return out[0], out[1], out[2]
+
+    @functools.cached_property
+    def _starts(self) -> list:
+        """The segments' start times as floats (for one time's bisection)."""
+        return [float(v) for v in self.waypoint_times_s[:-1]]
 
     def samples(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The trajectory at the control rate: ``(t (M,), q (M, 6), qd (M, 6), qdd (M, 6))``."""

@@ -204,3 +204,18 @@ def test_bad_inputs():
 def test_a_path_that_does_not_move_gives_a_zero_length_trajectory():
     traj = time_parameterize(np.zeros((3, 6)), LIMITS)
     assert traj.duration_s == 0.0 and len(traj.times_s) == 1
+
+
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 2**31), mode=st.sampled_from(["exact", "blended"]))
+def test_one_time_samples_the_batch_bit_for_bit(seed, mode):
+    """A single time takes a path without the batch's arrays (a control cycle samples one
+    time); it must give the batch's numbers exactly, at the segment ends too."""
+    rng = np.random.default_rng(seed)
+    tr = time_parameterize(rng.uniform(-1, 1, (5, 6)), LIMITS, mode, 200.0)
+    ts = np.concatenate([rng.uniform(-0.2, tr.duration_s + 0.2, 60), tr.waypoint_times_s])
+    Q, QD, QDD = tr.sample(ts)
+    for k, t in enumerate(ts):
+        q, qd, qdd = tr.sample(float(t))
+        assert q.shape == qd.shape == qdd.shape == (6,)
+        assert np.array_equal(q, Q[k]) and np.array_equal(qd, QD[k]) and np.array_equal(qdd, QDD[k])
