@@ -2,10 +2,12 @@
 the synthetic hand at three intensities, with compensation and without, in the same run.
 
 Run as ``python -m benchmarks.handheld [--out handheld.csv] [--families shelf,...] [--seeds N]
-[--smoke]``. One flat row per trial (family x motion kind x intensity x seed x mode): world
+[--modes compensated,...] [--smoke]``. One flat row per trial (family x motion kind x intensity
+x seed x mode; the modes are :data:`MODES`): world
 tool error (median, p99; at level 5 with the direction too), time at level 5, pauses,
 replans and their latency, collisions at the logged base poses (the FCL back-end, densely
-between cycles), cycle compute p99, and the duration against the fixed-base duration.
+between cycles), cycle compute p99, the duration against the fixed-base duration, and how
+much of the plan's own clock the hand leaves reachable at all (``reference_reachable_fraction``).
 The replanner (``planner.replan``) is the one ``tentacle execute --hand`` uses.
 """
 
@@ -20,9 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tentacle import env, planner
+from tentacle import env, ik, planner
+from tentacle.core.frames import pose_base_from_world
 from tentacle.driver import JointLimits, Transmission, synthetic_hand_motion, time_parameterize
-from tentacle.driver.handheld import TIMING_SCALE, HandheldSettings, run_handheld
+from tentacle.driver.handheld import TIMING_SCALE, HandheldSettings, WorldReference, run_handheld
 from tentacle.driver.handmotion import HAND_INTENSITIES
 from tentacle.driver.tour_timing import time_tour
 from tentacle.ik import Arm
@@ -72,9 +75,37 @@ def collisions(result, motion, fcl) -> int:
     return n
 
 
-def trial(family, kind, intensity, seed, compensate, traj, fixed_s, scene, arm, checker, fcl) -> dict:
+#: The modes each trial runs in: the default compensation, the same aiming from the hand's
+#: pose with its tremor filtered out (``tremor_cutoff_hz``), and the joint path streamed as
+#: planned (the baseline).
+MODES = {
+    "compensated": HandheldSettings(),
+    "comp-filtered": HandheldSettings(tremor_cutoff_hz=1.5),
+    "uncompensated": HandheldSettings(compensate=False),
+}
+
+
+def reachable_fraction(traj, motion, scene, arm, checker) -> float:
+    """The fraction of the plan's cycles, on its own clock, at which the planned tool pose is
+    reachable exactly (IK level 5) with the base where the hand has it, by some solution
+    free there (5 samples per range): how much of the run the hand leaves the arm able to
+    hold the reference on time, whatever the controller."""
+    ref = WorldReference.of(traj, scene.T_world_base, arm)
+    ts = np.arange(0.0, traj.duration_s, 1.0 / RATE_HZ)
+    T = [motion.pose(t) for t in ts]
+    P, D = zip(*(pose_base_from_world(Tk, *ref.pose(t)) for Tk, t in zip(T, ts)))
+    n = 0
+    for r, Tk in zip(ik.solve_many(arm, np.array(P), np.array(D), degrade_to=5), T):
+        if r.level == 5:
+            Q = np.array([g.at(x) for g in r.ranges for x in np.linspace(g.s_min, g.s_max, 5)])
+            n += bool(checker.is_valid_many(Q, T_world_base=Tk).any())
+    return n / len(ts)
+
+
+def trial(family, kind, intensity, seed, mode, traj, fixed_s, scene, arm, checker, fcl) -> dict:
     rng = np.random.default_rng(seed)
-    s = HandheldSettings(compensate=compensate)
+    s = MODES[mode]
+    compensate = s.compensate
     span = s.max_duration_factor * traj.duration_s + s.max_wait_s + 5.0
     motion = synthetic_hand_motion(scene.T_world_base, span, rng, HAND_INTENSITIES[intensity])
     full = JointLimits.from_servos(arm, Transmission())
@@ -87,7 +118,7 @@ def trial(family, kind, intensity, seed, compensate, traj, fixed_s, scene, arm, 
     lat = S.replan_latency_s
     return {
         "family": family, "kind": kind, "intensity": intensity, "seed": seed,
-        "mode": "compensated" if compensate else "uncompensated", "status": r.status,
+        "mode": mode, "status": r.status,
         "n_cycles": len(r.log),
         "tool_error_p50_m": S.position_error_m["p50"], "tool_error_p99_m": S.position_error_m["p99"],
         "tool_error_level5_p99_m": S.position_error_level5_m["p99"],
@@ -97,6 +128,7 @@ def trial(family, kind, intensity, seed, compensate, traj, fixed_s, scene, arm, 
         "n_pauses": S.n_pauses, "n_replans": S.n_replans, "n_failed_replans": S.n_failed_replans,
         "replan_latency_p50_s": float(np.median(lat)) if lat else math.nan,
         "collisions": collisions(r, motion, fcl),
+        "reference_reachable_fraction": reachable_fraction(traj, motion, scene, arm, checker),
         "cycle_compute_p99_s": S.cycle_compute_s["p99"],
         "duration_s": S.duration_s, "timed_duration_s": traj.duration_s, "fixed_base_duration_s": fixed_s,
         "wall_s": wall,
@@ -109,18 +141,19 @@ def _parse(argv):
     ap.add_argument("--families", default=",".join(FAMILIES))
     ap.add_argument("--intensities", default=",".join(HAND_INTENSITIES))
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument("--modes", default=",".join(MODES), help=f"some of {', '.join(MODES)}")
     ap.add_argument("--smoke", action="store_true", help="pipes, plan only, normal hand, one seed")
     return ap.parse_args(argv)
 
 
 def _summary(rows) -> None:
-    print(f"{'family':9s} {'kind':5s} {'hand':7s} {'mode':13s} {'err p50/p99 mm':>15s} "
-          f"{'L5 p99 mm/deg':>14s} {'L5 %':>5s} {'pause':>5s} {'repl':>4s} {'coll':>4s} {'cyc p99':>7s} {'dur/fixed':>9s}")
+    print(f"{'family':9s} {'kind':5s} {'hand':7s} {'mode':15s} {'err p50/p99 mm':>15s} "
+          f"{'L5 p99 mm/deg':>14s} {'L5 %':>5s} {'reach':>5s} {'pause':>5s} {'repl':>4s} {'coll':>4s} {'cyc p99':>7s} {'dur/fixed':>9s}")
     for r in rows:
-        print(f"{r['family']:9s} {r['kind']:5s} {r['intensity']:7s} {r['mode']:13s} "
+        print(f"{r['family']:9s} {r['kind']:5s} {r['intensity']:7s} {r['mode']:15s} "
               f"{1e3 * r['tool_error_p50_m']:6.2f}/{1e3 * r['tool_error_p99_m']:7.2f} "
               f"{1e3 * r['tool_error_level5_p99_m']:6.2f}/{math.degrees(r['direction_error_level5_p99_rad']):6.2f} "
-              f"{100 * r['level5_fraction']:5.1f} {r['n_pauses']:5d} {r['n_replans']:4d} {r['collisions']:4d} "
+              f"{100 * r['level5_fraction']:5.1f} {100 * r['reference_reachable_fraction']:5.1f} {r['n_pauses']:5d} {r['n_replans']:4d} {r['collisions']:4d} "
               f"{1e3 * r['cycle_compute_p99_s']:5.2f}ms {r['duration_s'] / r['fixed_base_duration_s']:9.2f}")
 
 
@@ -130,6 +163,10 @@ def main(argv=None) -> int:
     families = ["pipes"] if args.smoke else args.families.split(",")
     intensities = ["normal"] if args.smoke else args.intensities.split(",")
     seeds = 1 if args.smoke else args.seeds
+    modes = args.modes.split(",")
+    unknown = sorted(set(modes) - set(MODES))
+    if unknown:
+        raise SystemExit(f"benchmarks.handheld: unknown mode(s) {unknown}; choose from {list(MODES)}")
     arm = Arm()
     rows = []
     for fam in families:
@@ -142,8 +179,8 @@ def main(argv=None) -> int:
         for kind, (traj, fixed_s) in kinds.items():
             for intensity in intensities:
                 for seed in range(seeds):
-                    for compensate in (True, False):
-                        rows.append(trial(fam, kind, intensity, seed, compensate, traj, fixed_s,
+                    for mode in modes:
+                        rows.append(trial(fam, kind, intensity, seed, mode, traj, fixed_s,
                                           scene, arm, checker, fcl))
     with open(args.out, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))

@@ -24,9 +24,12 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from tentacle.core.frames import angle_between, apply_transform, rotate
+from tentacle import ik
+from tentacle.core.frames import angle_between, apply_transform, pose_base_from_world, rotate
+from tentacle.driver.basefilter import BasePoseFilter
 from tentacle.driver.clock import WALL_CLOCK, Clock
 from tentacle.driver.errors import DriverError, DriverInputError
+from tentacle.driver.guidance import GuidanceSettings
 from tentacle.driver.handmotion import BaseMotion
 from tentacle.driver.timing import Trajectory, time_parameterize
 from tentacle.driver.tracking import (
@@ -35,6 +38,7 @@ from tentacle.driver.tracking import (
     TrackSettings,
     TrackingStep,
     _MovedBaseChecker,
+    _candidates,
     _percentiles,
 )
 from tentacle.driver.transmission import Transmission, ticks_from_angle
@@ -58,8 +62,21 @@ TIMING_SCALE = 0.7
 SETTLED_M = 0.002
 #: The first back-off of the aim (metres) when a held arm is pushed into an obstacle.
 RETREAT_STEP_M = 0.005
+#: Reachability tests of the guidance search per cycle (``track`` runs 12): the guidance is
+#: for the person holding the arm, and a search (about 180 tests) still ends within 0.3 s at
+#: 200 Hz, while 12 tests a cycle took a quarter of a degraded cycle's compute.
+GUIDANCE_TESTS_PER_CYCLE = 3
 #: Two consecutive waypoints closer than this (radians) with time between them are a dwell.
 DWELL_TOL_RAD = 1e-12
+
+
+def retreat_ladder(max_retreat_m: float) -> tuple:
+    """The retreats tried, metres: ``RETREAT_STEP_M`` doubling up to ``max_retreat_m``."""
+    out, r = [], RETREAT_STEP_M
+    while r <= max_retreat_m * (1.0 + 1e-9):
+        out.append(r)
+        r *= 2.0
+    return tuple(out) or (max_retreat_m,)
 
 
 class Replanner(Protocol):
@@ -81,8 +98,11 @@ class HandheldSettings:
     ----------
     compensate : bool, keep the tool on its planned path in the world (False: stream the
         joint path as planned while the hand moves, the baseline)
-    track : TrackSettings, the shared per-cycle step (IK degradation, candidates, collisions)
-    ramp_s : float, seconds for the reference clock to go from full speed to a pause, and back
+    track : TrackSettings, the shared per-cycle step (IK degradation, candidates, collisions);
+        its guidance runs :data:`GUIDANCE_TESTS_PER_CYCLE` tests a cycle
+    ramp_s : float, seconds for the reference clock to go from full speed to a pause, and
+        back, where the plan moves slowly; up to four times as long where its speed leaves
+        the servos no room to change it faster
     replan_after_s : float, seconds paused before replanning
     max_replans : int, replans in one run
     max_retreat_m : float, metres: how far the aim may back off along the tool axis while
@@ -96,10 +116,16 @@ class HandheldSettings:
     max_start_offset_m : float, metres: the hand's first pose may be this far from the plan's base
     max_start_offset_rad : float, radians, the same for its orientation
     min_motion_rate_hz : float, a motion file sampled slower than this is refused
+    tremor_cutoff_hz : float or None, Hz: aim the IK from the hand's pose filtered above
+        this (:class:`driver.basefilter.BasePoseFilter`), compensating drift and reaching and
+        leaving the tremor, which the servos cannot follow; collisions are still checked
+        where the base is. None (the default): aim from the raw pose. ``benchmarks.handheld``
+        measures both; the filter has not yet shown a gain across the families
     """
 
     compensate: bool = True
-    track: TrackSettings = field(default_factory=lambda: TrackSettings(velocity_feedforward=True))
+    track: TrackSettings = field(default_factory=lambda: TrackSettings(
+        velocity_feedforward=True, guidance=GuidanceSettings(tests_per_cycle=GUIDANCE_TESTS_PER_CYCLE)))
     ramp_s: float = 0.25
     replan_after_s: float = 1.0
     max_replans: int = 3
@@ -111,6 +137,7 @@ class HandheldSettings:
     max_start_offset_m: float = 0.05
     max_start_offset_rad: float = math.radians(10.0)
     min_motion_rate_hz: float = 50.0
+    tremor_cutoff_hz: float | None = None
 
     def __post_init__(self):
         for name in ("ramp_s", "replan_after_s", "max_retreat_m", "retreat_return_m_s", "max_duration_factor", "max_wait_s",
@@ -118,6 +145,9 @@ class HandheldSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise DriverInputError(f"{name} must be positive, got {v!r}")
+        c = self.tremor_cutoff_hz
+        if c is not None and not (math.isfinite(c) and c > 0.0):
+            raise DriverInputError(f"tremor_cutoff_hz must be positive or None, got {c!r}")
         if self.settle_s < 0.0 or self.max_replans < 0:
             raise DriverInputError("settle_s and max_replans must be >= 0")
 
@@ -339,7 +369,8 @@ class RunLog:
 class HandheldEvent:
     """Something that happened: ``kind`` is "level" (detail: the new level), "pause",
     "resume", "replan" (detail: the latency, seconds), "replan_failed", "retreat" (the aim
-    backs off along the tool axis, out of an obstacle the hand pushes the arm into), or
+    backs off along the tool axis, out of an obstacle the hand pushes the arm into; detail:
+    the retreat, metres), or
     "timeout"."""
 
     time_s: float
@@ -352,6 +383,8 @@ class HandheldEvent:
             return f"level {int(self.detail)}"
         if self.kind in ("replan", "replan_failed"):
             return f"{self.kind} {1e3 * self.detail:.1f} ms"
+        if self.kind == "retreat" and math.isfinite(self.detail):
+            return f"retreat {1e3 * self.detail:.0f} mm"
         return self.kind
 
 
@@ -475,13 +508,17 @@ class _Compensated:
         self.go = True  # the last cycle held the reference: the clock may run
         self.u = 1.0  # the clock's ramp parameter (speed = smoothstep(u))
         self.accel = 0.0  # the clock speed's rate, 1/s
+        self.plan_state = None  # (qd, qdd) of the plan at the last reference time
         self.paused_s = 0.0
         self.level = None
         self.retreat_m = 0.0  # the aim backed off along the tool axis (metres)
+        self.rung = 0  # the retreat ladder's rung to try next
         self.pending = None  # (time the replan is ready, the replanned reference)
         self.n_replans = 0
         self.events: list[HandheldEvent] = []
         self.records: list = []
+        c = settings.tremor_cutoff_hz
+        self.filter = None if c is None else BasePoseFilter(c, rate_hz)
 
     def _event(self, t: float, kind: str, detail: float = math.nan) -> HandheldEvent:
         e = HandheldEvent(float(t), float(self.tau), kind, float(detail))
@@ -499,7 +536,9 @@ class _Compensated:
         self._clock(t, self.go, ev)
         self.tau = min(self.tau + self.speed * self.dt, self.ref.duration_s)
         T = self.motion.pose(t)
+        T_aim = T if self.filter is None else self.filter.update(T)
         p, d, (q_plan, qd_plan, qdd_plan) = self.ref.sample(self.tau)
+        self.plan_state = (qd_plan, qdd_plan)
         rec = np.zeros((), dtype=RECORD_DTYPE)
         # near the planned configuration at the current base: its branch and its range; the
         # plan's velocity and acceleration (at the reference clock's speed) as feed-forward
@@ -507,9 +546,9 @@ class _Compensated:
         self.step.step(t, T, p - self.retreat_m * d, d, rec, q_near=q_plan,
                        branch=branch_of(self.step.arm, q_plan, p_b, d_b)[0],
                        qd_near=self.speed * qd_plan,
-                       qdd_near=self.speed ** 2 * qdd_plan + self.accel * qd_plan)
+                       qdd_near=self.speed ** 2 * qdd_plan + self.accel * qd_plan, T_aim=T_aim)
         self.records.append(rec)
-        self._retreat(t, T, rec, ev)
+        self._retreat(t, T, T_aim, p, d, q_plan, rec, ev)
         err_p, err_d = _tool_error(self.step.arm, np.array(rec["q"]), T, p, d)
         level = int(rec["level"])
         if level != self.level:
@@ -518,6 +557,12 @@ class _Compensated:
             self.level = level
         ok = level == 5 and not rec["held"]
         self.go = ok
+        if self.step.stopped:
+            # a safety stop put the reference's filter at rest on this cycle's reference
+            # state: the clock stops with it, so the reference resumes from rest as well
+            if self.speed > 0.0:
+                ev.append(self._event(t, "pause"))
+            self.u = self.speed = self.accel = 0.0
         if not self.go and self.speed == 0.0:
             self.paused_s += self.dt
             if self.paused_s >= self.s.replan_after_s and self.pending is None:
@@ -530,25 +575,52 @@ class _Compensated:
                  event="; ".join(e.text() for e in ev), in_dwell=self.ref.in_dwell(self.tau),
                  compute_s=time.perf_counter() - t0, held=bool(rec["held"]))
 
-    def _retreat(self, t: float, T, rec, ev: list) -> None:
+    def _retreat(self, t: float, T, T_aim, p, d, q_plan, rec, ev: list) -> None:
         """Back the tool off along its axis while the hand pushes a held arm into an obstacle
-        (the held command collides with the base where it is now): the aim retreats, doubling
-        up to ``max_retreat_m``, until some solution is free; it returns to the reference at
-        ``retreat_return_m_s`` once the arm moves again."""
+        (the held command collides with the base where it is now).
+
+        The aim moves to the shortest retreat on the ladder (``RETREAT_STEP_M``, doubling up
+        to ``max_retreat_m``) whose pose the IK reaches exactly with a solution free where
+        the base is, so a retreat never backs off to where nothing is reachable. One rung
+        is tried per cycle, shortest first (a cycle's compute stays bounded); while none is
+        free the aim stays. It returns to the reference at ``retreat_return_m_s`` while the
+        arm moves."""
         checker = self.step.checker
         if rec["held"] and checker is not None and not checker.is_valid_many(np.array(rec["q"])[None], T)[0]:
-            if self.retreat_m == 0.0:
-                ev.append(self._event(t, "retreat"))
-            self.retreat_m = min(self.s.max_retreat_m, max(RETREAT_STEP_M, 2.0 * self.retreat_m))
-        elif not rec["held"]:
-            self.retreat_m = max(0.0, self.retreat_m - self.s.retreat_return_m_s * self.dt)
+            ladder = retreat_ladder(self.s.max_retreat_m)
+            rung = ladder[self.rung % len(ladder)]
+            r = self._free_retreat(T, T_aim, p, d, q_plan, (rung,))
+            self.rung = 0 if r is not None else self.rung + 1
+            if r is not None and r != self.retreat_m:
+                if self.retreat_m == 0.0:
+                    ev.append(self._event(t, "retreat", r))
+                self.retreat_m = r
+        else:
+            self.rung = 0
+            if not rec["held"]:
+                self.retreat_m = max(0.0, self.retreat_m - self.s.retreat_return_m_s * self.dt)
+
+    def _free_retreat(self, T, T_aim, p, d, q_plan, rungs) -> float | None:
+        """The first retreat (metres) of ``rungs`` with a free exact solution, or None."""
+        st = self.step
+        for r in rungs:
+            pb, db = pose_base_from_world(T_aim, p - r * d, d)
+            res = ik.solve(st.arm, pb, db, degrade_to=5)
+            if res.level == 5:
+                cands, _ = _candidates(st.arm, res, q_plan, st.branch_prev, st.s.candidates_per_range, full=True)
+                if st.checker.is_valid_many(np.array([c[0] for c in cands]), T).any():
+                    return r
+        return None
 
     def _clock(self, t: float, go: bool, ev: list) -> None:
         """Run the reference clock up toward full speed while the reference is held, down to
-        a pause when it is not; smoothly (smoothstep over ``ramp_s``), so the slowed reference
-        stays a state the servos can follow."""
+        a pause when it is not; smoothly (smoothstep, over ``ramp_s`` at the fastest), and
+        no faster than keeps the slowed reference a state the servos can follow: the
+        acceleration the clock adds, ``speed' qd``, fits in what the plan's own
+        ``speed^2 qdd`` leaves of the reference filter's bound, and the jerk it adds,
+        ``speed'' qd``, in the filter's jerk headroom (:meth:`_ramp_rate`)."""
         was = self.speed
-        step = self.dt / self.s.ramp_s
+        step = self.dt * self._ramp_rate()
         self.u = min(1.0, self.u + step) if go else max(0.0, self.u - step)
         self.speed = self.u * self.u * (3.0 - 2.0 * self.u)
         self.accel = (self.speed - was) / self.dt  # the speed's rate, for the feed-forward
@@ -556,6 +628,27 @@ class _Compensated:
             ev.append(self._event(t, "pause"))
         elif was == 0.0 and self.speed > 0.0:
             ev.append(self._event(t, "resume"))
+
+    def _ramp_rate(self) -> float:
+        """du/dt, 1/s: ``1 / ramp_s``, or less where the plan moves fast (at the last
+        reference state, per axis of the timing space), but never under a quarter of it."""
+        fastest = 1.0 / self.s.ramp_s
+        split = self.step.split
+        if split is None or self.plan_state is None:
+            return fastest
+        qd, qdd = self.plan_state
+        sp = split.ref_space
+        v, a = np.abs(sp.from_joint(qd)), np.abs(sp.from_joint(qdd))
+        k = 6.0 * self.u * (1.0 - self.u)  # d speed / du of the smoothstep
+        k2 = 6.0 * abs(1.0 - 2.0 * self.u)  # |d^2 speed / du^2|
+        room = np.maximum(sp.acceleration - self.speed ** 2 * a, 0.0)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # inf: no bound
+            r_acc = np.where(k * v > 0.0, room / (k * v), np.inf)
+            # the jerk the clock adds, speed'' qd, within the filter's jerk headroom over
+            # the plan's own bound
+            r_jerk = np.where(k2 * v > 0.0, np.sqrt(split.jerk_room / (k2 * v)), np.inf)
+        r = float(min(np.min(r_acc), np.min(r_jerk)))
+        return min(fastest, max(0.25 * fastest, r))
 
     def _replan(self, t: float, T, q_now) -> HandheldEvent:
         """Plan from ``q_now`` to the next goal with the base at ``T``; the new reference takes

@@ -370,6 +370,7 @@ class TrackingStep:
             TimingSpace.of(reference_limits, space), self.space, self.dt)
         self.q_near = None  # this cycle's configuration to stay near (None: the previous target)
         self.q_cmd_prev = None  # the last command (the split filter's safety stop holds it)
+        self.stopped = False  # this cycle's command is a safety stop (the filters were reset to rest)
 
     def _solve(self, p, d):
         r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
@@ -451,7 +452,7 @@ class TrackingStep:
             self.aff = np.zeros(6) if qdd_near is None else np.asarray(qdd_near, dtype=float)
 
     def step(self, t: float, T, p_world, d_world, rec, q_near=None, branch=None,
-             qd_near=None, qdd_near=None) -> None:
+             qd_near=None, qdd_near=None, T_aim=None) -> None:
         """One cycle at time ``t`` with the base at ``T`` (``T_world_base``, (4, 4)) toward the
         world pose ``p_world, d_world``; fills ``rec``.
 
@@ -460,11 +461,16 @@ class TrackingStep:
         keeps the plan's range); default the previous cycle's target and branch (a fixed
         pose: the servos move least). ``qd_near, qdd_near`` (6,), optional: its joint
         velocity and acceleration, given to ruckig as the target's (plus the rate of the
-        correction), so a moving reference is followed without lag.
+        correction), so a moving reference is followed without lag. ``T_aim`` (4, 4),
+        optional: the base pose the IK aims from (the hand's pose with its tremor filtered
+        out, :class:`driver.basefilter.BasePoseFilter`); collisions are always checked at
+        ``T``, where the base is.
         """
         t_start = time.perf_counter()
         cpu_start = time.thread_time()
-        p, d = pose_base_from_world(T, p_world, d_world)
+        self.stopped = False
+        T_aim = T if T_aim is None else T_aim
+        p, d = pose_base_from_world(T_aim, p_world, d_world)
         self.q_near = None if q_near is None else np.asarray(q_near, dtype=float)
         if branch is not None:
             self.branch_prev = tuple(branch)
@@ -496,14 +502,14 @@ class TrackingStep:
                 # valid command (an abrupt stop, beyond the jerk bound for this cycle)
                 q_cmd, qd, qdd = self.q_cmd_prev, np.zeros(6), np.zeros(6)
                 self.split.stop(q_cmd, self.q_near)
-                held, rejected = True, rejected + 1
+                held, rejected, self.stopped = True, rejected + 1, True
             self.q_cmd_prev = q_cmd
         else:
             q_cmd, qd, qdd = self._ruckig_step(q_t, t)
         if self.approach_end_s is None:
             self.approach_end_s = t + self.out.trajectory.duration
         pointing = result.requested_position - result.position if level == 2 else None
-        guidance = self.guide.update(level, pointing, p, d, T) if level else np.zeros(3)
+        guidance = self.guide.update(level, pointing, p, d, T_aim) if level else np.zeros(3)
         p_cmd, d_cmd = self.arm.fk(q_cmd)
         rec["time_s"] = t
         rec["level"] = level
@@ -564,6 +570,8 @@ class _SplitFilter:
         grown = [np.minimum(REFERENCE_MARGIN * np.asarray(r, float), r + 0.5 * x) for r, x in
                  zip((reference.velocity, reference.acceleration, reference.jerk), rest)]
         self.ref_space = TimingSpace(full.name, full.matrix, *grown)
+        #: per axis, the jerk the reference filter may follow beyond the reference's own bound
+        self.jerk_room = grown[2] - np.asarray(reference.jerk, float)
         self.corr_space = TimingSpace(full.name, full.matrix,
                                       *(np.asarray(f, float) - g for f, g in
                                         zip((full.velocity, full.acceleration, full.jerk), grown)))

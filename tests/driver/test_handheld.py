@@ -19,9 +19,11 @@ from tentacle.driver.handheld import (
     RunLog,
     WorldReference,
     check_hand_motion,
+    retreat_ladder,
     run_handheld,
 )
 from tentacle.driver.tour_timing import time_tour
+from tentacle.driver.tracking import RECORD_DTYPE, TrackingStep
 from tentacle.env.geometry import transform_from_pose
 
 ARM = ik.Arm()
@@ -266,3 +268,119 @@ def test_track_logs_the_base_orientation(tmp_path):
     for rec in r.records:
         R = m.pose(rec["time_s"])[:3, :3]
         np.testing.assert_allclose(transform_from_pose((0, 0, 0), rec["base_rpy_rad"])[:3, :3], R, atol=1e-12)
+
+
+# -- the retreat --------------------------------------------------------------------------------
+
+class BallChecker:
+    """Collides when the tool tip (world frame, the base at ``T_world_base``) is within
+    ``radius_m`` of ``centre_m``."""
+
+    def __init__(self, centre_m, radius_m):
+        self.centre, self.radius = np.asarray(centre_m, dtype=float), float(radius_m)
+
+    def is_valid_many(self, Q, T_world_base):
+        T = np.asarray(T_world_base)
+        tips = np.array([T[:3, :3] @ ARM.fk(q)[0] + T[:3, 3] for q in np.atleast_2d(Q)])
+        return np.linalg.norm(tips - self.centre, axis=1) > self.radius
+
+
+def compensated_loop(traj, checker):
+    from tentacle.driver.handheld import _Compensated
+
+    s = HandheldSettings()
+    step = TrackingStep(ARM, 200.0, LIMITS, s.track, checker, traj.waypoints[0], traj.space,
+                        reference_limits=traj.limits)
+    return _Compensated(WorldReference.of(traj, T_PLAN, ARM), motion(still), step, s, None, traj.limits, 200.0)
+
+
+@pytest.mark.parametrize("radius_m, expected_m", [(0.003, 0.005), (0.007, 0.01), (0.015, 0.02), (0.03, 0.04)])
+def test_the_retreat_is_the_shortest_free_one_on_the_ladder(traj, radius_m, expected_m):
+    """A ball around the reference tip: the retreat along the tool axis first clear of it is
+    the smallest ladder step beyond its radius (every step here is reachable exactly)."""
+    p, d = slow_reference(traj, 0.0)
+    loop = compensated_loop(traj, BallChecker(p, radius_m))
+    ladder = retreat_ladder(loop.s.max_retreat_m)
+    assert ladder == pytest.approx((0.005, 0.01, 0.02, 0.04, 0.08))
+    assert loop._free_retreat(T_PLAN, T_PLAN, p, d, traj.waypoints[0], ladder) == pytest.approx(expected_m)
+    # the loop tries one rung per held cycle, shortest first, and takes the first free one
+    rec = np.zeros((), dtype=RECORD_DTYPE)
+    rec["held"], rec["q"] = True, traj.waypoints[0]  # the held arm's tip is in the ball
+    ev = []
+    for _ in ladder:
+        loop._retreat(0.0, T_PLAN, T_PLAN, p, d, traj.waypoints[0], rec, ev)
+        if loop.retreat_m:
+            break
+    assert loop.retreat_m == pytest.approx(expected_m) and [e.kind for e in ev] == ["retreat"]
+
+
+def test_no_free_retreat_leaves_the_aim_where_it_is(traj):
+    """Nothing within the ladder is free (the ball is larger than the longest retreat): the
+    aim stays on the reference rather than backing off to where the IK cannot follow."""
+    p, d = slow_reference(traj, 0.0)
+    checker = BallChecker(p, 0.5)
+    loop = compensated_loop(traj, checker)
+    ladder = retreat_ladder(loop.s.max_retreat_m)
+    assert loop._free_retreat(T_PLAN, T_PLAN, p, d, traj.waypoints[0], ladder) is None
+    rec = np.zeros((), dtype=RECORD_DTYPE)
+    rec["held"], rec["q"] = True, traj.waypoints[0]
+    ev = []
+    for _ in range(2 * len(ladder)):
+        loop._retreat(0.0, T_PLAN, T_PLAN, p, d, traj.waypoints[0], rec, ev)
+    assert loop.retreat_m == 0.0 and ev == []
+
+
+# -- the reference clock -----------------------------------------------------------------------
+
+@settings(max_examples=30, deadline=None)
+@given(f=st.floats(0.0, 1.0), u=st.floats(0.0, 1.0))
+def test_the_clock_ramps_no_faster_than_the_servos_can_follow(traj, f, u):
+    """The ramp rate is the largest (up to 1 / ramp_s, at least a quarter of it) at which the
+    acceleration and jerk the clock adds fit in the reference filter's headroom."""
+    loop = compensated_loop(traj, CHECKER)
+    _, qd, qdd = traj.sample(f * traj.duration_s)
+    loop.plan_state, loop.u = (qd, qdd), u
+    loop.speed = u * u * (3 - 2 * u)
+    r = loop._ramp_rate()
+    fastest = 1.0 / loop.s.ramp_s
+    assert 0.25 * fastest - 1e-12 <= r <= fastest + 1e-12
+    sp, split = loop.step.split.ref_space, loop.step.split
+    v, a = np.abs(sp.from_joint(qd)), np.abs(sp.from_joint(qdd))
+
+    def fits(rate):
+        acc = loop.speed ** 2 * a + 6 * u * (1 - u) * rate * v
+        jerk = 6 * abs(1 - 2 * u) * rate ** 2 * v
+        return np.all(acc <= sp.acceleration * (1 + 1e-9)) and np.all(jerk <= split.jerk_room * (1 + 1e-9))
+
+    if r > 0.25 * fastest * (1 + 1e-9):
+        assert fits(r)  # within both bounds...
+    if r < fastest * (1 - 1e-9):
+        assert not fits(1.01 * r)  # ...and the largest that is
+
+
+def test_a_safety_stop_stops_the_reference_clock(traj):
+    """When the step stops the arm (its filters reset to rest on this cycle's reference
+    state), the clock stops at once with a pause event, and resumes from rest."""
+    from tentacle.driver.handheld import _Rows
+
+    loop = compensated_loop(traj, CHECKER)
+    rows = _Rows()
+    for k in range(40):  # under way at full speed
+        loop.cycle(k / 200.0, rows)
+    assert loop.speed == 1.0
+    real_step = loop.step.step
+
+    def stopping_step(*args, **kwargs):
+        real_step(*args, **kwargs)
+        loop.step.stopped = True
+
+    loop.step.step = stopping_step
+    tau = loop.tau
+    loop.cycle(40 / 200.0, rows)
+    assert loop.speed == 0.0 and loop.u == 0.0 and "pause" in rows.cols["event"][-1]
+    loop.step.step = real_step
+    loop.cycle(41 / 200.0, rows)  # the reference restarts from rest: a first ramp step only
+    assert 0.0 < loop.tau - (tau + 1 / 200.0) < 1e-5
+    for k in range(42, 400):
+        loop.cycle(k / 200.0, rows)
+    assert loop.speed == 1.0 and any("resume" in e for e in rows.cols["event"])
