@@ -317,6 +317,19 @@ def level4(L, M, p, d, method: str = "events") -> np.ndarray | None:
             return near
     if not (ok_y or ok_p):
         return None
+    if ok_y != ok_p:
+        # one event search found nothing: near degenerate poses it can miss what exists
+        # (hypothesis found a request where the kept yaw reaches with a pitch change of
+        # 0.019 rad while the search kept the pitch at a yaw change of 0.029), so the
+        # other is verified by the scan, bounded by the change found (median 4 us)
+        if ok_p:
+            found, pitch_y = scan_keep_yaw(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD, change_p)
+            if found and abs(pitch_y - pitch) < change_p:
+                return direction_from(yaw, pitch_y)
+        else:
+            found, yaw_p = scan_keep_pitch(L, M, p[0], p[1], p[2], yaw, pitch, SCAN_STEP_RAD, change_y)
+            if found and abs(math.remainder(yaw_p - yaw, 2.0 * math.pi)) < change_y:
+                return direction_from(yaw_p, pitch)
     if change_y <= change_p:
         return _direction_of(ay, fy)
     return _direction_of(ap, fp)

@@ -276,6 +276,9 @@ degradable = st.tuples(unit, st.floats(0.5 * ARM.reach_m, 0.85 * ARM.reach_m)).m
 # a request 1.6e-10 rad off vertical: its pitch rounds to 90 degrees, where the yaw is undefined
 @example(p=np.array([0.0, 0.1875, 0.0]), d=np.array([1.64261079e-10, 0.0, 1.0]), seed=0)
 # 3.9e-9 rad off the downward pole: acos(c . d) rounds to 0 for directions that close
+# a pose whose kept-yaw event search found nothing although a pitch change of 0.019 reaches
+@example(p=np.array([0.13851789991715402, 0.05540716004520248, 0.01558325998355882]),
+         d=np.array([0.9222859513965601, 0.3689143821841506, 0.11528574271881412]), seed=0)
 @example(p=np.array([0.11048543, 0.0, -0.11048543]), d=np.array([0.0, 3.93972732e-09, -1.0]), seed=0)
 def test_degraded_answers_beat_every_sampled_reachable_direction(p, d, seed):
     """Whatever the level, the answer is reached exactly, and no reachable direction
