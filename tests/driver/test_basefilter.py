@@ -43,19 +43,23 @@ def tolerance(f_hz: float, amp: float) -> float:
     return amp * (1.3 * math.pi * f_hz / RATE_HZ + 0.01)
 
 
-@settings(max_examples=25, deadline=None)
-@given(cutoff=st.floats(0.5, 4.0), f_hz=st.floats(0.05, 15.0), amp=st.floats(1e-4, 0.05),
-       axis=st.integers(0, 2))
-def test_position_matches_the_continuous_filter(cutoff, f_hz, amp, axis):
+@settings(max_examples=50, deadline=None)
+@given(kind=st.sampled_from(["position", "rotation"]), cutoff=st.floats(0.5, 4.0),
+       f_hz=st.floats(0.05, 15.0), amp=st.floats(1e-4, 0.2), axis=st.integers(0, 2))
+def test_matches_the_continuous_filter(kind, cutoff, f_hz, amp, axis):
+    """On a position along one axis, and on a rotation about one fixed axis (there the
+    rotation filter is the scalar filter on the angle)."""
     t = np.arange(0.0, 4.0, 1.0 / RATE_HZ)
     x = amp * np.sin(2 * math.pi * f_hz * t)
-    P = np.zeros((len(t), 3))
-    P[:, axis] = x
-    out = run(BasePoseFilter(cutoff, RATE_HZ), [pose(p) for p in P])
-    ref = continuous(cutoff, t, x)
-    assert np.max(np.abs(out[:, axis, 3] - ref)) <= tolerance(f_hz, amp)
-    other = [k for k in range(3) if k != axis]
-    assert np.max(np.abs(out[:, other, 3])) == 0.0
+    e = np.eye(3)[axis]
+    if kind == "position":
+        out = run(BasePoseFilter(cutoff, RATE_HZ), [pose(e * v) for v in x])
+        got = out[:, :3, 3]
+        assert np.max(np.abs(got - np.outer(got @ e, e))) == 0.0  # the other axes stay still
+    else:
+        out = run(BasePoseFilter(cutoff, RATE_HZ), [pose((0.0, 0.0, 0.0), e * v) for v in x])
+        got = Rotation.from_matrix(out[:, :3, :3]).as_rotvec()
+    assert np.max(np.abs(got @ e - continuous(cutoff, t, x))) <= tolerance(f_hz, amp)
 
 
 def test_tremor_is_attenuated_and_drift_kept():
@@ -85,19 +89,6 @@ def test_ramp_followed_without_steady_state_error():
     assert np.allclose(out[-1, :3, 3], v * (t[-1] + half), rtol=0, atol=1e-6)
     R_err = Rotation.from_matrix(out[-1, :3, :3].T @ Rotation.from_rotvec(w * (t[-1] + half)).as_matrix())
     assert R_err.magnitude() <= 1e-5
-
-
-@settings(max_examples=25, deadline=None)
-@given(cutoff=st.floats(0.5, 4.0), f_hz=st.floats(0.05, 15.0), amp=st.floats(1e-3, 0.2),
-       axis=st.integers(0, 2))
-def test_rotation_matches_the_continuous_filter(cutoff, f_hz, amp, axis):
-    """About one fixed axis the rotation filter is the scalar filter on the angle."""
-    t = np.arange(0.0, 4.0, 1.0 / RATE_HZ)
-    a = amp * np.sin(2 * math.pi * f_hz * t)
-    e = np.eye(3)[axis]
-    out = run(BasePoseFilter(cutoff, RATE_HZ), [pose((0.0, 0.0, 0.0), e * x) for x in a])
-    got = Rotation.from_matrix(out[:, :3, :3]).as_rotvec() @ e
-    assert np.max(np.abs(got - continuous(cutoff, t, a))) <= tolerance(f_hz, amp)
 
 
 def test_first_pose_is_passed_through():
