@@ -214,7 +214,8 @@ def _fill(arm, P, D, Pn, L, M, scale, degrade_to, append) -> None:
         kernel.solve_batch(L, M, Pn[c0:c1], D[c0:c1], out, qout, counts)
         if np.any(counts < 0):
             raise RuntimeError(f"more than {kernel.MAX_SOLUTIONS} solution ranges for one pose")
-        out[:, : counts.max(initial=0), 3:] *= scale
+        with np.errstate(invalid="ignore", over="ignore"):  # rows past a pose's count are
+            out[:, : counts.max(initial=0), 3:] *= scale  # scratch (np.empty), never read
         arm_params = (L, M, scale)
         for k, n in enumerate(counts.tolist()):
             i = c0 + k
