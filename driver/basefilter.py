@@ -10,8 +10,11 @@ slow part of the hand's motion (drift, reaching) by far more than the tremor its
     H(s) = (2 zeta w s + w^2) / (s^2 + 2 zeta w s + w^2),   w = 2 pi cutoff_hz,
 
 run on the position and on the rotation (as a rotation vector in the filtered frame),
-discretised exactly for an input held over each cycle. It follows a hand moving at constant velocity with no steady-state error (a plain low-pass lags
-it by about 2 zeta / w), and its gain above the cutoff falls as ``2 zeta w / (2 pi f)``.
+discretised exactly for an input held over each cycle. It follows a hand moving at
+constant velocity with no steady-state error (a plain low-pass lags it by about
+2 zeta / w), and its gain above the cutoff falls as ``2 zeta w / (2 pi f)``. The angular
+state is kept in the filtered frame as that frame turns (exact to second order in the
+cycle's rotation, which is a few milliradians at most).
 """
 
 from __future__ import annotations

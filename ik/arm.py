@@ -174,7 +174,9 @@ class Arm:
 def _chain_one(a, q) -> tuple[list, tuple]:
     """``joint_points`` and the direction of one configuration, in plain floats: the same
     sums in the same order as the batched path, without numpy's per-call cost (a control
-    cycle evaluates a few single configurations, each in microseconds)."""
+    cycle evaluates a few single configurations, each in microseconds). Bit-identical to
+    the batch where numpy's sin and cos are the C library's; a numpy built with SIMD ones
+    (AVX-512) may differ in the last bits."""
     q0, q1, q2, q3, q4, q5 = (float(v) for v in q)
     pts = [(-a[0], 0.0, 0.0), (0.0, 0.0, 0.0)]
     x = y = 0.0

@@ -49,15 +49,18 @@ def test_batched_fk_matches_single():
 @settings(max_examples=300, deadline=None)
 @given(q=st.lists(st.floats(-4.0, 4.0), min_size=6, max_size=6),
        lengths=st.lists(st.floats(0.001, 1.0), min_size=7, max_size=7))
-def test_single_configuration_path_is_the_batched_one_bit_for_bit(q, lengths):
-    """One configuration takes a plain-float path (a control cycle's FK); it must give the
-    batched numpy path's numbers exactly, not merely close."""
+def test_single_configuration_path_is_the_batched_one(q, lengths):
+    """One configuration takes a plain-float path (a control cycle's FK) with the same sums
+    in the same order as the batched numpy path: bit-identical where numpy's sin and cos
+    are the C library's (this machine), within a few ulps where a build uses SIMD ones."""
     arm = ik.Arm(lengths=tuple(lengths))
     q = np.array(q)
     p, d = arm.fk(q)
     P, D = arm.fk(q[None])
-    assert np.array_equal(p, P[0]) and np.array_equal(d, D[0])
-    assert np.array_equal(arm.joint_points(q), arm.joint_points(q[None])[0])
+    ulps = 4 * np.spacing(sum(lengths))
+    np.testing.assert_allclose(p, P[0], rtol=0, atol=ulps)
+    np.testing.assert_allclose(d, D[0], rtol=0, atol=4 * np.spacing(1.0))
+    np.testing.assert_allclose(arm.joint_points(q), arm.joint_points(q[None])[0], rtol=0, atol=ulps)
     assert p.shape == (3,) and d.shape == (3,) and arm.joint_points(q).shape == (8, 3)
 
 
