@@ -14,7 +14,6 @@ The replanner (``planner.replan``) is the one ``tentacle execute --hand`` uses.
 from __future__ import annotations
 
 import argparse
-import csv
 import logging
 import math
 import time
@@ -23,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tentacle import env, ik, planner
+from tentacle.benchmarks.rows import write_csv
 from tentacle.core.frames import pose_base_from_world
 from tentacle.driver import JointLimits, Transmission, synthetic_hand_motion, time_parameterize
 from tentacle.driver.handheld import TIMING_SCALE, HandheldSettings, WorldReference, run_handheld
@@ -102,12 +102,21 @@ def reachable_fraction(traj, motion, scene, arm, checker) -> float:
     return n / len(ts)
 
 
-def trial(family, kind, intensity, seed, mode, traj, fixed_s, scene, arm, checker, fcl) -> dict:
-    rng = np.random.default_rng(seed)
+def hand_motion(scene, traj, intensity: str, seed: int):
+    """The synthetic hand of one trial, the same in every mode: long enough for the longest
+    run the settings allow (the modes share ``max_duration_factor`` and ``max_wait_s``)."""
+    s = HandheldSettings()
+    span = s.max_duration_factor * traj.duration_s + s.max_wait_s + 5.0
+    return synthetic_hand_motion(scene.T_world_base, span, np.random.default_rng(seed),
+                                 HAND_INTENSITIES[intensity])
+
+
+def trial(family, kind, intensity, seed, mode, traj, fixed_s, scene, arm, checker, fcl, motion,
+          reachable: float) -> dict:
+    """One run of ``traj`` under ``motion`` in ``mode``; ``reachable`` is the motion's
+    :func:`reachable_fraction` (it does not depend on the mode)."""
     s = MODES[mode]
     compensate = s.compensate
-    span = s.max_duration_factor * traj.duration_s + s.max_wait_s + 5.0
-    motion = synthetic_hand_motion(scene.T_world_base, span, rng, HAND_INTENSITIES[intensity])
     full = JointLimits.from_servos(arm, Transmission())
     t0 = time.perf_counter()
     r = run_handheld(traj, motion, scene.T_world_base, arm, checker=checker, limits=full,
@@ -128,7 +137,7 @@ def trial(family, kind, intensity, seed, mode, traj, fixed_s, scene, arm, checke
         "n_pauses": S.n_pauses, "n_replans": S.n_replans, "n_failed_replans": S.n_failed_replans,
         "replan_latency_p50_s": float(np.median(lat)) if lat else math.nan,
         "collisions": collisions(r, motion, fcl),
-        "reference_reachable_fraction": reachable_fraction(traj, motion, scene, arm, checker),
+        "reference_reachable_fraction": reachable,
         "cycle_compute_p99_s": S.cycle_compute_s["p99"],
         "duration_s": S.duration_s, "timed_duration_s": traj.duration_s, "fixed_base_duration_s": fixed_s,
         "wall_s": wall,
@@ -179,13 +188,12 @@ def main(argv=None) -> int:
         for kind, (traj, fixed_s) in kinds.items():
             for intensity in intensities:
                 for seed in range(seeds):
+                    motion = hand_motion(scene, traj, intensity, seed)
+                    reach = reachable_fraction(traj, motion, scene, arm, checker)
                     for mode in modes:
                         rows.append(trial(fam, kind, intensity, seed, mode, traj, fixed_s,
-                                          scene, arm, checker, fcl))
-    with open(args.out, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+                                          scene, arm, checker, fcl, motion, reach))
+    write_csv(args.out, rows)
     _summary(rows)
     print(f"wrote {args.out} ({len(rows)} trials)")
     return 0

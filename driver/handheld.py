@@ -242,10 +242,15 @@ class WorldReference:
     def sample(self, tau: float) -> tuple[np.ndarray, np.ndarray, tuple]:
         """``(p_world (3,), d_world (3,), (q, qd, qdd))`` at reference time ``tau``: the tool
         pose, and the planned joint state (in the base frame the piece was planned at)."""
+        return self.sample_with_base_pose(tau)[:3]
+
+    def sample_with_base_pose(self, tau: float) -> tuple:
+        """:meth:`sample` and the planned tool pose in the base frame it was planned in,
+        ``(p_world, d_world, (q, qd, qdd), p_base, d_base)``: one FK for both."""
         piece = self._piece(tau)
         state = piece.state(tau)
         p, d = self.arm.fk(state[0])
-        return apply_transform(piece.T_world_base, p), rotate(piece.T_world_base, d), state
+        return apply_transform(piece.T_world_base, p), rotate(piece.T_world_base, d), state, p, d
 
     def pose(self, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """The world tool pose ``(p_world (3,), d_world (3,))`` at reference time ``tau``."""
@@ -512,6 +517,7 @@ class _Compensated:
         self.paused_s = 0.0
         self.level = None
         self.retreat_m = 0.0  # the aim backed off along the tool axis (metres)
+        self.ladder = retreat_ladder(settings.max_retreat_m)
         self.rung = 0  # the retreat ladder's rung to try next
         self.pending = None  # (time the replan is ready, the replanned reference)
         self.n_replans = 0
@@ -537,12 +543,11 @@ class _Compensated:
         self.tau = min(self.tau + self.speed * self.dt, self.ref.duration_s)
         T = self.motion.pose(t)
         T_aim = T if self.filter is None else self.filter.update(T)
-        p, d, (q_plan, qd_plan, qdd_plan) = self.ref.sample(self.tau)
+        p, d, (q_plan, qd_plan, qdd_plan), p_b, d_b = self.ref.sample_with_base_pose(self.tau)
         self.plan_state = (qd_plan, qdd_plan)
         rec = np.zeros((), dtype=RECORD_DTYPE)
         # near the planned configuration at the current base: its branch and its range; the
         # plan's velocity and acceleration (at the reference clock's speed) as feed-forward
-        p_b, d_b = self.step.arm.fk(q_plan)
         self.step.step(t, T, p - self.retreat_m * d, d, rec, q_near=q_plan,
                        branch=branch_of(self.step.arm, q_plan, p_b, d_b)[0],
                        qd_near=self.speed * qd_plan,
@@ -587,8 +592,7 @@ class _Compensated:
         arm moves."""
         checker = self.step.checker
         if rec["held"] and checker is not None and not checker.is_valid_many(np.array(rec["q"])[None], T)[0]:
-            ladder = retreat_ladder(self.s.max_retreat_m)
-            rung = ladder[self.rung % len(ladder)]
+            rung = self.ladder[self.rung % len(self.ladder)]
             r = self._free_retreat(T, T_aim, p, d, q_plan, (rung,))
             self.rung = 0 if r is not None else self.rung + 1
             if r is not None and r != self.retreat_m:
@@ -620,8 +624,10 @@ class _Compensated:
         ``speed^2 qdd`` leaves of the reference filter's bound, and the jerk it adds,
         ``speed'' qd``, in the filter's jerk headroom (:meth:`_ramp_rate`)."""
         was = self.speed
-        step = self.dt * self._ramp_rate()
-        self.u = min(1.0, self.u + step) if go else max(0.0, self.u - step)
+        if go and self.u < 1.0:
+            self.u = min(1.0, self.u + self.dt * self._ramp_rate())
+        elif not go and self.u > 0.0:
+            self.u = max(0.0, self.u - self.dt * self._ramp_rate())
         self.speed = self.u * self.u * (3.0 - 2.0 * self.u)
         self.accel = (self.speed - was) / self.dt  # the speed's rate, for the feed-forward
         if was > 0.0 and self.speed == 0.0:
