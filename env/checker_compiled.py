@@ -203,8 +203,11 @@ class CarvedBackend(CheckerBackend):
         self.arm_f = pack_arm(setup, segments, radii, setup.T_world_base)
         self._counts = setup.counters.kernel
         self._world = None
-        self.valid_many(np.zeros((1, 6)), setup.T_world_base)  # load the kernels now
-        self.edges(np.zeros((1, 6)), np.zeros((1, 6)), 1.0)
+        q = np.zeros(6)  # load the kernels a planner uses now, not in its first query
+        self.valid_many(q[None], setup.T_world_base)
+        self.edges(q[None], q[None], 1.0)
+        self.valid(q)
+        self.motion_is_valid(q, q, 1.0)
 
     def _arm_at(self, T_world_base) -> np.ndarray:
         return arm_at(self.arm_f, self.setup, T_world_base)
@@ -214,6 +217,21 @@ class CarvedBackend(CheckerBackend):
         self._cp.states_codes(np.ascontiguousarray(Q), self._arm_at(T_world_base), self.cov_f,
                               self.cov_i, self.grp_f, *self.exact, codes)
         return codes == 0
+
+    def valid(self, q) -> bool:
+        c = self._cp.state_code(q, self.arm_f, self.cov_f, self.cov_i, self.grp_f, *self.exact)
+        if c == 2:
+            raise ValueError("q must be finite")
+        return c == 0
+
+    def motion_is_valid(self, q0, q1, resolution) -> bool:
+        """The end state first, then rejection samples, then the certificate
+        (``coverphase.edge_valid_kernel``), as the capsule model's."""
+        v = self._cp.edge_valid_kernel(q0, q1, self.arm_f, self.cov_f, self.cov_i, self.grp_f,
+                                       *self.exact, self._counts)
+        if v < 0:
+            raise ValueError("q0 and q1 must be finite")
+        return v == 1
 
     def edges(self, Q0, Q1, resolution) -> np.ndarray:
         s = np.empty(Q0.shape[0])

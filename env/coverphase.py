@@ -22,6 +22,9 @@ from tentacle.env.fastcheck import (
     A_FLOOR,
     A_LEN,
     A_MAXIT,
+    A_X0,
+    A_X1,
+    A_PRE,
     A_RAD,
     A_SYNC,
     A_T,
@@ -47,6 +50,10 @@ from tentacle.env.tolerances import MESH_CA_SLACK
 #: Each link's cover is split along the link into this many groups of capsules, each with
 #: its own bounding capsule on the link's x axis: a group clear of the scene is skipped.
 N_GROUPS = 4
+#: Placed flags of a state: one per group, and the link frames' last.
+N_PLACED = N_LINKS * N_GROUPS + 1
+#: Padding of the groups' boxes against rounding (the boxes bound capsules from outside).
+_PAD_M = 1e-12
 #: A link (or link pair) whose bounding capsule is at least this clear is decided on it: the
 #: cover lies inside it, and measuring the cover's capsules costs tens of capsule checks.
 COVER_SWITCH_M = 0.004
@@ -57,22 +64,24 @@ def pack_cover(lengths, covers, clearance_m: float):
 
     Returns
     -------
-    cov_f : (E, 7) float, each capsule's axis ends (0:6) and radius thickened by
-        ``clearance_m`` (6), link by link, each link's in ``N_GROUPS`` groups along x
+    cov_f : (E, 11) float, each capsule's axis ends (0:6), radius thickened by
+        ``clearance_m`` (6), axis middle (7:10) and half length (10), link by link, each
+        link's in ``N_GROUPS`` groups along x
     cov_i : (7 N_GROUPS + 1,) int64, group g of link k owns capsules
         ``cov_i[k N_GROUPS + g]`` .. ``cov_i[k N_GROUPS + g + 1] - 1``
-    grp_f : (7 N_GROUPS, 3) float, each group's bounding capsule: ``x0, x1`` along link x
-        and its radius (every capsule of the group inside it)
-    segments : (7, 2) float, the links' bounding capsules ``(0, a_k)`` along link x
+    grp_f : (7 N_GROUPS, 9) float, each group's bounding capsule: ``x0, x1`` along link x
+        and its radius (0:3), and its box in the link frame, ``lo`` (3:6) and ``hi`` (6:9)
+        (every capsule of the group inside both)
+    segments : (7, 2) float, the links' bounding capsules ``(x0, x1)`` along link x: the
+        span of the cover's axis ends within ``[0, a_k]``
     radii : (7,) float, their radii: the farthest cover point (thickened) from the segment
     """
     a = np.asarray(lengths, float)
-    rows, starts, radii, groups = [], [0], [], []
+    rows, starts, radii, groups, spans = [], [0], [], [], []
     for k, c in enumerate(covers):
         seg = np.asarray(c.segments, float)
         r = np.asarray(c.radii, float) + clearance_m
-        order = np.argsort(seg[:, :, 0].mean(axis=1), kind="stable")
-        for part in np.array_split(order, N_GROUPS):
+        for part in _groups(seg):
             if len(part):
                 part = part[np.argsort(-r[part], kind="stable")]  # big capsules first
             P = seg[part].reshape(-1, 3)
@@ -81,60 +90,95 @@ def pack_cover(lengths, covers, clearance_m: float):
             x1 = float(P[:, 0].max()) if len(P) else 0.0
             x = np.clip(P[:, 0], x0, x1)
             reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + rr
-            groups.append((x0, x1, float(reach.max()) * (1.0 + 1e-12) + 1e-12 if len(P) else 0.0))
-            rows.append(np.concatenate([seg[part].reshape(-1, 6), r[part, None]], axis=1))
+            if len(P):
+                lo = (P - rr[:, None]).min(axis=0) - _PAD_M
+                hi = (P + rr[:, None]).max(axis=0) + _PAD_M
+                groups.append((x0, x1, float(reach.max()) * (1.0 + 1e-12) + 1e-12, *lo, *hi))
+            else:  # no box: every point is infinitely far from it
+                groups.append((0.0, 0.0, 0.0, *(3 * [math.inf]), *(3 * [-math.inf])))
+            ends = seg[part]
+            half = 0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1)
+            rows.append(np.concatenate([ends.reshape(-1, 6), r[part, None], ends.mean(axis=1),
+                                        half[:, None] * (1.0 + 1e-12) + 1e-15], axis=1))
             starts.append(starts[-1] + len(part))
         P = seg.reshape(-1, 3)
-        x = np.clip(P[:, 0], 0.0, a[k])
+        # the axis spans the cover's axis ends (carved links stop short of their joints)
+        x0, x1 = float(max(P[:, 0].min(), 0.0)), float(min(P[:, 0].max(), a[k]))
+        x = np.clip(P[:, 0], x0, x1)
         reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + np.repeat(r, 2)
         radii.append(float(reach.max()) * (1.0 + 1e-12) + 1e-12)
-    segments = np.stack([np.zeros(N_LINKS), a], axis=1)
+        spans.append((x0, x1))
+    segments = np.asarray(spans, float)
     return (np.ascontiguousarray(np.concatenate(rows)), np.asarray(starts, np.int64),
             np.asarray(groups, float), segments, np.asarray(radii))
+
+
+def _groups(seg) -> list[np.ndarray]:
+    """Split a link's capsules (E, 2, 3) into ``N_GROUPS`` index groups compact along x:
+    the long ones (over a third of the cover's span in x) first, then the rest in equal
+    parts by their middle's x."""
+    x = seg[:, :, 0]
+    long = (x.max(axis=1) - x.min(axis=1)) > (x.max() - x.min()) / 3.0
+    short = np.flatnonzero(~long)
+    short = short[np.argsort(x[short].mean(axis=1), kind="stable")]
+    return [np.flatnonzero(long)] + np.array_split(short, N_GROUPS - 1)
 
 
 @numba.njit(cache=True)
 def _scratch(n_elem):
     """Scratch of a carved check: bounding capsule ends A, B (7, 3); link frames (1, 7, 4, 4)
-    and the state (1, 6) they are of; the cover's world ends EA, EB (E, 3); placed flags (7,);
-    the BVH stacks; object-frame points; narrow-phase breaks."""
+    and the state (1, 6) they are of; the cover's world ends EA, EB (E, 3); placed flags
+    (N_PLACED,); the BVH stacks (the first also holds a pair's kept capsules); object-frame
+    points; narrow-phase breaks; group ends, or a pair's kept capsule ends, GA, GB."""
     n = MESH_STACK_BASE + MESH_STACK
+    g = max(2 * N_GROUPS, n_elem)  # group ends, or a pair's kept capsules in a link frame
     return (np.empty((7, 3)), np.empty((7, 3)), np.empty((1, 7, 4, 4)), np.empty((1, 6)),
-            np.empty((n_elem, 3)), np.empty((n_elem, 3)), np.zeros(N_LINKS + 1, np.int64),
-            np.empty(n, np.int64), np.empty(n), np.empty(3), np.empty(3), np.empty(8),
-            np.empty((2 * N_GROUPS, 3)), np.empty((2 * N_GROUPS, 3)))
+            np.empty((n_elem, 3)), np.empty((n_elem, 3)), np.zeros(N_PLACED, np.int64),
+            np.empty(max(n, n_elem), np.int64), np.empty(n), np.empty(3), np.empty(3),
+            np.empty(8), np.empty((g, 3)), np.empty((g, 3)))
 
 
 @numba.njit(cache=True, _nrt=False)
 def _set_state(q, arm_f, A, B, Q1, placed):
-    """Bounding capsules at q; every link's cover marked not yet placed, and the link frames
-    not yet computed (``placed[7]``)."""
+    """Bounding capsules at q; every group's capsules marked not yet placed, and the link
+    frames not yet computed (``placed[N_PLACED - 1]``)."""
     endpoints(q, arm_f, A, B)
     for i in range(6):
         Q1[0, i] = q[i]
-    for k in range(N_LINKS + 1):
-        placed[k] = 0
+    for g in range(N_PLACED):
+        placed[g] = 0
 
 
 @numba.njit(cache=True, _nrt=False)
-def _place(k, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed):
-    """World ends of link k's cover capsules at the state of Q1 (once per state)."""
-    if placed[k] == 1:
+def _place(g, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed):
+    """World ends of the capsules of group g (link g // N_GROUPS) at the state of Q1, once
+    per state: the link frame and the base pose composed first, one transform a point."""
+    if placed[g] == 1:
         return
-    if placed[N_LINKS] == 0:
-        _link_frames(arm_f[A_LEN:A_LEN + 7], Q1, Tl)
-        placed[N_LINKS] = 1
-    placed[k] = 1
+    _frames(arm_f, Q1, Tl, placed)
+    placed[g] = 1
+    k = g // N_GROUPS
     T = arm_f[A_T:A_T + 16]
-    for e in range(cov_i[k * N_GROUPS], cov_i[(k + 1) * N_GROUPS]):
+    L = Tl[0, k]
+    m00 = T[0] * L[0, 0] + T[1] * L[1, 0] + T[2] * L[2, 0]
+    m01 = T[0] * L[0, 1] + T[1] * L[1, 1] + T[2] * L[2, 1]
+    m02 = T[0] * L[0, 2] + T[1] * L[1, 2] + T[2] * L[2, 2]
+    m03 = T[0] * L[0, 3] + T[1] * L[1, 3] + T[2] * L[2, 3] + T[3]
+    m10 = T[4] * L[0, 0] + T[5] * L[1, 0] + T[6] * L[2, 0]
+    m11 = T[4] * L[0, 1] + T[5] * L[1, 1] + T[6] * L[2, 1]
+    m12 = T[4] * L[0, 2] + T[5] * L[1, 2] + T[6] * L[2, 2]
+    m13 = T[4] * L[0, 3] + T[5] * L[1, 3] + T[6] * L[2, 3] + T[7]
+    m20 = T[8] * L[0, 0] + T[9] * L[1, 0] + T[10] * L[2, 0]
+    m21 = T[8] * L[0, 1] + T[9] * L[1, 1] + T[10] * L[2, 1]
+    m22 = T[8] * L[0, 2] + T[9] * L[1, 2] + T[10] * L[2, 2]
+    m23 = T[8] * L[0, 3] + T[9] * L[1, 3] + T[10] * L[2, 3] + T[11]
+    for e in range(cov_i[g], cov_i[g + 1]):
         for end in range(2):
             px, py, pz = cov_f[e, 3 * end], cov_f[e, 3 * end + 1], cov_f[e, 3 * end + 2]
-            bx = Tl[0, k, 0, 0] * px + Tl[0, k, 0, 1] * py + Tl[0, k, 0, 2] * pz + Tl[0, k, 0, 3]
-            by = Tl[0, k, 1, 0] * px + Tl[0, k, 1, 1] * py + Tl[0, k, 1, 2] * pz + Tl[0, k, 1, 3]
-            bz = Tl[0, k, 2, 0] * px + Tl[0, k, 2, 1] * py + Tl[0, k, 2, 2] * pz + Tl[0, k, 2, 3]
             W = EA if end == 0 else EB
-            for r in range(3):
-                W[e, r] = T[4 * r] * bx + T[4 * r + 1] * by + T[4 * r + 2] * bz + T[4 * r + 3]
+            W[e, 0] = m00 * px + m01 * py + m02 * pz + m03
+            W[e, 1] = m10 * px + m11 * py + m12 * pz + m13
+            W[e, 2] = m20 * px + m21 * py + m22 * pz + m23
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -149,15 +193,11 @@ def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, grp_f, obj
                              bl, brk, inside, slack)
     if db >= COVER_SWITCH_M or db > limit:
         return db
-    _place(k, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
-    ak = arm_f[A_LEN + k]
     best = math.inf
     for g in range(k * N_GROUPS, (k + 1) * N_GROUPS):
         if cov_i[g + 1] == cov_i[g]:
             continue
-        for i in range(3):  # the group's axis: a piece of the link's [0, a_k] axis
-            GA[0, i] = A[k, i] + (grp_f[g, 0] / ak) * (B[k, i] - A[k, i])
-            GB[0, i] = A[k, i] + (grp_f[g, 1] / ak) * (B[k, i] - A[k, i])
+        _group_ends(k, g - k * N_GROUPS, 1, 0, arm_f, grp_f, A, B, GA, GB)
         # beyond COVER_SWITCH_M a lower bound steps the advancement as well as the exact value
         cut = min(limit, COVER_SWITCH_M, best)
         dg = link_scene_distance(GA, GB, 0, grp_f[g, 2], cut, obj_f, obj_k, node_f, node_i,
@@ -166,6 +206,7 @@ def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, grp_f, obj
         if dg > cut:  # every capsule of the group is at least this clear
             best = min(best, dg)
             continue
+        _place(g, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
         for e in range(cov_i[g], cov_i[g + 1]):
             d = link_scene_distance(EA, EB, e, cov_f[e, 6], min(limit, COVER_SWITCH_M, best),
                                     obj_f, obj_k,
@@ -178,58 +219,112 @@ def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, grp_f, obj
 
 
 @numba.njit(cache=True, _nrt=False)
-def _group_ends(k, slot, arm_f, grp_f, A, B, GA, GB):
-    """World axis ends of link k's group capsules into rows slot .. slot + N_GROUPS - 1."""
-    ak = arm_f[A_LEN + k]
-    for g in range(N_GROUPS):
+def _group_ends(k, first, n, slot, arm_f, grp_f, A, B, GA, GB):
+    """World axis ends of link k's groups first .. first + n - 1 into rows slot ..: pieces
+    of its bounding capsule's axis A[k] (at x0) -> B[k] (at x1)."""
+    x0 = arm_f[A_X0 + k]
+    span = arm_f[A_X1 + k] - x0
+    for g in range(n):
+        row = grp_f[k * N_GROUPS + first + g]
+        t0 = (row[0] - x0) / span if span > 0.0 else 0.0
+        t1 = (row[1] - x0) / span if span > 0.0 else 0.0
         for i in range(3):
-            GA[slot + g, i] = A[k, i] + (grp_f[k * N_GROUPS + g, 0] / ak) * (B[k, i] - A[k, i])
-            GB[slot + g, i] = A[k, i] + (grp_f[k * N_GROUPS + g, 1] / ak) * (B[k, i] - A[k, i])
+            GA[slot + g, i] = A[k, i] + t0 * (B[k, i] - A[k, i])
+            GB[slot + g, i] = A[k, i] + t1 * (B[k, i] - A[k, i])
 
 
 @numba.njit(cache=True, _nrt=False)
-def _seg_dist_rows(P, Q, i, R, S, j):
-    return seg_seg_dist(P[i, 0], P[i, 1], P[i, 2], Q[i, 0], Q[i, 1], Q[i, 2],
-                        R[j, 0], R[j, 1], R[j, 2], S[j, 0], S[j, 1], S[j, 2])
+def _frames(arm_f, Q1, Tl, placed):
+    """The link frames (base frame) at the state of Q1, once per state."""
+    if placed[N_PLACED - 1] == 0:
+        _link_frames(arm_f[A_LEN:A_LEN + 7], Q1, Tl)
+        placed[N_PLACED - 1] = 1
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _box_gap(x, y, z, grp_f, k):
+    """Distance from a point (link k's frame) to the nearest of link k's group boxes."""
+    best = math.inf
+    for g in range(k * N_GROUPS, (k + 1) * N_GROUPS):
+        dx = max(grp_f[g, 3] - x, 0.0, x - grp_f[g, 6])
+        dy = max(grp_f[g, 4] - y, 0.0, y - grp_f[g, 7])
+        dz = max(grp_f[g, 5] - z, 0.0, z - grp_f[g, 8])
+        best = min(best, dx * dx + dy * dy + dz * dz)
+    return math.sqrt(best)
 
 
 @numba.njit(cache=True, _nrt=False)
-def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, EA, EB, placed,
-                        GA, GB):
+def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, placed, kept,
+                        PA, PB):
     """Clearance of the covers of links i and j: exact when at most ``cutoff`` (at most
-    ``COVER_SWITCH_M``), else a lower bound above it. Bounding capsules, then group pairs, then capsule pairs."""
+    ``COVER_SWITCH_M``), else a lower bound above it.
+
+    The bounding capsules first; then in link i's frame (no world placement): each of link
+    j's capsules, as the sphere about its axis middle, against link i's group boxes; those
+    farther than ``cutoff`` are dropped, the rest (their ends in link i's frame, PA, PB)
+    listed in ``kept``. Then each of link i's capsules likewise against link j's boxes, and
+    those not farther than ``cutoff`` (and the best so far) against the kept ones, exactly.
+    Every dropped capsule's bound exceeds ``cutoff``, so the pair that reaches the
+    clearance is always measured when the clearance is at most ``cutoff``."""
     db = _pair_distance(A, B, arm_f, i, j, max(cutoff, COVER_SWITCH_M))
     if db >= COVER_SWITCH_M or db > cutoff:
         return db
-    _place(i, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
-    _place(j, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
-    _group_ends(i, 0, arm_f, grp_f, A, B, GA, GB)
-    _group_ends(j, N_GROUPS, arm_f, grp_f, A, B, GA, GB)
+    _frames(arm_f, Q1, Tl, placed)
+    Ti = Tl[0, i]
+    Tj = Tl[0, j]
+    # link j's frame in link i's: R = Ri^T Rj, t = Ri^T (tj - ti)
+    r00 = Ti[0, 0] * Tj[0, 0] + Ti[1, 0] * Tj[1, 0] + Ti[2, 0] * Tj[2, 0]
+    r01 = Ti[0, 0] * Tj[0, 1] + Ti[1, 0] * Tj[1, 1] + Ti[2, 0] * Tj[2, 1]
+    r02 = Ti[0, 0] * Tj[0, 2] + Ti[1, 0] * Tj[1, 2] + Ti[2, 0] * Tj[2, 2]
+    r10 = Ti[0, 1] * Tj[0, 0] + Ti[1, 1] * Tj[1, 0] + Ti[2, 1] * Tj[2, 0]
+    r11 = Ti[0, 1] * Tj[0, 1] + Ti[1, 1] * Tj[1, 1] + Ti[2, 1] * Tj[2, 1]
+    r12 = Ti[0, 1] * Tj[0, 2] + Ti[1, 1] * Tj[1, 2] + Ti[2, 1] * Tj[2, 2]
+    r20 = Ti[0, 2] * Tj[0, 0] + Ti[1, 2] * Tj[1, 0] + Ti[2, 2] * Tj[2, 0]
+    r21 = Ti[0, 2] * Tj[0, 1] + Ti[1, 2] * Tj[1, 1] + Ti[2, 2] * Tj[2, 1]
+    r22 = Ti[0, 2] * Tj[0, 2] + Ti[1, 2] * Tj[1, 2] + Ti[2, 2] * Tj[2, 2]
+    dx, dy, dz = Tj[0, 3] - Ti[0, 3], Tj[1, 3] - Ti[1, 3], Tj[2, 3] - Ti[2, 3]
+    t0 = Ti[0, 0] * dx + Ti[1, 0] * dy + Ti[2, 0] * dz
+    t1 = Ti[0, 1] * dx + Ti[1, 1] * dy + Ti[2, 1] * dz
+    t2 = Ti[0, 2] * dx + Ti[1, 2] * dy + Ti[2, 2] * dz
     best = math.inf
-    for gi in range(N_GROUPS):
-        ci = i * N_GROUPS + gi
-        if cov_i[ci + 1] == cov_i[ci]:
+    n = 0
+    for f in range(cov_i[j * N_GROUPS], cov_i[(j + 1) * N_GROUPS]):
+        cx, cy, cz = cov_f[f, 7], cov_f[f, 8], cov_f[f, 9]
+        lb = (_box_gap(r00 * cx + r01 * cy + r02 * cz + t0, r10 * cx + r11 * cy + r12 * cz + t1,
+                       r20 * cx + r21 * cy + r22 * cz + t2, grp_f, i)
+              - cov_f[f, 10] - cov_f[f, 6])
+        if lb > cutoff:
+            best = min(best, lb)
             continue
-        for gj in range(N_GROUPS):
-            cj = j * N_GROUPS + gj
-            if cov_i[cj + 1] == cov_i[cj]:
-                continue
-            dg = (_seg_dist_rows(GA, GB, gi, GA, GB, N_GROUPS + gj) - grp_f[ci, 2]
-                  - grp_f[cj, 2])
-            if dg > min(cutoff, best):  # every capsule pair of the two groups is this clear
-                best = min(best, dg)
-                continue
-            for e in range(cov_i[ci], cov_i[ci + 1]):
-                lb = _seg_dist_rows(EA, EB, e, GA, GB, N_GROUPS + gj) - cov_f[e, 6] - grp_f[cj, 2]
-                if lb > min(cutoff, best):
-                    best = min(best, lb)
-                    continue
-                for f in range(cov_i[cj], cov_i[cj + 1]):
-                    d = _seg_dist_rows(EA, EB, e, EA, EB, f) - cov_f[e, 6] - cov_f[f, 6]
-                    if d < best:
-                        best = d
-                        if best <= 0.0:
-                            return best
+        kept[n] = f
+        for end in range(2):
+            px, py, pz = cov_f[f, 3 * end], cov_f[f, 3 * end + 1], cov_f[f, 3 * end + 2]
+            P = PA if end == 0 else PB
+            P[n, 0] = r00 * px + r01 * py + r02 * pz + t0
+            P[n, 1] = r10 * px + r11 * py + r12 * pz + t1
+            P[n, 2] = r20 * px + r21 * py + r22 * pz + t2
+        n += 1
+    if n == 0:
+        return max(best, db)
+    for e in range(cov_i[i * N_GROUPS], cov_i[(i + 1) * N_GROUPS]):
+        # the middle in link j's frame: R^T (c - t)
+        cx, cy, cz = cov_f[e, 7] - t0, cov_f[e, 8] - t1, cov_f[e, 9] - t2
+        lb = (_box_gap(r00 * cx + r10 * cy + r20 * cz, r01 * cx + r11 * cy + r21 * cz,
+                       r02 * cx + r12 * cy + r22 * cz, grp_f, j)
+              - cov_f[e, 10] - cov_f[e, 6])
+        if lb > min(cutoff, best):
+            best = min(best, lb)
+            continue
+        for m in range(n):
+            f = kept[m]
+            d = (seg_seg_dist(cov_f[e, 0], cov_f[e, 1], cov_f[e, 2], cov_f[e, 3], cov_f[e, 4],
+                              cov_f[e, 5], PA[m, 0], PA[m, 1], PA[m, 2], PB[m, 0], PB[m, 1],
+                              PB[m, 2])
+                 - cov_f[e, 6] - cov_f[f, 6])
+            if d < best:
+                best = d
+                if best <= 0.0:
+                    return best
     return max(best, db)
 
 
@@ -244,8 +339,8 @@ def _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri
             return False
     for p in range(N_PAIRS):
         i, j = _pair(p)
-        if pair_cover_distance(i, j, 0.0, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, EA, EB,
-                               placed, GA, GB) <= 0.0:
+        if pair_cover_distance(i, j, 0.0, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, placed,
+                               stack, GA, GB) <= 0.0:
             return False
     return True
 
@@ -325,8 +420,8 @@ def _edge(q0, q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_
                                             gstack, al, bl, brk, GA, GB)
             else:
                 i, j = _pair(k - N_LINKS)
-                d = pair_cover_distance(i, j, COVER_SWITCH_M, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1,
-                                        EA, EB, placed, GA, GB)
+                d = pair_cover_distance(i, j, COVER_SWITCH_M, arm_f, cov_f, cov_i, grp_f, A, B,
+                                        Tl, Q1, placed, stack, GA, GB)
             if d <= floor:
                 return s
             front[n_el + k] = s
@@ -348,3 +443,77 @@ def edges_kernel(Q0, Q1e, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node
         out[n] = _edge(Q0[n], Q1e[n], arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
                        tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack,
                        al, bl, brk, GA, GB, q, dq, bound, front, counts)
+
+
+@numba.njit(cache=True)
+def state_code(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+               mnode_i):
+    """:func:`states_codes` of one state q (6,): 0 valid, 1 invalid, 2 not finite."""
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
+        cov_f.shape[0])
+    c = _code(q, arm_f)
+    if c >= 0:
+        return c
+    return 0 if _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f,
+                            mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack, al,
+                            bl, brk, GA, GB) else 1
+
+
+@numba.njit(cache=True, _nrt=False)
+def _samples_hit(q0, q1, spacing, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
+                 tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl,
+                 brk, GA, GB, q, counts):
+    """``fastcheck._samples_hit`` on the covers: whether one of 2^k - 1 interior samples no
+    farther apart than ``spacing``, visited coarse to fine, collides (a rejection filter)."""
+    span = 0.0
+    for i in range(6):
+        span = max(span, abs(q1[i] - q0[i]))
+    n = 1
+    while span > spacing * n and n < 1 << 20:
+        n *= 2
+    step = n
+    while step > 1:
+        half = step // 2
+        for j in range(half, n, step):
+            s = j / n
+            for i in range(6):
+                q[i] = q0[i] + s * (q1[i] - q0[i])
+            counts[0] += 1
+            if not _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
+                               tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack,
+                               gstack, al, bl, brk, GA, GB):
+                return True
+        step = half
+    return False
+
+
+@numba.njit(cache=True)
+def edge_valid_kernel(q0, q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f,
+                      mnode_f, mnode_i, counts):
+    """``fastcheck.edge_valid_kernel`` on the covers: the end state, then the rejection
+    samples at ``arm_f[A_PRE]``, then the certificate (:func:`_edge`). -1 for non-finite
+    input, 1 proven valid, 0 not."""
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
+        cov_f.shape[0])
+    c0 = _code(q0, arm_f)
+    c1 = _code(q1, arm_f)
+    if c1 == 2 or c0 == 2:
+        return -1
+    counts[0] += 1
+    if c1 == 1 or not _state_free(q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
+                                  tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack,
+                                  gstack, al, bl, brk, GA, GB):
+        return 0
+    q = np.empty(6)
+    if arm_f[A_PRE] > 0.0 and c0 < 0 and _samples_hit(
+            q0, q1, arm_f[A_PRE], arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
+            tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk,
+            GA, GB, q, counts):
+        return 0
+    dq = np.empty(6)
+    bound = np.empty(N_LINKS + N_PAIRS)
+    front = np.empty(2 * (N_LINKS + N_PAIRS))
+    s = _edge(q0, q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
+              mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB, q, dq,
+              bound, front, counts)
+    return 1 if s == FREE else 0

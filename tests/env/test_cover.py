@@ -7,7 +7,7 @@ import shutil
 import numpy as np
 import pytest
 import trimesh
-from hypothesis import given, settings, strategies as st
+from hypothesis import HealthCheck, given, settings, strategies as st
 
 from tentacle.env import CollisionChecker, Scene, Sphere, load_carved_links
 from tentacle.env.carving import load_carved_cover
@@ -232,3 +232,70 @@ def test_packed_groups_and_links_bound_their_capsules(covers):
             # the capsules of link k are the cover's, thickened by the margin
             got = cov_f[cov_i[k * N_GROUPS]:cov_i[(k + 1) * N_GROUPS], 6]
             assert np.allclose(np.sort(got), np.sort(covers[k].radii + margin))
+
+
+def _cover_pair_reference(covers, T, i, j) -> float:
+    """Smallest distance of the covers of links i and j at link frames T: every capsule
+    pair, in the base frame, by env.geometry's vectorised closed form (the slow path)."""
+    from tentacle.env.geometry import segment_segment_distance
+
+    S = [covers[k].segments @ T[k][:3, :3].T + T[k][:3, 3] for k in (i, j)]
+    d = segment_segment_distance(S[0][:, None, 0], S[0][:, None, 1], S[1][None, :, 0],
+                                 S[1][None, :, 1])
+    return float((d - covers[i].radii[:, None] - covers[j].radii[None, :]).min())
+
+
+def _near_contact(covers, q_in, q_out, i, j, cutoff):
+    """A state on q_in -> q_out where the covers of links i, j are within (0, cutoff] of
+    each other: bisection from overlapping (q_in) to clear (q_out)."""
+    lo, hi = 0.0, 1.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        q = q_in + mid * (q_out - q_in)
+        ref = _cover_pair_reference(covers, link_transforms(ARM, q), i, j)
+        if ref <= 0.0:
+            lo = mid
+        elif ref > cutoff:
+            hi = mid
+        else:
+            return q
+    return None
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+@given(seed=st.integers(0, 2**31), cutoff=st.sampled_from([0.0, 0.001, 0.004]))
+def test_pair_cover_distance_matches_every_capsule_pair(carved_dir, covers, seed, cutoff):
+    """The kernel's culled pair clearance (boxes in a link's frame, kept capsules) is the
+    exhaustive one when at most the cutoff, and a lower bound above the cutoff otherwise;
+    random states, and states bisected to within the cutoff of contact."""
+    from tentacle.env import coverphase as cp
+    from tentacle.env.fastcheck import PAIR_I, PAIR_J
+
+    b = CollisionChecker(Scene("empty"), ARM, model="carved", link_meshes=carved_dir)._backend
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = cp._scratch(len(b.cov_f))
+    rng = np.random.default_rng(seed)
+    states = list(random_states(rng, ARM, 40, overshoot=1.0))
+    refs = np.array([[_cover_pair_reference(covers, link_transforms(ARM, q), i, j)
+                      for i, j in zip(PAIR_I, PAIR_J)] for q in states])
+    for p in np.flatnonzero((refs <= 0.0).any(axis=0) & (refs > cutoff).any(axis=0)):
+        q = _near_contact(covers, states[int(np.argmin(refs[:, p]))],
+                          states[int(np.argmax(refs[:, p]))], PAIR_I[p], PAIR_J[p],
+                          max(cutoff, 1e-4))
+        if q is not None:
+            states.append(q)
+    close = 0
+    for q in states:
+        cp._set_state(q, b.arm_f, A, B, Q1, placed)
+        T = link_transforms(ARM, q)
+        for i, j in zip(PAIR_I, PAIR_J):
+            got = cp.pair_cover_distance(i, j, cutoff, b.arm_f, b.cov_f, b.cov_i, b.grp_f, A, B,
+                                         Tl, Q1, placed, stack, GA, GB)
+            ref = _cover_pair_reference(covers, T, i, j)
+            if ref <= 0.0:  # touching: the search stops at the first overlap
+                assert got <= 0.0, (q, i, j)
+            elif ref <= cutoff:
+                close += 1
+                assert got == pytest.approx(ref, abs=1e-9), (q, i, j)
+            else:
+                assert cutoff < got <= ref + 1e-9, (q, i, j)
+    assert close > 0 or cutoff == 0.0  # the exact branch is reached
