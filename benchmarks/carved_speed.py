@@ -1,12 +1,14 @@
 """Carved links, certified on their capsule covers, against the capsule model (issue 21).
 
-Run: ``python -m benchmarks.carved_speed [--families shelf pipes cavity occluded clutter]
+Run: ``python -m benchmarks.carved_speed [--families shelf pipes cavity occluded clutter fold]
 [--seeds 0 .. 19] [--strategy all-ranges] [--planner RRTConnect] [--time 0.5] [--fcl]
 [--links DIR] [--out FILE.csv]``. One row per (family, seed, target, model) query: the
 capsule model (compiled, certified) and the carved model (compiled on the covers, certified)
 plan the same query with the same seed one after the other, so their time ratio survives
-the machine's load; ``--fcl`` adds the carved model on FCL's exact meshes (sampled edges,
-the reference). The summary gives per family the solve counts, the problems only one model
+the machine's load. "fold" is a query set of this benchmark (:func:`fold_scene`): folded
+poses in an empty scene, reachable by carved links where the capsules collide with each
+other. ``--fcl`` adds the carved model on FCL's exact meshes (sampled edges, the
+reference). The summary gives per family the solve counts, the problems only one model
 solves (the paper carves so that links can pass close to each other), and the median ratio
 of carved to capsule total time on the queries both solved (target: at most 1.5x); then each
 link's cover: capsules and measured excess (at most 1 mm).
@@ -24,8 +26,43 @@ from tentacle.benchmarks.rows import write_csv
 COLUMNS = ["family", "seed", "target", "strategy", "model", "backend", "edges", "planner",
            "status", "solved", "time_limit_s", "load_1min", "planning_time_s",
            "total_time_s", "state_checks", "motion_checks"]
-FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter")
+FAMILIES = ("shelf", "pipes", "cavity", "occluded", "clutter", "fold")
 MODELS = (("capsules", "compiled"), ("carved", "compiled"))
+#: Targets of the "fold" query set per seed, and the joint-limit margin of their states.
+FOLD_TARGETS = 4
+FOLD_LIMIT_MARGIN_RAD = 0.05
+
+
+def fold_states(seed: int, arm, links=None, n: int = FOLD_TARGETS) -> np.ndarray:
+    """(n, 6) folded configurations: links two or more apart so close that the capsule
+    model calls them colliding while the carved links (on their covers) are free, drawn
+    uniformly within the limits (less ``FOLD_LIMIT_MARGIN_RAD``), deterministic in seed."""
+    from tentacle import env
+
+    rng = np.random.default_rng(seed)
+    empty = env.Scene("fold")
+    capsules = env.CollisionChecker(empty, arm)
+    carved = env.CollisionChecker(empty, arm, model="carved", link_meshes=links)
+    lim = arm.limits_array - FOLD_LIMIT_MARGIN_RAD
+    found = []
+    while sum(len(f) for f in found) < n:
+        Q = rng.uniform(-lim, lim, size=(2000, 6))
+        found.append(Q[carved.is_valid_many(Q) & ~capsules.is_valid_many(Q)])
+    return np.concatenate(found)[:n]
+
+
+def fold_scene(seed: int, arm, links=None, n_targets: int = FOLD_TARGETS):
+    """The "fold" query set (benchmark only, not an ``env`` family): an empty scene whose
+    targets are the tool poses of :func:`fold_states`, what the paper carves for. The
+    capsule model may still reach a pose by another branch or range; the benchmark counts
+    what each model solves."""
+    from tentacle import env
+
+    targets = []
+    for q in fold_states(seed, arm, links, n_targets):
+        p, d = arm.fk(q)
+        targets.append(env.Target(f"fold{len(targets)}", tuple(p), tuple(d)))
+    return env.Scene(f"fold-{seed:02d}", targets=tuple(targets))
 
 
 def run_queries(families, seeds, strategy, planner_name, time_limit_s, models, links=None,
@@ -38,7 +75,8 @@ def run_queries(families, seeds, strategy, planner_name, time_limit_s, models, l
     settings = planner.PlanSettings(simplify=False)
     for family in families:
         for seed in seeds:
-            scene = env.generate(family, seed, arm=arm)
+            scene = (fold_scene(seed, arm, links) if family == "fold"
+                     else env.generate(family, seed, arm=arm))
             checkers = {(m, b): env.CollisionChecker(scene, arm, model=m, backend=b,
                                                      link_meshes=links if m == "carved" else None)
                         for m, b in models}

@@ -288,7 +288,70 @@ def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, 
     t2 = Ti[0, 2] * dx + Ti[1, 2] * dy + Ti[2, 2] * dz
     best = math.inf
     n = 0
-    for f in range(cov_i[j * N_GROUPS], cov_i[(j + 1) * N_GROUPS]):
+    for g in range(j * N_GROUPS, (j + 1) * N_GROUPS):
+        if cov_i[g + 1] == cov_i[g]:
+            continue
+        cx, cy, cz, h = _box_ball(grp_f, g)
+        lb = _box_gap(r00 * cx + r01 * cy + r02 * cz + t0, r10 * cx + r11 * cy + r12 * cz + t1,
+                      r20 * cx + r21 * cy + r22 * cz + t2, grp_f, i) - h
+        if lb > cutoff:  # the whole group
+            best = min(best, lb)
+            continue
+        n, dropped = _keep_near(g, cutoff, cov_f, cov_i, grp_f, i, r00, r01, r02, r10, r11,
+                                r12, r20, r21, r22, t0, t1, t2, kept, PA, PB, n)
+        best = min(best, dropped)
+    if n == 0:
+        return max(best, db)
+    for g in range(i * N_GROUPS, (i + 1) * N_GROUPS):
+        if cov_i[g + 1] == cov_i[g]:
+            continue
+        cx, cy, cz, h = _box_ball(grp_f, g)
+        cx, cy, cz = cx - t0, cy - t1, cz - t2
+        lb = _box_gap(r00 * cx + r10 * cy + r20 * cz, r01 * cx + r11 * cy + r21 * cz,
+                      r02 * cx + r12 * cy + r22 * cz, grp_f, j) - h
+        if lb > min(cutoff, best):
+            best = min(best, lb)
+            continue
+        for e in range(cov_i[g], cov_i[g + 1]):
+            # the middle in link j's frame: R^T (c - t)
+            cx, cy, cz = cov_f[e, 7] - t0, cov_f[e, 8] - t1, cov_f[e, 9] - t2
+            lb = (_box_gap(r00 * cx + r10 * cy + r20 * cz, r01 * cx + r11 * cy + r21 * cz,
+                           r02 * cx + r12 * cy + r22 * cz, grp_f, j)
+                  - cov_f[e, 10] - cov_f[e, 6])
+            if lb > min(cutoff, best):
+                best = min(best, lb)
+                continue
+            for m in range(n):
+                f = kept[m]
+                d = (seg_seg_dist(cov_f[e, 0], cov_f[e, 1], cov_f[e, 2], cov_f[e, 3],
+                                  cov_f[e, 4], cov_f[e, 5], PA[m, 0], PA[m, 1], PA[m, 2],
+                                  PB[m, 0], PB[m, 1], PB[m, 2])
+                     - cov_f[e, 6] - cov_f[f, 6])
+                if d < best:
+                    best = d
+                    if best <= 0.0:
+                        return best
+    return max(best, db)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _box_ball(grp_f, g):
+    """Centre and radius of the ball about group g's box (its half diagonal)."""
+    hx = 0.5 * (grp_f[g, 6] - grp_f[g, 3])
+    hy = 0.5 * (grp_f[g, 7] - grp_f[g, 4])
+    hz = 0.5 * (grp_f[g, 8] - grp_f[g, 5])
+    return (grp_f[g, 3] + hx, grp_f[g, 4] + hy, grp_f[g, 5] + hz,
+            math.sqrt(hx * hx + hy * hy + hz * hz) * (1.0 + 1e-12))
+
+
+@numba.njit(cache=True, _nrt=False)
+def _keep_near(g, cutoff, cov_f, cov_i, grp_f, i, r00, r01, r02, r10, r11, r12, r20, r21, r22,
+               t0, t1, t2, kept, PA, PB, n):
+    """List group g's capsules within ``cutoff`` of link i's boxes (their ends in link i's
+    frame) after the n kept so far. Returns the new count and the smallest bound of the
+    dropped ones (inf if none)."""
+    best = math.inf
+    for f in range(cov_i[g], cov_i[g + 1]):
         cx, cy, cz = cov_f[f, 7], cov_f[f, 8], cov_f[f, 9]
         lb = (_box_gap(r00 * cx + r01 * cy + r02 * cz + t0, r10 * cx + r11 * cy + r12 * cz + t1,
                        r20 * cx + r21 * cy + r22 * cz + t2, grp_f, i)
@@ -304,28 +367,7 @@ def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, 
             P[n, 1] = r10 * px + r11 * py + r12 * pz + t1
             P[n, 2] = r20 * px + r21 * py + r22 * pz + t2
         n += 1
-    if n == 0:
-        return max(best, db)
-    for e in range(cov_i[i * N_GROUPS], cov_i[(i + 1) * N_GROUPS]):
-        # the middle in link j's frame: R^T (c - t)
-        cx, cy, cz = cov_f[e, 7] - t0, cov_f[e, 8] - t1, cov_f[e, 9] - t2
-        lb = (_box_gap(r00 * cx + r10 * cy + r20 * cz, r01 * cx + r11 * cy + r21 * cz,
-                       r02 * cx + r12 * cy + r22 * cz, grp_f, j)
-              - cov_f[e, 10] - cov_f[e, 6])
-        if lb > min(cutoff, best):
-            best = min(best, lb)
-            continue
-        for m in range(n):
-            f = kept[m]
-            d = (seg_seg_dist(cov_f[e, 0], cov_f[e, 1], cov_f[e, 2], cov_f[e, 3], cov_f[e, 4],
-                              cov_f[e, 5], PA[m, 0], PA[m, 1], PA[m, 2], PB[m, 0], PB[m, 1],
-                              PB[m, 2])
-                 - cov_f[e, 6] - cov_f[f, 6])
-            if d < best:
-                best = d
-                if best <= 0.0:
-                    return best
-    return max(best, db)
+    return n, best
 
 
 @numba.njit(cache=True, _nrt=False)
