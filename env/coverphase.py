@@ -1,10 +1,14 @@
 """The compiled collision path of the carved link model: each link is its capsule cover
 (``env.cover``), checked with ``env.fastcheck``'s capsule kernels; edges are certified.
 
-Every link also has a bounding capsule along its link x axis, ``[0, a_k]``, that contains its
-whole cover (``pack_cover``); its clearance is a lower bound of the cover's, so a link (or a
-pair) whose bounding capsule is at least ``COVER_SWITCH_M`` clear is decided on it alone, and
-the cover's capsules are placed and measured only otherwise. The conservative advancement is
+Every link also has a bounding capsule along its link x axis, the span of its cover's axis
+ends within ``[0, a_k]``, that contains its whole cover (``pack_cover``); its clearance is a
+lower bound of the cover's, so a link (or a pair) whose bounding capsule is at least
+``COVER_SWITCH_M`` clear is decided on it alone, and the cover's capsules are measured only
+otherwise: against the scene, group by group, placed in the world only when a group's
+bounding capsule is not clear; between two links, in the first link's frame, each capsule's
+ball culled against the other link's group boxes before the capsule pairs are measured
+(:func:`pair_cover_distance`). The conservative advancement is
 ``fastcheck``'s, run on the bounding capsules' motion bounds (every cover point lies in them)
 with the covers' clearances, so a certified carved edge is proven free at every point, and
 keeps ``clearance_m`` (the capsules are thickened by it) from the scene and twice it between
@@ -22,12 +26,12 @@ from tentacle.env.fastcheck import (
     A_FLOOR,
     A_LEN,
     A_MAXIT,
-    A_X0,
-    A_X1,
     A_PRE,
     A_RAD,
     A_SYNC,
     A_T,
+    A_X0,
+    A_X1,
     BAD_INPUT,
     FREE,
     MESH_STACK_BASE,
@@ -41,15 +45,20 @@ from tentacle.env.fastcheck import (
     endpoints,
     link_scene_distance,
     local_step,
+    near_objects,
+    object_clearance,
 )
 from tentacle.env.links import _link_frames
 from tentacle.env.meshphase import MESH_STACK
-from tentacle.env.narrowphase import seg_seg_dist
+from tentacle.env.narrowphase import BOX, seg_seg_dist
 from tentacle.env.tolerances import MESH_CA_SLACK
 
 #: Each link's cover is split along the link into this many groups of capsules, each with
 #: its own bounding capsule on the link's x axis: a group clear of the scene is skipped.
 N_GROUPS = 4
+#: Where a state's stack holds the scene objects near a link (after the BVH's and the mesh
+#: narrow phase's entries).
+NEAR_BASE = MESH_STACK_BASE + MESH_STACK
 #: Placed flags of a state: one per group, and the link frames' last.
 N_PLACED = N_LINKS * N_GROUPS + 1
 #: Padding of the groups' boxes against rounding (the boxes bound capsules from outside).
@@ -125,16 +134,17 @@ def _groups(seg) -> list[np.ndarray]:
 
 
 @numba.njit(cache=True)
-def _scratch(n_elem):
+def _scratch(n_elem, n_obj):
     """Scratch of a carved check: bounding capsule ends A, B (7, 3); link frames (1, 7, 4, 4)
     and the state (1, 6) they are of; the cover's world ends EA, EB (E, 3); placed flags
-    (N_PLACED,); the BVH stacks (the first also holds a pair's kept capsules); object-frame
+    (N_PLACED,); the BVH stacks (the first also holds a pair's kept capsules, and from
+    ``NEAR_BASE`` the objects near a link: n_obj entries); object-frame
     points; narrow-phase breaks; group ends, or a pair's kept capsule ends, GA, GB."""
     n = MESH_STACK_BASE + MESH_STACK
     g = max(2 * N_GROUPS, n_elem)  # group ends, or a pair's kept capsules in a link frame
     return (np.empty((7, 3)), np.empty((7, 3)), np.empty((1, 7, 4, 4)), np.empty((1, 6)),
             np.empty((n_elem, 3)), np.empty((n_elem, 3)), np.zeros(N_PLACED, np.int64),
-            np.empty(max(n, n_elem), np.int64), np.empty(n), np.empty(3), np.empty(3),
+            np.empty(max(NEAR_BASE + n_obj, n_elem), np.int64), np.empty(n), np.empty(3), np.empty(3),
             np.empty(8), np.empty((g, 3)), np.empty((g, 3)))
 
 
@@ -186,36 +196,79 @@ def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, grp_f, obj
                         node_f, node_i, tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed,
                         stack, gstack, al, bl, brk, GA, GB):
     """Clearance of link k's cover to the scene: exact when at most ``limit`` and
-    ``COVER_SWITCH_M`` (slack 1), else a lower bound above the smaller; <= 0 when it touches. The link's bounding capsule first,
-    then each group's, then the group's capsules: each bounds all it contains from below."""
+    ``COVER_SWITCH_M`` (slack 1), else a lower bound above the smaller; <= 0 when it
+    touches. The link's bounding capsule first (the BVH); then the objects near it are
+    listed once (``fastcheck.near_objects``), and each group's bounding capsule, then the
+    group's capsules, are measured against those alone: each bounds all it contains from
+    below, and the objects not listed are farther than the smaller from the whole link."""
     db = link_scene_distance(A, B, k, arm_f[A_RAD + k], max(limit, COVER_SWITCH_M), obj_f,
                              obj_k, node_f, node_i, tri_f, mnode_f, mnode_i, stack, gstack, al,
                              bl, brk, inside, slack)
     if db >= COVER_SWITCH_M or db > limit:
         return db
-    best = math.inf
+    reach = min(limit, COVER_SWITCH_M)
+    n, best = near_objects(A, B, k, arm_f[A_RAD + k], reach, obj_f, node_f, node_i, stack,
+                           gstack, stack, NEAR_BASE)
     for g in range(k * N_GROUPS, (k + 1) * N_GROUPS):
         if cov_i[g + 1] == cov_i[g]:
             continue
         _group_ends(k, g - k * N_GROUPS, 1, 0, arm_f, grp_f, A, B, GA, GB)
         # beyond COVER_SWITCH_M a lower bound steps the advancement as well as the exact value
-        cut = min(limit, COVER_SWITCH_M, best)
-        dg = link_scene_distance(GA, GB, 0, grp_f[g, 2], cut, obj_f, obj_k, node_f, node_i,
-                                 tri_f, mnode_f, mnode_i, stack, gstack, al, bl, brk, inside,
-                                 slack)
+        cut = min(reach, best)
+        dg = _near_distance(GA, GB, 0, grp_f[g, 2], cut, n, obj_f, obj_k, tri_f, mnode_f,
+                            mnode_i, stack, gstack, al, bl, brk, inside, slack)
         if dg > cut:  # every capsule of the group is at least this clear
             best = min(best, dg)
             continue
         _place(g, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed)
         for e in range(cov_i[g], cov_i[g + 1]):
-            d = link_scene_distance(EA, EB, e, cov_f[e, 6], min(limit, COVER_SWITCH_M, best),
-                                    obj_f, obj_k,
-                                    node_f, node_i, tri_f, mnode_f, mnode_i, stack, gstack, al,
-                                    bl, brk, inside, slack)
+            d = _near_distance(EA, EB, e, cov_f[e, 6], min(reach, best), n, obj_f, obj_k, tri_f,
+                               mnode_f, mnode_i, stack, gstack, al, bl, brk, inside, slack)
             if d <= 0.0:
                 return d
             best = min(best, d)
     return max(best, db)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _point_box_gap(obj_f, j, x, y, z):
+    """Distance from a world point to box object j (half extents ``obj_f[j, 12:15]``)."""
+    dx, dy, dz = x - obj_f[j, 9], y - obj_f[j, 10], z - obj_f[j, 11]
+    g2 = 0.0
+    for i in range(3):
+        u = abs(obj_f[j, i] * dx + obj_f[j, 3 + i] * dy + obj_f[j, 6 + i] * dz) - obj_f[j, 12 + i]
+        if u > 0.0:
+            g2 += u * u
+    return math.sqrt(g2) * (1.0 - 1e-12)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _near_distance(P, Q, row, r, cut, n, obj_f, obj_k, tri_f, mnode_f, mnode_i, stack, gstack,
+                   al, bl, brk, inside, slack):
+    """Clearance of the capsule P[row]-Q[row] (radius r) to the n objects listed at
+    ``stack[NEAR_BASE:]``: exact when at most ``cut``, else a lower bound above it (inf for
+    none); <= 0 at the first that touches."""
+    best = cut
+    low = math.inf
+    # the capsule's ball (about its axis middle) first against a box: one point's distance
+    cx, cy, cz = 0.5 * (P[row, 0] + Q[row, 0]), 0.5 * (P[row, 1] + Q[row, 1]), 0.5 * (
+        P[row, 2] + Q[row, 2])
+    ball = 0.5 * math.sqrt((Q[row, 0] - P[row, 0]) ** 2 + (Q[row, 1] - P[row, 1]) ** 2
+                           + (Q[row, 2] - P[row, 2]) ** 2) * (1.0 + 1e-12) + r
+    for m in range(n):
+        j = stack[NEAR_BASE + m]
+        if obj_k[j, 0] == BOX:
+            lb = _point_box_gap(obj_f, j, cx, cy, cz) - ball
+            if lb > best:
+                low = min(low, lb)
+                continue
+        d = object_clearance(P, Q, row, r, j, best, obj_f, obj_k, tri_f,
+                             mnode_f, mnode_i, stack, gstack, al, bl, brk, inside, slack)
+        if d <= 0.0:
+            return d
+        low = min(low, d)
+        best = min(best, d)
+    return low
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -392,7 +445,7 @@ def states_codes(Q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tr
                  mnode_i, out):
     """Per row of Q (N, 6): 0 valid, 1 invalid (limits or collision), 2 not finite."""
     A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
-        cov_f.shape[0])
+        cov_f.shape[0], obj_f.shape[0])
     for n in range(Q.shape[0]):
         q = Q[n]
         c = _code(q, arm_f)
@@ -476,7 +529,7 @@ def edges_kernel(Q0, Q1e, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node
                  mnode_i, counts, out):
     """:func:`_edge` of each row pair of Q0, Q1e (M, 6) into out (M,)."""
     A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
-        cov_f.shape[0])
+        cov_f.shape[0], obj_f.shape[0])
     q = np.empty(6)
     dq = np.empty(6)
     bound = np.empty(N_LINKS + N_PAIRS)
@@ -492,7 +545,7 @@ def state_code(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_
                mnode_i):
     """:func:`states_codes` of one state q (6,): 0 valid, 1 invalid, 2 not finite."""
     A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
-        cov_f.shape[0])
+        cov_f.shape[0], obj_f.shape[0])
     c = _code(q, arm_f)
     if c >= 0:
         return c
@@ -536,7 +589,7 @@ def edge_valid_kernel(q0, q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, 
     samples at ``arm_f[A_PRE]``, then the certificate (:func:`_edge`). -1 for non-finite
     input, 1 proven valid, 0 not."""
     A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
-        cov_f.shape[0])
+        cov_f.shape[0], obj_f.shape[0])
     c0 = _code(q0, arm_f)
     c1 = _code(q1, arm_f)
     if c1 == 2 or c0 == 2:

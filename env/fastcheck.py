@@ -211,9 +211,8 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
     lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
     hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
     best = limit  # the search radius: shrinks to the nearest clearance found
-    found = math.inf  # least clearance (or lower bound) of the objects examined
+    found = math.inf  # least clearance (or lower bound) of the objects met
     pruned2 = math.inf  # least squared box gap of the nodes skipped
-    pruned = math.inf  # least lower bound of the objects skipped
     stack[0] = 0
     gstack[0] = _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, 0)
     top = 1
@@ -228,34 +227,8 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
         cnt = node_i[nd, 1]
         if cnt > 0:
             for j in range(node_i[nd, 0], node_i[nd, 0] + cnt):
-                # bounding sphere of the object (about its origin) first
-                lb = seg_point_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
-                                    obj_f[j, 9], obj_f[j, 10], obj_f[j, 11]) - obj_f[j, 15] - r
-                if obj_k[j, 0] == MESH:
-                    # Never pruned while the axis end is in the mesh's box (lb < 0 there):
-                    # a link inside a solid is far from its surface.
-                    if lb > best:
-                        pruned = min(pruned, lb)
-                        continue
-                    d = seg_mesh_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
-                                      obj_k[j, 2], tri_f, mnode_f, mnode_i, best + r, slack,
-                                      r, stack, gstack, MESH_STACK_BASE) - r
-                    if d > 0.0 and inside and obj_k[j, 3] == 1 and point_inside(
-                            A[k, 0], A[k, 1], A[k, 2], obj_k[j, 2], tri_f, mnode_f, mnode_i,
-                            stack, MESH_STACK_BASE):
-                        d = 0.0
-                    if d <= 0.0:
-                        return d
-                    found = min(found, d)
-                    best = min(best, d)
-                    continue
-                if lb > best:
-                    pruned = min(pruned, lb)
-                    continue
-                _local(obj_f, j, A, k, al)
-                _local(obj_f, j, B, k, bl)
-                d = object_distance(obj_k[j, 0], obj_f[j, 12], obj_f[j, 13], obj_f[j, 14],
-                                    al, bl, best + r, brk) - r
+                d = object_clearance(A, B, k, r, j, best, obj_f, obj_k, tri_f, mnode_f, mnode_i,
+                                     stack, gstack, al, bl, brk, inside, slack)
                 if d <= 0.0:
                     return d
                 found = min(found, d)
@@ -277,7 +250,73 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
                     stack[top] = c
                     gstack[top] = gc
                     top += 1
-    return min(found, pruned, math.sqrt(pruned2) - r)
+    return min(found, math.sqrt(pruned2) - r)
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def object_clearance(A, B, k, r, j, best, obj_f, obj_k, tri_f, mnode_f, mnode_i, stack, gstack,
+                     al, bl, brk, inside, slack):
+    """Clearance of the capsule A[k]-B[k] (radius r) to scene object j: exact when at most
+    ``best``, else a lower bound above it (the gap of the object's bounding sphere first);
+    <= 0 when they touch. A mesh as in :func:`link_scene_distance`."""
+    lb = seg_point_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
+                        obj_f[j, 9], obj_f[j, 10], obj_f[j, 11]) - obj_f[j, 15] - r
+    if lb > best:
+        # a mesh is never pruned while the axis end is in its box (lb < 0 there): a link
+        # inside a solid is far from its surface
+        return lb
+    if obj_k[j, 0] == MESH:
+        d = seg_mesh_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2], obj_k[j, 2],
+                          tri_f, mnode_f, mnode_i, best + r, slack, r, stack, gstack,
+                          MESH_STACK_BASE) - r
+        if d > 0.0 and inside and obj_k[j, 3] == 1 and point_inside(
+                A[k, 0], A[k, 1], A[k, 2], obj_k[j, 2], tri_f, mnode_f, mnode_i, stack,
+                MESH_STACK_BASE):
+            d = 0.0
+        return d
+    _local(obj_f, j, A, k, al)
+    _local(obj_f, j, B, k, bl)
+    return object_distance(obj_k[j, 0], obj_f[j, 12], obj_f[j, 13], obj_f[j, 14], al, bl,
+                           best + r, brk) - r
+
+
+@numba.njit(cache=True, _nrt=False)
+def near_objects(A, B, k, r, limit, obj_f, node_f, node_i, stack, gstack, near, base):
+    """The scene objects that the capsule A[k]-B[k] (radius r) may be within ``limit`` of,
+    by the BVH and their bounding spheres: their indices go to ``near[base:]``. Returns
+    their count and a lower bound of the clearance to all the others (> ``limit``; inf when
+    there are none)."""
+    lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
+    hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
+    rb2 = (limit + r) * (limit + r)
+    far = math.inf
+    pruned2 = math.inf
+    n = 0
+    stack[0] = 0
+    gstack[0] = _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, 0)
+    top = 1
+    while top > 0:
+        top -= 1
+        nd = stack[top]
+        if gstack[top] > rb2:
+            pruned2 = min(pruned2, gstack[top])
+            continue
+        cnt = node_i[nd, 1]
+        if cnt > 0:
+            for j in range(node_i[nd, 0], node_i[nd, 0] + cnt):
+                lb = seg_point_dist(A[k, 0], A[k, 1], A[k, 2], B[k, 0], B[k, 1], B[k, 2],
+                                    obj_f[j, 9], obj_f[j, 10], obj_f[j, 11]) - obj_f[j, 15] - r
+                if lb > limit:
+                    far = min(far, lb)
+                else:
+                    near[base + n] = j
+                    n += 1
+        elif node_i[nd, 2] > 0:
+            for c in (nd + 1, node_i[nd, 2]):
+                stack[top] = c
+                gstack[top] = _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, c)
+                top += 1
+    return n, min(far, math.sqrt(pruned2) - r)
 
 
 @numba.njit(cache=True, inline="always", _nrt=False)

@@ -94,6 +94,25 @@ def add_clearance(p, what: str) -> None:
                         f"(default {DEFAULT_CLEARANCE_M:g} m, at most {MAX_CLEARANCE_M:g})")
 
 
+def add_links(p) -> None:
+    """The ``--links DIR`` option of the commands that check paths: the user's carved links."""
+    p.add_argument("--links", metavar="DIR",
+                   help="carved links l0.stl..l6.stl and their cover.json in DIR (tentacle "
+                   "carve --out); implies --model carved (default: carved now with the "
+                   "defaults)")
+
+
+def collision_model(args) -> tuple[str, str | None]:
+    """(model, link_meshes) of ``--model`` (default None: capsules) and ``--links``: a links
+    folder is carved links, and asking for capsules with it is bad input."""
+    links = getattr(args, "links", None)
+    if links is None:
+        return args.model or "capsules", None
+    if args.model == "capsules":
+        raise CommandInputError(f"--links {links}: these are carved links, but --model capsules")
+    return "carved", links
+
+
 def baud(text: str) -> int:
     try:
         v = int(text)

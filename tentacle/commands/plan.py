@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import (CommandInputError, add_clearance, approach_m, approach_settings,
-                                    duration_s, finite, output_file, seed)
+from tentacle.commands.args import (CommandInputError, add_clearance, add_links, approach_m,
+                                    approach_settings, collision_model, duration_s, finite,
+                                    output_file, seed)
 
 MODELS = ("capsules", "carved")
 
@@ -42,7 +43,9 @@ def register(sub) -> None:
     p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
                    help="planning time limit in seconds, (0, 3600] (default 1.0)")
     p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
-    p.add_argument("--model", choices=MODELS, default="capsules", help="collision model (default capsules)")
+    p.add_argument("--model", choices=MODELS, default=None,
+                   help="collision model (default capsules; carved with --links)")
+    add_links(p)
     p.add_argument("--param", action="append", metavar="NAME=VALUE",
                    help="OMPL planner parameter, e.g. range=0.5 (repeatable)")
     p.add_argument("--first-solution", action="store_true",
@@ -144,7 +147,9 @@ def run(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
     # the command's one checker
-    checker = env.CollisionChecker(scene, arm, model=args.model, clearance_m=args.clearance)
+    args.model, links = collision_model(args)
+    checker = env.CollisionChecker(scene, arm, model=args.model, link_meshes=links,
+                                   clearance_m=args.clearance)
     if args.target is not None:
         target = args.target
         if target not in {t.name for t in scene.targets}:

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import argparse
 
-from tentacle.commands.args import (CommandInputError, add_clearance, approach_m, approach_settings,
-                                    duration_s, output_file, seed)
+from tentacle.commands.args import (CommandInputError, add_clearance, add_links, approach_m,
+                                    approach_settings, collision_model, duration_s, output_file,
+                                    seed)
 from tentacle.commands.plan import warn_if_sampled, with_clearance
 
 MODELS = ("capsules", "carved")
@@ -42,7 +43,9 @@ def register(sub) -> None:
     p.add_argument("--time", type=duration_s, default=1.0, metavar="SECONDS",
                    help="planning time limit of each leg in seconds, (0, 3600] (default 1.0)")
     p.add_argument("--seed", type=seed, default=None, help="random seed, >= 0 (default: unseeded)")
-    p.add_argument("--model", choices=MODELS, default="capsules", help="collision model")
+    p.add_argument("--model", choices=MODELS, default=None,
+                   help="collision model (default capsules; carved with --links)")
+    add_links(p)
     p.add_argument("--out", type=output_file(".json"), required=True,
                    help="tour file to write (.json)")
     p.add_argument("--png", type=output_file(".png"),
@@ -117,7 +120,9 @@ def run(args: argparse.Namespace) -> int:
     arm = arm_from_args(args)
     scene = env.Scene.load(args.scene)
     # the command's one checker
-    checker = env.CollisionChecker(scene, arm, model=args.model, clearance_m=args.clearance)
+    args.model, links = collision_model(args)
+    checker = env.CollisionChecker(scene, arm, model=args.model, link_meshes=links,
+                                   clearance_m=args.clearance)
     result = planner.plan_tour(scene, targets, planner=args.planner,
                                strategy=args.strategy, order=args.order, time_limit_s=args.time,
                                rng=np.random.default_rng(args.seed), arm=arm, checker=checker,

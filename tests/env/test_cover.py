@@ -245,21 +245,27 @@ def _cover_pair_reference(covers, T, i, j) -> float:
     return float((d - covers[i].radii[:, None] - covers[j].radii[None, :]).min())
 
 
-def _near_contact(covers, q_in, q_out, i, j, cutoff):
-    """A state on q_in -> q_out where the covers of links i, j are within (0, cutoff] of
-    each other: bisection from overlapping (q_in) to clear (q_out)."""
+def _bisect_to(dist, q_in, q_out, cutoff):
+    """A state on q_in -> q_out where ``dist`` (<= 0 at q_in, > cutoff at q_out) lies in
+    (0, cutoff], by bisection; None if 60 halvings do not land there."""
     lo, hi = 0.0, 1.0
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         q = q_in + mid * (q_out - q_in)
-        ref = _cover_pair_reference(covers, link_transforms(ARM, q), i, j)
-        if ref <= 0.0:
+        d = dist(q)
+        if d <= 0.0:
             lo = mid
-        elif ref > cutoff:
+        elif d > cutoff:
             hi = mid
         else:
             return q
     return None
+
+
+def _near_contact(covers, q_in, q_out, i, j, cutoff):
+    """A state where the covers of links i, j are within (0, cutoff] of each other."""
+    return _bisect_to(lambda q: _cover_pair_reference(covers, link_transforms(ARM, q), i, j),
+                      q_in, q_out, cutoff)
 
 
 @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
@@ -272,7 +278,7 @@ def test_pair_cover_distance_matches_every_capsule_pair(carved_dir, covers, seed
     from tentacle.env.fastcheck import PAIR_I, PAIR_J
 
     b = CollisionChecker(Scene("empty"), ARM, model="carved", link_meshes=carved_dir)._backend
-    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = cp._scratch(len(b.cov_f))
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = cp._scratch(len(b.cov_f), 0)
     rng = np.random.default_rng(seed)
     states = list(random_states(rng, ARM, 40, overshoot=1.0))
     refs = np.array([[_cover_pair_reference(covers, link_transforms(ARM, q), i, j)
@@ -299,3 +305,69 @@ def test_pair_cover_distance_matches_every_capsule_pair(carved_dir, covers, seed
             else:
                 assert cutoff < got <= ref + 1e-9, (q, i, j)
     assert close > 0 or cutoff == 0.0  # the exact branch is reached
+
+
+def _cover_scene_reference(covers, T_world, k, scene_pack) -> float:
+    """Smallest distance of link k's cover (world link frame T_world) to every scene
+    object: every capsule-object pair by fastcheck.object_distance_many, no cutoff."""
+    from tentacle.env.narrowphase import object_distance_many
+
+    obj_f, obj_k = scene_pack[0], scene_pack[1]
+    S = covers[k].segments @ T_world[:3, :3].T + T_world[:3, 3]  # (E, 2, 3) world
+    best = np.inf
+    for j in range(len(obj_f)):
+        R, t = obj_f[j, :9].reshape(3, 3), obj_f[j, 9:12]
+        local = (S - t) @ R  # R^T (p - t), row-wise
+        n = len(S)
+        out = np.empty(n)
+        object_distance_many(np.full(n, obj_k[j, 0]), np.tile(obj_f[j, 12:15], (n, 1)),
+                                np.ascontiguousarray(local[:, 0]),
+                                np.ascontiguousarray(local[:, 1]), out)
+        best = min(best, float((out - covers[k].radii).min()))
+    return best
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=list(HealthCheck))
+@given(seed=st.integers(0, 2**31), limit=st.sampled_from([0.0, 0.002, 0.004, 0.02]))
+def test_link_cover_distance_matches_every_capsule_object_pair(carved_dir, covers, seed, limit):
+    """The kernel's link-to-scene cover clearance (bounding capsule, near objects, groups,
+    balls against boxes, capsules) is the exhaustive one when at most the smaller of the
+    limit and COVER_SWITCH_M, and a lower bound above that otherwise."""
+    from tentacle.env import coverphase as cp
+
+    rng = np.random.default_rng(seed)
+    scene = random_scene(rng, n=60)
+    b = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)._backend
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = cp._scratch(
+        len(b.cov_f), len(b.exact[0]))
+    reach = min(limit, cp.COVER_SWITCH_M)
+    exact = 0
+    T_base = scene.T_world_base
+
+    def ref_of(q, k):
+        return _cover_scene_reference(covers, T_base @ link_transforms(ARM, q)[k], k, b.exact)
+
+    states = list(random_states(rng, ARM, 25, overshoot=1.0))
+    refs = np.array([[ref_of(q, k) for k in range(N_LINKS)] for q in states])
+    crossing = np.flatnonzero((refs <= 0.0).any(axis=0) & (refs > reach).any(axis=0))
+    for k in crossing:  # the clearance is continuous: bisection lands near contact
+        q = _bisect_to(lambda q: ref_of(q, k), states[int(np.argmin(refs[:, k]))],
+                       states[int(np.argmax(refs[:, k]))], max(reach, 1e-4))
+        assert q is not None
+        states.append(q)
+    for q in states:
+        cp._set_state(q, b.arm_f, A, B, Q1, placed)
+        T = link_transforms(ARM, q)
+        for k in range(N_LINKS):
+            got = cp.link_cover_distance(k, limit, True, 1.0, b.arm_f, b.cov_f, b.cov_i,
+                                         b.grp_f, *b.exact, A, B, Tl, Q1, EA, EB, placed, stack,
+                                         gstack, al, bl, brk, GA, GB)
+            ref = _cover_scene_reference(covers, T_base @ T[k], k, b.exact)
+            if ref <= 0.0:
+                assert got <= 0.0, (q, k)
+            elif ref <= reach:
+                exact += 1
+                assert got == pytest.approx(ref, abs=1e-9), (q, k)
+            else:
+                assert reach < got <= ref + 1e-9, (q, k)
+    assert exact > 0 or reach == 0.0 or len(crossing) == 0
