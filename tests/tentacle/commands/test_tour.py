@@ -177,3 +177,21 @@ def test_dwell_is_for_tours_only(clutter, tmp_path, capsys):
     assert main(["plan", str(path), "--target", "t0", "--seed", "1", "--out", str(plan)]) == 0
     assert main(["execute", str(plan), "--port", "sim", "--dwell", "0.5"]) == 1
     assert "--dwell" in capsys.readouterr().err
+
+
+def test_users_carved_links_tour_certified(scene_file, carved_dir, tmp_path, capsys):
+    out = tmp_path / "tour.json"
+    rc = main(["tour", str(scene_file), "--targets", "t0,t1", "--seed", "1", "--links",
+               str(carved_dir), "--out", str(out)])
+    assert rc == 0, capsys.readouterr()
+    doc = json.loads(out.read_text())
+    assert doc["model"] == "carved" and doc["edges"] == "certified"
+
+
+def test_carved_links_with_capsules_is_one_line(scene_file, carved_dir, tmp_path, capsys):
+    out = tmp_path / "tour.json"
+    rc = main(["tour", str(scene_file), "--links", str(carved_dir), "--model", "capsules",
+               "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 1 and len(err.strip().splitlines()) == 1 and "--links" in err
+    assert not out.exists()
