@@ -116,6 +116,19 @@ class CheckerBackend(abc.ABC):
         """(N,) :meth:`clearance` of every row of (N, 6) ``Q``."""
         return np.array([self.clearance(q) for q in Q], dtype=float)
 
+    def clearance_bounds(self, Q: np.ndarray):
+        """What a certified path clearance (``env.path_clearance``) needs, or None when this
+        back-end has nothing certain to give (FCL's distances may overestimate).
+
+        Returns
+        -------
+        None, or (lower, segments, radii): lower (N,) float, metres, a lower bound of the
+        true link shapes' clearance (:meth:`clearance`) at every row of (N, 6) ``Q``; and
+        the link capsules (link frames, (7, 2) along x and (7,)) that contain every shape
+        the bound measures, so their motion bounds how fast it can change.
+        """
+        return None
+
     def motion_is_valid(self, q0: np.ndarray, q1: np.ndarray, resolution: float) -> bool:
         """Whether the whole motion is valid (what a planner's motion validator asks)."""
         return self.edge(q0, q1, resolution) is None

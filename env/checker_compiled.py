@@ -166,6 +166,13 @@ class CompiledBackend(CheckerBackend):
         Q = np.ascontiguousarray(Q, float)
         return np.array([self._exact_clearance(q) for q in Q])
 
+    def clearance_bounds(self, Q):
+        """Capsule links (primitives and meshes): the exact clearance itself."""
+        if self.exact is None or self.mesh is not None:
+            return None
+        links = self.setup.links
+        return self.clearances(Q), links.segments, links.radii
+
     def clearance(self, q) -> float:
         fc = self._fc
         q = np.ascontiguousarray(q, float)
@@ -201,6 +208,12 @@ class CarvedBackend(CheckerBackend):
         self.cov_f, self.cov_i, self.grp_f, segments, radii = cp.pack_cover(
             setup.arm.lengths_array, setup.links.cover, setup.clearance_m)
         self.arm_f = pack_arm(setup, segments, radii, setup.T_world_base)
+        # the covers without the margin, limits not asked: what clearance_bounds measures
+        *self._true, self._true_segments, self._true_radii = cp.pack_cover(
+            setup.arm.lengths_array, setup.links.cover, 0.0)
+        self._arm_true = pack_arm(setup, self._true_segments, self._true_radii,
+                                  setup.T_world_base)
+        self._arm_true[fc.A_LIM:fc.A_LIM + 6] = np.inf
         self._counts = setup.counters.kernel
         self._world = None
         q = np.zeros(6)  # load the kernels a planner uses now, not in its first query
@@ -240,6 +253,16 @@ class CarvedBackend(CheckerBackend):
         if np.any(s == self._fc.BAD_INPUT):
             raise ValueError("q0 and q1 must be finite")
         return np.where(s == self._fc.FREE, np.nan, s)
+
+    def clearance_bounds(self, Q):
+        """The covers' clearance (``coverphase.clearances_kernel``): the covers contain the
+        carved links, so theirs is a lower bound of the links', at most the cover's excess
+        (twice it between links) below it up to ``COVER_SWITCH_M``, and the bounding
+        capsules' beyond."""
+        out = np.empty(Q.shape[0])
+        self._cp.clearances_kernel(np.ascontiguousarray(Q, float), self._arm_true, *self._true,
+                                   *self.exact, out)
+        return out, self._true_segments, self._true_radii
 
     def clearance(self, q) -> float:
         """FCL's distance of the true carved meshes (the covers only bound it from below)."""

@@ -1,9 +1,12 @@
 """The smallest clearance along a path: a certified lower bound, within a tolerance of it.
 
-Along a straight joint motion ``q(s) = q0 + s dq`` a point of a link moves at most
+The clearance is the checker's certified lower bound at each state (``clearance_bounds``:
+exact for capsule links; for carved links that of their capsule covers, which contain
+them). Along a straight joint motion ``q(s) = q0 + s dq`` a point of a link moves at most
 ``s * bound`` (the displacement bounds of ``env.fastcheck.element_bounds``, which hold for
-any shape inside the link's bounding capsule), so the clearance, a minimum of link-scene
-and link-link distances, changes at most ``L = max(bound)`` per unit of s. Between two
+any shape inside the bounding capsules the checker names), so the clearance, a minimum of
+link-scene and link-link distances, changes at most ``L = max(bound)`` per unit of s; a
+lower bound at each state keeps what follows a lower bound. Between two
 states of clearance ``d_a`` and ``d_b``, ``h`` apart in s, it is therefore at least
 ``(d_a + d_b - L h) / 2``. Intervals are halved, lowest bound first, until the lowest bound
 is within ``CLEARANCE_TOL_M`` of the least clearance evaluated.
@@ -32,7 +35,9 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
     ----------
     Q : (N, 6) float, radians, N >= 1; the path is straight in joint space between rows
     checker : env.CollisionChecker of the path's scene and arm; its ``clearance`` (the true
-        link shapes, without its ``clearance_m``) is what is bounded
+        link shapes, without its ``clearance_m``) is what is bounded, through its
+        ``clearance_bounds``: exact for capsule links, the covers' clearance for carved
+        links (at most the covers' excess, twice it between links, below the links')
     resolution : float, radians, largest joint step between the first evaluated states
     tol_m : float, metres, > 0: the bound is within this of the least clearance evaluated
         (FCL's mesh distances are only as exact as FCL: see ``env.collision``)
@@ -40,6 +45,12 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
     Returns
     -------
     float >= 0, metres; 0 when the arm touches something somewhere on the path
+
+    Raises
+    ------
+    ValueError
+        for a bad path, or a checker with no certified clearance (the FCL and naive
+        back-ends: FCL's distances may overestimate)
     """
     from tentacle.env import fastcheck as fc
 
@@ -50,11 +61,19 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
         raise ValueError("Q must be finite")
     if not (tol_m > 0.0 and np.isfinite(tol_m)):
         raise ValueError(f"tol_m must be a positive distance in metres, got {tol_m!r}")
+    bounds = checker.clearance_bounds(Q[:1])
+    if bounds is None:
+        raise ValueError(f"the {checker.backend!r} back-end with {checker.model!r} links has no "
+                         "certified clearance (FCL's distances may overestimate)")
+    _, segments, radii = bounds
+
+    def lower(X):
+        return checker.clearance_bounds(X)[0]
+
     if len(Q) == 1:
-        return max(float(checker.clearance(Q[0])), 0.0)
-    links = checker.links
-    arm_f = fc.pack_arm(checker.arm.lengths_array, checker.arm.limits_array, links.segments,
-                        links.radii, checker.scene.T_world_base, 0.0, 0)
+        return max(float(bounds[0][0]), 0.0)
+    arm_f = fc.pack_arm(checker.arm.lengths_array, checker.arm.limits_array, segments, radii,
+                        checker.scene.T_world_base, 0.0, 0)
     bounds = np.empty(fc.N_LINKS + fc.N_PAIRS)
     dQ = Q[1:] - Q[:-1]
     L = np.empty(len(dQ))  # clearance change per unit of s, per edge
@@ -66,8 +85,7 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
     edge = np.concatenate([np.full(len(f) - 1, m) for m, f in enumerate(fr)])
     a = np.concatenate([f[:-1] for f in fr])
     b = np.concatenate([f[1:] for f in fr])
-    d = checker.clearance_many(np.concatenate([Q[m] + f[:, None] * dQ[m]
-                                               for m, f in enumerate(fr)]))
+    d = lower(np.concatenate([Q[m] + f[:, None] * dQ[m] for m, f in enumerate(fr)]))
     best = float(d.min())
     if best <= 0.0:  # a state touches: the least clearance is 0, exactly
         return 0.0
@@ -86,7 +104,7 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
             break
         e, lo, hi = edge[low], a[low], b[low]
         c = 0.5 * (lo + hi)
-        dc = checker.clearance_many(Q[e] + c[:, None] * dQ[e])
+        dc = lower(Q[e] + c[:, None] * dQ[e])
         spent += len(c)
         best = min(best, float(dc.min()))
         if best <= 0.0:

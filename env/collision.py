@@ -326,6 +326,14 @@ class CollisionChecker:
         Q, _ = _check_q(Q, "Q")
         return self._backend.clearances(Q)
 
+    def clearance_bounds(self, Q):
+        """Certified lower bounds of :meth:`clearance_many` and the link capsules that contain
+        what they measure (``CheckerBackend.clearance_bounds``), or None when this checker has
+        none: exact for capsule links, the covers' clearance for carved links; the FCL and
+        naive back-ends have none (FCL's distances may overestimate)."""
+        Q, _ = _check_q(Q, "Q")
+        return self._backend.clearance_bounds(Q)
+
 
 def _resolution(resolution) -> float:
     try:

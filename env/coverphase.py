@@ -612,3 +612,27 @@ def edge_valid_kernel(q0, q1, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, 
               mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB, q, dq,
               bound, front, counts)
     return 1 if s == FREE else 0
+
+
+@numba.njit(cache=True)
+def clearances_kernel(Q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_f,
+                      mnode_f, mnode_i, out):
+    """Per row of Q (N, 6), a lower bound of the covers' clearance to the scene and between
+    the self pairs (limits ignored), 0 when something touches: exact up to
+    ``COVER_SWITCH_M``, the bounding capsules' clearance beyond. The covers contain the
+    links, so it bounds the links' clearance from below too."""
+    A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl, brk, GA, GB = _scratch(
+        cov_f.shape[0], obj_f.shape[0])
+    for n in range(Q.shape[0]):
+        _set_state(Q[n], arm_f, A, B, Q1, placed)
+        best = math.inf
+        for k in range(N_LINKS):
+            best = min(best, link_cover_distance(k, math.inf, True, 1.0, arm_f, cov_f, cov_i,
+                                                 grp_f, obj_f, obj_k, node_f, node_i, tri_f,
+                                                 mnode_f, mnode_i, A, B, Tl, Q1, EA, EB,
+                                                 placed, stack, gstack, al, bl, brk, GA, GB))
+        for p in range(N_PAIRS):
+            i, j = _pair(p)
+            best = min(best, pair_cover_distance(i, j, math.inf, arm_f, cov_f, cov_i, grp_f,
+                                                 A, B, Tl, Q1, placed, stack, GA, GB))
+        out[n] = max(best, 0.0)

@@ -109,16 +109,16 @@ def _write(result, scene, out, png, args) -> None:
 def with_clearance(motion, checker):
     """``motion`` (a Plan or Tour) with ``min_clearance_m`` measured along its path: a
     certified lower bound of the arm's smallest distance to the scene and between its own
-    links (``env.path_clearance``, the true link shapes, without the margin). Unsolved
-    plans, empty tours and carved links (whose distances are FCL's, which may overestimate:
-    no certified bound) are returned as they are."""
+    links (``env.path_clearance``, the true link shapes, without the margin; carved links
+    through their covers). Unsolved plans, empty tours and checkers with no certified
+    clearance (FCL's distances may overestimate) are returned as they are."""
     import dataclasses
 
     from tentacle import env
 
     if not getattr(motion, "solved", True) or len(motion.path) == 0:
         return motion
-    if getattr(motion, "legs", None) == () or getattr(checker, "model", "capsules") != "capsules":
+    if getattr(motion, "legs", None) == () or checker.clearance_bounds(motion.path[:1]) is None:
         return motion
     return dataclasses.replace(motion, min_clearance_m=env.path_clearance(motion.path, checker))
 

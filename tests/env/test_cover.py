@@ -371,3 +371,61 @@ def test_link_cover_distance_matches_every_capsule_object_pair(carved_dir, cover
             else:
                 assert reach < got <= ref + 1e-9, (q, k)
     assert exact > 0 or reach == 0.0 or len(crossing) == 0
+
+
+def test_carved_clearance_bounds_are_the_covers_clearance(carved_dir, covers):
+    """clearance_bounds of carved links: the covers' exhaustive clearance (every capsule
+    against every object and every self pair) where that is within COVER_SWITCH_M, a lower
+    bound of it otherwise; below FCL's distance of the exact carved meshes, and within twice
+    the excess of it near contact."""
+    from tentacle.env import coverphase as cp
+    from tentacle.env.fastcheck import PAIR_I, PAIR_J
+
+    rng = np.random.default_rng(21)
+    scene = random_scene(rng, n=40)
+    chk = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
+    Q = random_states(rng, ARM, 120, overshoot=1.0)
+    lower, segments, radii = chk.clearance_bounds(Q)
+    assert segments.shape == (N_LINKS, 2) and radii.shape == (N_LINKS,)
+    pack = chk._backend.exact
+    exact = 0
+    for q, got in zip(Q, lower):
+        T = link_transforms(ARM, q)
+        ref = min([_cover_scene_reference(covers, scene.T_world_base @ T[k], k, pack)
+                   for k in range(N_LINKS)]
+                  + [_cover_pair_reference(covers, T, i, j) for i, j in zip(PAIR_I, PAIR_J)])
+        if ref <= 0.0:
+            assert got == 0.0
+        elif ref <= cp.COVER_SWITCH_M:
+            exact += 1
+            assert got == pytest.approx(ref, abs=1e-9)
+        else:
+            assert cp.COVER_SWITCH_M <= got <= ref + 1e-9
+        true = chk.clearance(q)  # FCL on the exact meshes
+        assert got <= true + 1e-9
+        if 0.0 < ref <= cp.COVER_SWITCH_M:
+            assert got >= true - 2 * max(c.excess_m for c in covers) - 5e-5
+    assert exact > 0
+
+
+def test_carved_path_clearance_is_certified_and_fcl_has_none(carved_dir):
+    from tentacle.env import path_clearance
+
+    scene = random_scene(np.random.default_rng(22), n=30)
+    chk = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
+    rng = np.random.default_rng(23)
+    Q = random_states(rng, ARM, 300, 0.9)
+    path = [Q[chk.is_valid_many(Q)][0]]
+    while len(path) < 4:
+        q = path[-1] + rng.normal(scale=0.15, size=6)
+        if chk.check_motion(path[-1], q) is None:
+            path.append(q)
+    path = np.array(path)
+    lb = path_clearance(path, chk)
+    dense = np.concatenate([chk.clearance_bounds(a + np.linspace(0, 1, 1001)[:, None] * (b - a))[0]
+                            for a, b in zip(path[:-1], path[1:])])
+    assert 0.0 < lb <= dense.min() + 1e-12
+    fcl = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir, backend="fcl")
+    assert fcl.clearance_bounds(path) is None
+    with pytest.raises(ValueError, match="no certified clearance"):
+        path_clearance(path, fcl)
