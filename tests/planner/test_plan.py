@@ -34,7 +34,9 @@ def _box_world(arm, reachable_pose, boxes=(), start=(0.0,) * 6):
 @pytest.mark.parametrize("planner", planner_names())
 def test_every_planner_by_name_solves_an_open_problem(arm, reachable_pose, planner):
     scene, checker = _box_world(arm, reachable_pose)
-    r = plan(scene, "t", planner=planner, strategy="all-midpoints", time_limit_s=0.3,
+    # FMT and BFMT take about 45 ms here alone; the limit leaves room for a loaded machine
+    # (the first solution ends the query)
+    r = plan(scene, "t", planner=planner, strategy="all-midpoints", time_limit_s=2.0,
              rng=np.random.default_rng(0), checker=checker, arm=arm,
              settings=PlanSettings(simplify_time_s=0.02, stop_at_first_solution=True))
     assert_valid_plan(r, checker, arm)
