@@ -47,6 +47,8 @@ from tentacle.env.fastcheck import (
     local_step,
     near_objects,
     object_clearance,
+    sample_count,
+    sample_fraction,
 )
 from tentacle.env.links import _link_frames
 from tentacle.env.meshphase import MESH_STACK
@@ -159,6 +161,18 @@ def _set_state(q, arm_f, A, B, Q1, placed):
         placed[g] = 0
 
 
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _put_ends(cov_f, e, M, PA, PB, row):
+    """Capsule e's axis ends moved by M (3 x 4, row-major: rotation and translation) into
+    row ``row`` of PA and PB."""
+    for end in range(2):
+        px, py, pz = cov_f[e, 3 * end], cov_f[e, 3 * end + 1], cov_f[e, 3 * end + 2]
+        P = PA if end == 0 else PB
+        P[row, 0] = M[0] * px + M[1] * py + M[2] * pz + M[3]
+        P[row, 1] = M[4] * px + M[5] * py + M[6] * pz + M[7]
+        P[row, 2] = M[8] * px + M[9] * py + M[10] * pz + M[11]
+
+
 @numba.njit(cache=True, _nrt=False)
 def _place(g, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed):
     """World ends of the capsules of group g (link g // N_GROUPS) at the state of Q1, once
@@ -170,25 +184,20 @@ def _place(g, arm_f, cov_f, cov_i, Tl, Q1, EA, EB, placed):
     k = g // N_GROUPS
     T = arm_f[A_T:A_T + 16]
     L = Tl[0, k]
-    m00 = T[0] * L[0, 0] + T[1] * L[1, 0] + T[2] * L[2, 0]
-    m01 = T[0] * L[0, 1] + T[1] * L[1, 1] + T[2] * L[2, 1]
-    m02 = T[0] * L[0, 2] + T[1] * L[1, 2] + T[2] * L[2, 2]
-    m03 = T[0] * L[0, 3] + T[1] * L[1, 3] + T[2] * L[2, 3] + T[3]
-    m10 = T[4] * L[0, 0] + T[5] * L[1, 0] + T[6] * L[2, 0]
-    m11 = T[4] * L[0, 1] + T[5] * L[1, 1] + T[6] * L[2, 1]
-    m12 = T[4] * L[0, 2] + T[5] * L[1, 2] + T[6] * L[2, 2]
-    m13 = T[4] * L[0, 3] + T[5] * L[1, 3] + T[6] * L[2, 3] + T[7]
-    m20 = T[8] * L[0, 0] + T[9] * L[1, 0] + T[10] * L[2, 0]
-    m21 = T[8] * L[0, 1] + T[9] * L[1, 1] + T[10] * L[2, 1]
-    m22 = T[8] * L[0, 2] + T[9] * L[1, 2] + T[10] * L[2, 2]
-    m23 = T[8] * L[0, 3] + T[9] * L[1, 3] + T[10] * L[2, 3] + T[11]
+    M = (T[0] * L[0, 0] + T[1] * L[1, 0] + T[2] * L[2, 0],
+         T[0] * L[0, 1] + T[1] * L[1, 1] + T[2] * L[2, 1],
+         T[0] * L[0, 2] + T[1] * L[1, 2] + T[2] * L[2, 2],
+         T[0] * L[0, 3] + T[1] * L[1, 3] + T[2] * L[2, 3] + T[3],
+         T[4] * L[0, 0] + T[5] * L[1, 0] + T[6] * L[2, 0],
+         T[4] * L[0, 1] + T[5] * L[1, 1] + T[6] * L[2, 1],
+         T[4] * L[0, 2] + T[5] * L[1, 2] + T[6] * L[2, 2],
+         T[4] * L[0, 3] + T[5] * L[1, 3] + T[6] * L[2, 3] + T[7],
+         T[8] * L[0, 0] + T[9] * L[1, 0] + T[10] * L[2, 0],
+         T[8] * L[0, 1] + T[9] * L[1, 1] + T[10] * L[2, 1],
+         T[8] * L[0, 2] + T[9] * L[1, 2] + T[10] * L[2, 2],
+         T[8] * L[0, 3] + T[9] * L[1, 3] + T[10] * L[2, 3] + T[11])
     for e in range(cov_i[g], cov_i[g + 1]):
-        for end in range(2):
-            px, py, pz = cov_f[e, 3 * end], cov_f[e, 3 * end + 1], cov_f[e, 3 * end + 2]
-            W = EA if end == 0 else EB
-            W[e, 0] = m00 * px + m01 * py + m02 * pz + m03
-            W[e, 1] = m10 * px + m11 * py + m12 * pz + m13
-            W[e, 2] = m20 * px + m21 * py + m22 * pz + m23
+        _put_ends(cov_f, e, M, EA, EB, e)
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -413,12 +422,8 @@ def _keep_near(g, cutoff, cov_f, cov_i, grp_f, i, r00, r01, r02, r10, r11, r12, 
             best = min(best, lb)
             continue
         kept[n] = f
-        for end in range(2):
-            px, py, pz = cov_f[f, 3 * end], cov_f[f, 3 * end + 1], cov_f[f, 3 * end + 2]
-            P = PA if end == 0 else PB
-            P[n, 0] = r00 * px + r01 * py + r02 * pz + t0
-            P[n, 1] = r10 * px + r11 * py + r12 * pz + t1
-            P[n, 2] = r20 * px + r21 * py + r22 * pz + t2
+        _put_ends(cov_f, f, (r00, r01, r02, t0, r10, r11, r12, t1, r20, r21, r22, t2), PA, PB,
+                  n)
         n += 1
     return n, best
 
@@ -558,27 +563,17 @@ def state_code(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i, tri_
 def _samples_hit(q0, q1, spacing, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
                  tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack, gstack, al, bl,
                  brk, GA, GB, q, counts):
-    """``fastcheck._samples_hit`` on the covers: whether one of 2^k - 1 interior samples no
-    farther apart than ``spacing``, visited coarse to fine, collides (a rejection filter)."""
-    span = 0.0
-    for i in range(6):
-        span = max(span, abs(q1[i] - q0[i]))
-    n = 1
-    while span > spacing * n and n < 1 << 20:
-        n *= 2
-    step = n
-    while step > 1:
-        half = step // 2
-        for j in range(half, n, step):
-            s = j / n
-            for i in range(6):
-                q[i] = q0[i] + s * (q1[i] - q0[i])
-            counts[0] += 1
-            if not _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
-                               tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack,
-                               gstack, al, bl, brk, GA, GB):
-                return True
-        step = half
+    """``fastcheck._samples_hit`` on the covers: whether one of the rejection samples
+    (``fastcheck.sample_count``, coarse to fine) collides."""
+    for m in range(1, sample_count(q0, q1, spacing)):
+        s = sample_fraction(m)
+        for i in range(6):
+            q[i] = q0[i] + s * (q1[i] - q0[i])
+        counts[0] += 1
+        if not _state_free(q, arm_f, cov_f, cov_i, grp_f, obj_f, obj_k, node_f, node_i,
+                           tri_f, mnode_f, mnode_i, A, B, Tl, Q1, EA, EB, placed, stack,
+                           gstack, al, bl, brk, GA, GB):
+            return True
     return False
 
 

@@ -194,6 +194,13 @@ def _box_gap2(lo0, lo1, lo2, hi0, hi1, hi2, node_f, k):
     return g0 * g0 + g1 * g1 + g2 * g2
 
 
+@numba.njit(cache=True, inline="always", _nrt=False)
+def _segment_box(A, B, k):
+    """The box of the segment A[k]-B[k]: lo (3) and hi (3)."""
+    return (min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2]),
+            max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2]))
+
+
 @numba.njit(cache=True, _nrt=False)
 def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, mnode_f,
                         mnode_i, stack, gstack, al, bl, brk, inside, slack):
@@ -208,8 +215,7 @@ def link_scene_distance(A, B, k, r, limit, obj_f, obj_k, node_f, node_i, tri_f, 
     With ``slack`` > 1 a mesh's clearance may be a lower bound down to 1 / slack of it
     (``env.meshphase.seg_mesh_dist``): enough for an advancement step.
     """
-    lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
-    hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
+    lo0, lo1, lo2, hi0, hi1, hi2 = _segment_box(A, B, k)
     best = limit  # the search radius: shrinks to the nearest clearance found
     found = math.inf  # least clearance (or lower bound) of the objects met
     pruned2 = math.inf  # least squared box gap of the nodes skipped
@@ -286,8 +292,7 @@ def near_objects(A, B, k, r, limit, obj_f, node_f, node_i, stack, gstack, near, 
     by the BVH and their bounding spheres: their indices go to ``near[base:]``. Returns
     their count and a lower bound of the clearance to all the others (> ``limit``; inf when
     there are none)."""
-    lo0, lo1, lo2 = min(A[k, 0], B[k, 0]), min(A[k, 1], B[k, 1]), min(A[k, 2], B[k, 2])
-    hi0, hi1, hi2 = max(A[k, 0], B[k, 0]), max(A[k, 1], B[k, 1]), max(A[k, 2], B[k, 2])
+    lo0, lo1, lo2, hi0, hi1, hi2 = _segment_box(A, B, k)
     rb2 = (limit + r) * (limit + r)
     far = math.inf
     pruned2 = math.inf
@@ -629,32 +634,44 @@ def edge_kernel(q0, q1, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mno
                  bound, front, counts)
 
 
-@numba.njit(cache=True, _nrt=False)
-def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
-                 A, B, stack, gstack,
-                 al, bl, brk, q, counts):
-    """Whether a state of q0 -> q1 collides among 2^k - 1 interior samples no farther
-    apart than ``spacing`` (largest joint step), visited coarse to fine (0.5, then 0.25 and
-    0.75, ...). Only a rejection filter: a sample never proves the edge free."""
+@numba.njit(cache=True, inline="always", _nrt=False)
+def sample_count(q0, q1, spacing):
+    """n, a power of two: the rejection samples of q0 -> q1 are its n - 1 interior points
+    j / n, no farther apart than ``spacing`` (largest joint step), at most 2^20."""
     span = 0.0
     for i in range(6):
         span = max(span, abs(q1[i] - q0[i]))
     n = 1
     while span > spacing * n and n < 1 << 20:
         n *= 2
-    step = n
-    while step > 1:
-        half = step // 2
-        for j in range(half, n, step):
-            s = j / n
-            for i in range(6):
-                q[i] = q0[i] + s * (q1[i] - q0[i])
-            counts[0] += 1
-            if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
-                               A, B, stack, gstack, al,
-                               bl, brk):
-                return True
-        step = half
+    return n
+
+
+@numba.njit(cache=True, inline="always", _nrt=False)
+def sample_fraction(m):
+    """The m-th rejection sample (m = 1, 2, ...), coarse to fine: 1/2, then 1/4 and 3/4,
+    then 1/8, 3/8, ...: m = 1 .. n - 1 visits every j / n of :func:`sample_count`'s n."""
+    level = 1
+    while (1 << level) <= m:
+        level += 1
+    return (2 * (m - (1 << (level - 1))) + 1) / (1 << level)
+
+
+@numba.njit(cache=True, _nrt=False)
+def _samples_hit(q0, q1, spacing, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+                 A, B, stack, gstack,
+                 al, bl, brk, q, counts):
+    """Whether a state of q0 -> q1 collides among the rejection samples no farther apart
+    than ``spacing`` (:func:`sample_count`), visited coarse to fine. Only a rejection
+    filter: a sample never proves the edge free."""
+    for m in range(1, sample_count(q0, q1, spacing)):
+        s = sample_fraction(m)
+        for i in range(6):
+            q[i] = q0[i] + s * (q1[i] - q0[i])
+        counts[0] += 1
+        if not _state_free(q, arm_f, obj_f, obj_k, node_f, node_i, tri_f, mnode_f, mnode_i,
+                           A, B, stack, gstack, al, bl, brk):
+            return True
     return False
 
 

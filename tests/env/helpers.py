@@ -32,3 +32,15 @@ def random_states(rng, arm, n, overshoot=1.05):
     """(n, 6) configurations drawn uniformly slightly beyond the joint limits."""
     lim = arm.limits_array * overshoot
     return rng.uniform(-lim, lim, size=(n, 6))
+
+
+def free_path(checker, arm, rng, n_states: int = 4, scale_rad: float = 0.15) -> np.ndarray:
+    """(n_states, 6) a path whose edges the checker calls free: from a random valid state,
+    random steps of ``scale_rad`` kept when free."""
+    Q = random_states(rng, arm, 300, 0.9)
+    path = [Q[checker.is_valid_many(Q)][0]]
+    while len(path) < n_states:
+        q = path[-1] + rng.normal(scale=scale_rad, size=6)
+        if checker.check_motion(path[-1], q) is None:
+            path.append(q)
+    return np.array(path)

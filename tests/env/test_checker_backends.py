@@ -10,7 +10,7 @@ from tentacle.env.checker_backend import CheckerBackend
 from tentacle.env.tolerances import CLEARANCE_TOL_M
 from tentacle.ik import Arm
 
-from tests.env.helpers import random_scene, random_states
+from tests.env.helpers import free_path, random_scene, random_states
 
 ARM = Arm()
 MARGIN_M = 0.002
@@ -180,15 +180,7 @@ def test_path_clearance_is_a_tight_lower_bound(scene):
     from tentacle.env import fastcheck as fc
 
     exact = CollisionChecker(scene, ARM)
-    rng = np.random.default_rng(6)
-    Q = random_states(rng, ARM, 200, 0.9)
-    q0 = Q[exact.is_valid_many(Q)][0]
-    path = [q0]
-    while len(path) < 4:
-        q = path[-1] + rng.normal(scale=0.15, size=6)
-        if exact.check_motion(path[-1], q) is None:
-            path.append(q)
-    path = np.array(path)
+    path = free_path(exact, ARM, np.random.default_rng(6))
     lb = path_clearance(path, exact)
     arm_f = fc.pack_arm(ARM.lengths_array, ARM.limits_array, exact.links.segments,
                         exact.links.radii, scene.T_world_base, 0.0, 0)

@@ -25,7 +25,7 @@ from tentacle.env.errors import SceneError
 from tentacle.env.links import LINK_NAMES, N_LINKS, link_transforms
 from tentacle.ik import Arm
 
-from tests.env.helpers import random_scene, random_states
+from tests.env.helpers import free_path, random_scene, random_states
 
 ARM = Arm()
 EXCESS_LIMIT_M = 0.001  # the bound on how far a cover may stick out
@@ -413,14 +413,7 @@ def test_carved_path_clearance_is_certified_and_fcl_has_none(carved_dir):
 
     scene = random_scene(np.random.default_rng(22), n=30)
     chk = CollisionChecker(scene, ARM, model="carved", link_meshes=carved_dir)
-    rng = np.random.default_rng(23)
-    Q = random_states(rng, ARM, 300, 0.9)
-    path = [Q[chk.is_valid_many(Q)][0]]
-    while len(path) < 4:
-        q = path[-1] + rng.normal(scale=0.15, size=6)
-        if chk.check_motion(path[-1], q) is None:
-            path.append(q)
-    path = np.array(path)
+    path = free_path(chk, ARM, np.random.default_rng(23))
     lb = path_clearance(path, chk)
     dense = np.concatenate([chk.clearance_bounds(a + np.linspace(0, 1, 1001)[:, None] * (b - a))[0]
                             for a, b in zip(path[:-1], path[1:])])
