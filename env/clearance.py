@@ -61,17 +61,17 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
         raise ValueError("Q must be finite")
     if not (tol_m > 0.0 and np.isfinite(tol_m)):
         raise ValueError(f"tol_m must be a positive distance in metres, got {tol_m!r}")
-    bounds = checker.clearance_bounds(Q[:1])
-    if bounds is None:
+    source = checker.clearance_bounds(Q[:1])
+    if source is None:
         raise ValueError(f"the {checker.backend!r} back-end with {checker.model!r} links has no "
                          "certified clearance (FCL's distances may overestimate)")
-    _, segments, radii = bounds
+    first, segments, radii = source
 
     def lower(X):
         return checker.clearance_bounds(X)[0]
 
     if len(Q) == 1:
-        return max(float(bounds[0][0]), 0.0)
+        return max(float(first[0]), 0.0)
     arm_f = fc.pack_arm(checker.arm.lengths_array, checker.arm.limits_array, segments, radii,
                         checker.scene.T_world_base, 0.0, 0)
     bounds = np.empty(fc.N_LINKS + fc.N_PAIRS)
