@@ -61,31 +61,32 @@ def path_clearance(Q, checker, resolution: float = 0.02, tol_m: float = CLEARANC
         raise ValueError("Q must be finite")
     if not (tol_m > 0.0 and np.isfinite(tol_m)):
         raise ValueError(f"tol_m must be a positive distance in metres, got {tol_m!r}")
-    source = checker.clearance_bounds(Q[:1])
+    dQ = Q[1:] - Q[:-1]
+    # the first intervals: the samples of ``resolution`` on every edge
+    fr = [motion_fractions(Q[m], Q[m + 1], resolution) for m in range(len(dQ))]
+    first = (np.concatenate([Q[m] + f[:, None] * dQ[m] for m, f in enumerate(fr)]) if fr
+             else Q)
+    source = checker.clearance_bounds(first)
     if source is None:
         raise ValueError(f"the {checker.backend!r} back-end with {checker.model!r} links has no "
                          "certified clearance (FCL's distances may overestimate)")
-    first, segments, radii = source
+    d, segments, radii = source
+    if len(Q) == 1:
+        return max(float(d[0]), 0.0)
 
     def lower(X):
         return checker.clearance_bounds(X)[0]
 
-    if len(Q) == 1:
-        return max(float(first[0]), 0.0)
     arm_f = fc.pack_arm(checker.arm.lengths_array, checker.arm.limits_array, segments, radii,
                         checker.scene.T_world_base, 0.0, 0)
     bounds = np.empty(fc.N_LINKS + fc.N_PAIRS)
-    dQ = Q[1:] - Q[:-1]
     L = np.empty(len(dQ))  # clearance change per unit of s, per edge
     for m, dq in enumerate(dQ):
         fc.element_bounds(dq, arm_f, bounds)
         L[m] = bounds.max()
-    # the first intervals: the samples of ``resolution`` on every edge
-    fr = [motion_fractions(Q[m], Q[m + 1], resolution) for m in range(len(dQ))]
     edge = np.concatenate([np.full(len(f) - 1, m) for m, f in enumerate(fr)])
     a = np.concatenate([f[:-1] for f in fr])
     b = np.concatenate([f[1:] for f in fr])
-    d = lower(np.concatenate([Q[m] + f[:, None] * dQ[m] for m, f in enumerate(fr)]))
     best = float(d.min())
     if best <= 0.0:  # a state touches: the least clearance is 0, exactly
         return 0.0

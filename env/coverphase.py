@@ -97,14 +97,11 @@ def pack_cover(lengths, covers, clearance_m: float):
                 part = part[np.argsort(-r[part], kind="stable")]  # big capsules first
             P = seg[part].reshape(-1, 3)
             rr = np.repeat(r[part], 2)
-            x0 = float(P[:, 0].min()) if len(P) else 0.0
-            x1 = float(P[:, 0].max()) if len(P) else 0.0
-            x = np.clip(P[:, 0], x0, x1)
-            reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + rr
             if len(P):
+                x0, x1 = float(P[:, 0].min()), float(P[:, 0].max())
                 lo = (P - rr[:, None]).min(axis=0) - _PAD_M
                 hi = (P + rr[:, None]).max(axis=0) + _PAD_M
-                groups.append((x0, x1, float(reach.max()) * (1.0 + 1e-12) + 1e-12, *lo, *hi))
+                groups.append((x0, x1, _axis_radius(P, rr, x0, x1), *lo, *hi))
             else:  # no box: every point is infinitely far from it
                 groups.append((0.0, 0.0, 0.0, *(3 * [math.inf]), *(3 * [-math.inf])))
             ends = seg[part]
@@ -115,13 +112,19 @@ def pack_cover(lengths, covers, clearance_m: float):
         P = seg.reshape(-1, 3)
         # the axis spans the cover's axis ends (carved links stop short of their joints)
         x0, x1 = float(max(P[:, 0].min(), 0.0)), float(min(P[:, 0].max(), a[k]))
-        x = np.clip(P[:, 0], x0, x1)
-        reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + np.repeat(r, 2)
-        radii.append(float(reach.max()) * (1.0 + 1e-12) + 1e-12)
+        radii.append(_axis_radius(P, np.repeat(r, 2), x0, x1))
         spans.append((x0, x1))
     segments = np.asarray(spans, float)
     return (np.ascontiguousarray(np.concatenate(rows)), np.asarray(starts, np.int64),
             np.asarray(groups, float), segments, np.asarray(radii))
+
+
+def _axis_radius(P, rr, x0, x1) -> float:
+    """Radius about the x axis segment [x0, x1] of a capsule holding every ball (P (M, 3),
+    radii rr (M,)), widened a little against rounding."""
+    x = np.clip(P[:, 0], x0, x1)
+    reach = np.sqrt((P[:, 0] - x) ** 2 + P[:, 1] ** 2 + P[:, 2] ** 2) + rr
+    return float(reach.max()) * (1.0 + 1e-12) + 1e-12
 
 
 def _groups(seg) -> list[np.ndarray]:
@@ -141,13 +144,13 @@ def _scratch(n_elem, n_obj):
     and the state (1, 6) they are of; the cover's world ends EA, EB (E, 3); placed flags
     (N_PLACED,); the BVH stacks (the first also holds a pair's kept capsules, and from
     ``NEAR_BASE`` the objects near a link: n_obj entries); object-frame
-    points; narrow-phase breaks; group ends, or a pair's kept capsule ends, GA, GB."""
+    points; narrow-phase breaks; a group's axis ends, or a pair's kept capsule ends, GA, GB."""
     n = MESH_STACK_BASE + MESH_STACK
-    g = max(2 * N_GROUPS, n_elem)  # group ends, or a pair's kept capsules in a link frame
+    g = max(1, n_elem)  # a group's axis, or a pair's kept capsules in a link frame
     return (np.empty((7, 3)), np.empty((7, 3)), np.empty((1, 7, 4, 4)), np.empty((1, 6)),
             np.empty((n_elem, 3)), np.empty((n_elem, 3)), np.zeros(N_PLACED, np.int64),
-            np.empty(max(NEAR_BASE + n_obj, n_elem), np.int64), np.empty(n), np.empty(3), np.empty(3),
-            np.empty(8), np.empty((g, 3)), np.empty((g, 3)))
+            np.empty(max(NEAR_BASE + n_obj, n_elem), np.int64), np.empty(n), np.empty(3),
+            np.empty(3), np.empty(8), np.empty((g, 3)), np.empty((g, 3)))
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -221,7 +224,7 @@ def link_cover_distance(k, limit, inside, slack, arm_f, cov_f, cov_i, grp_f, obj
     for g in range(k * N_GROUPS, (k + 1) * N_GROUPS):
         if cov_i[g + 1] == cov_i[g]:
             continue
-        _group_ends(k, g - k * N_GROUPS, 1, 0, arm_f, grp_f, A, B, GA, GB)
+        _group_axis(k, g, arm_f, grp_f, A, B, GA, GB)
         # beyond COVER_SWITCH_M a lower bound steps the advancement as well as the exact value
         cut = min(reach, best)
         dg = _near_distance(GA, GB, 0, grp_f[g, 2], cut, n, obj_f, obj_k, tri_f, mnode_f,
@@ -281,18 +284,16 @@ def _near_distance(P, Q, row, r, cut, n, obj_f, obj_k, tri_f, mnode_f, mnode_i, 
 
 
 @numba.njit(cache=True, _nrt=False)
-def _group_ends(k, first, n, slot, arm_f, grp_f, A, B, GA, GB):
-    """World axis ends of link k's groups first .. first + n - 1 into rows slot ..: pieces
-    of its bounding capsule's axis A[k] (at x0) -> B[k] (at x1)."""
+def _group_axis(k, g, arm_f, grp_f, A, B, GA, GB):
+    """World axis ends of group g's bounding capsule (link k) into row 0 of GA, GB: a piece
+    of the link's bounding capsule axis A[k] (at x0) -> B[k] (at x1)."""
     x0 = arm_f[A_X0 + k]
     span = arm_f[A_X1 + k] - x0
-    for g in range(n):
-        row = grp_f[k * N_GROUPS + first + g]
-        t0 = (row[0] - x0) / span if span > 0.0 else 0.0
-        t1 = (row[1] - x0) / span if span > 0.0 else 0.0
-        for i in range(3):
-            GA[slot + g, i] = A[k, i] + t0 * (B[k, i] - A[k, i])
-            GB[slot + g, i] = A[k, i] + t1 * (B[k, i] - A[k, i])
+    t0 = (grp_f[g, 0] - x0) / span if span > 0.0 else 0.0
+    t1 = (grp_f[g, 1] - x0) / span if span > 0.0 else 0.0
+    for i in range(3):
+        GA[0, i] = A[k, i] + t0 * (B[k, i] - A[k, i])
+        GB[0, i] = A[k, i] + t1 * (B[k, i] - A[k, i])
 
 
 @numba.njit(cache=True, _nrt=False)
@@ -321,11 +322,12 @@ def pair_cover_distance(i, j, cutoff, arm_f, cov_f, cov_i, grp_f, A, B, Tl, Q1, 
     """Clearance of the covers of links i and j: exact when at most ``cutoff`` (at most
     ``COVER_SWITCH_M``), else a lower bound above it.
 
-    The bounding capsules first; then in link i's frame (no world placement): each of link
-    j's capsules, as the sphere about its axis middle, against link i's group boxes; those
-    farther than ``cutoff`` are dropped, the rest (their ends in link i's frame, PA, PB)
-    listed in ``kept``. Then each of link i's capsules likewise against link j's boxes, and
-    those not farther than ``cutoff`` (and the best so far) against the kept ones, exactly.
+    The bounding capsules first; then in link i's frame (no world placement): each group of
+    link j, as the ball about its box, then each of its capsules, as the ball about its
+    axis middle, against link i's group boxes; those farther than ``cutoff`` are dropped,
+    the rest (their ends in link i's frame, PA, PB) listed in ``kept``. Then link i's groups
+    and capsules likewise against link j's boxes, and the capsules not farther than
+    ``cutoff`` (and the best so far) against the kept ones, exactly.
     Every dropped capsule's bound exceeds ``cutoff``, so the pair that reaches the
     clearance is always measured when the clearance is at most ``cutoff``."""
     db = _pair_distance(A, B, arm_f, i, j, max(cutoff, COVER_SWITCH_M))

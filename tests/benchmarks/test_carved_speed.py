@@ -39,4 +39,7 @@ def test_a_small_run_writes_both_models_per_query(carved_dir):
     assert all(r["edges"] == "certified" for r in rows)
     (s,) = carved_speed.summarise(rows)
     assert s["queries"] == carved_speed.FOLD_TARGETS
-    assert s["solved_carved"] >= s["only_carved"] >= 0
+    solved = {m: {r["target"] for r in rows if r["model"] == m and r["solved"]}
+              for m in ("capsules", "carved")}
+    assert s["solved_carved"] == len(solved["carved"])
+    assert s["only_carved"] == len(solved["carved"] - solved["capsules"])
