@@ -38,6 +38,12 @@ DWELL_S = 0.5
 TOUR_TARGETS = 3
 #: Samples checked per control cycle between two logged commands (the collision audit).
 AUDIT_SAMPLES = 4
+#: metres: what the plans and replans keep from the scene (the hand moves the arm after
+#: planning, so a plan that grazes an obstacle cannot be compensated without touching it)
+PLAN_CLEARANCE_M = 0.005
+#: metres: what each cycle's command keeps from the scene where the base is (the base and
+#: the arm move on before the next cycle's check; the audit checks with no margin)
+CYCLE_CLEARANCE_M = 0.002
 
 
 def motions(scene, arm, checker, rng) -> dict:
@@ -120,7 +126,8 @@ def trial(family, kind, intensity, seed, mode, traj, fixed_s, scene, arm, checke
     full = JointLimits.from_servos(arm, Transmission())
     t0 = time.perf_counter()
     r = run_handheld(traj, motion, scene.T_world_base, arm, checker=checker, limits=full,
-                     replanner=replanner(scene, arm, rng=np.random.default_rng(seed)) if compensate else None,
+                     replanner=replanner(scene, arm, clearance_m=PLAN_CLEARANCE_M,
+                                         rng=np.random.default_rng(seed)) if compensate else None,
                      settings=s)
     wall = time.perf_counter() - t0
     S = r.summary
@@ -180,9 +187,10 @@ def main(argv=None) -> int:
     rows = []
     for fam in families:
         scene = env.Scene.load(ROOT / "examples" / "scenes" / f"{fam}-01.yaml")
-        checker = env.CollisionChecker(scene, arm)
+        planning = env.CollisionChecker(scene, arm, clearance_m=PLAN_CLEARANCE_M)
+        checker = env.CollisionChecker(scene, arm, clearance_m=CYCLE_CLEARANCE_M)
         fcl = env.CollisionChecker(scene, arm, backend="fcl")
-        kinds = motions(scene, arm, checker, np.random.default_rng(1))
+        kinds = motions(scene, arm, planning, np.random.default_rng(1))
         if args.smoke:
             kinds = {k: v for k, v in kinds.items() if k == "plan"}
         for kind, (traj, fixed_s) in kinds.items():

@@ -66,6 +66,11 @@ RETREAT_STEP_M = 0.005
 #: for the person holding the arm, and a search (about 180 tests) still ends within 0.3 s at
 #: 200 Hz, while 12 tests a cycle took a quarter of a degraded cycle's compute.
 GUIDANCE_TESTS_PER_CYCLE = 3
+#: The clock's ramp rate is at least this fraction of ``1 / ramp_s``. The reference goes to
+#: the servos as it is (no filter of its own), so its ramps must fit the headroom the
+#: reference is given: the first pass's floor of a quarter let the jerk exceed it threefold
+#: at the plan's top speed.
+MIN_RAMP_FRACTION = 0.05
 #: Two consecutive waypoints closer than this (radians) with time between them are a dwell.
 DWELL_TOL_RAD = 1e-12
 
@@ -101,7 +106,7 @@ class HandheldSettings:
     track : TrackSettings, the shared per-cycle step (IK degradation, candidates, collisions);
         its guidance runs :data:`GUIDANCE_TESTS_PER_CYCLE` tests a cycle
     ramp_s : float, seconds for the reference clock to go from full speed to a pause, and
-        back, where the plan moves slowly; up to four times as long where its speed leaves
+        back, where the plan moves slowly; up to twenty times as long where its speed leaves
         the servos no room to change it faster
     replan_after_s : float, seconds paused before replanning
     max_replans : int, replans in one run
@@ -560,7 +565,8 @@ class _Compensated:
             if self.level is not None:
                 ev.append(self._event(t, "level", level))
             self.level = level
-        ok = level == 5 and not rec["held"]
+        # held: at level 5, or at a lower level by a damped target within a millimetre
+        ok = (level == 5 or self.step.damped) and not rec["held"]
         self.go = ok
         if self.step.stopped:
             # a safety stop put the reference's filter at rest on this cycle's reference
@@ -637,7 +643,8 @@ class _Compensated:
 
     def _ramp_rate(self) -> float:
         """du/dt, 1/s: ``1 / ramp_s``, or less where the plan moves fast (at the last
-        reference state, per axis of the timing space), but never under a quarter of it."""
+        reference state, per axis of the timing space), but never under a twentieth of it
+        (:data:`MIN_RAMP_FRACTION`: a pause takes at most 5 s)."""
         fastest = 1.0 / self.s.ramp_s
         split = self.step.split
         if split is None or self.plan_state is None:
@@ -654,7 +661,7 @@ class _Compensated:
             # the plan's own bound
             r_jerk = np.where(k2 * v > 0.0, np.sqrt(split.jerk_room / (k2 * v)), np.inf)
         r = float(min(np.min(r_acc), np.min(r_jerk)))
-        return min(fastest, max(0.25 * fastest, r))
+        return min(fastest, max(MIN_RAMP_FRACTION * fastest, r))
 
     def _replan(self, t: float, T, q_now) -> HandheldEvent:
         """Plan from ``q_now`` to the next goal with the base at ``T``; the new reference takes
@@ -727,7 +734,9 @@ def run_handheld(trajectory: Trajectory, base_motion: BaseMotion, T_world_base, 
     checker : env.CollisionChecker, optional
         Checks each cycle's candidates with the base where it is (``is_valid_many(Q,
         T_world_base=...)``); None: no collision check (``settings.track.check_collisions``
-        must then be False).
+        must then be False). With a margin (``clearance_m > 0``), a command inside the
+        margin may still be sent while it leads on toward a free target without contact
+        (the same checker without its margin, ``with_margin(0.0)``, tells).
     replanner : Replanner, optional, called after a long pause (None: wait for the hand)
     settings : HandheldSettings, optional
     q0 : (6,) float, optional, where the arm is (default the trajectory's start)
@@ -757,9 +766,13 @@ def run_handheld(trajectory: Trajectory, base_motion: BaseMotion, T_world_base, 
     q_start = trajectory.waypoints[0] if q0 is None else np.asarray(q0, dtype=float)
     if s.compensate:
         moved = _MovedBaseChecker(checker) if s.track.check_collisions else None
+        # with a margin, the contact test beside it: a command may move on inside the margin
+        # toward its free target, never into contact
+        contact = (_MovedBaseChecker(checker.with_margin(0.0))
+                   if moved is not None and getattr(checker, "clearance_m", 0.0) > 0.0 else None)
         limits = limits or trajectory.limits
         stepper = TrackingStep(arm, rate, limits, s.track, moved, q_start, trajectory.space,
-                               reference_limits=trajectory.limits)
+                               reference_limits=trajectory.limits, contact=contact)
         loop = _Compensated(ref, base_motion, stepper, s, replanner, trajectory.limits, rate)
     else:
         loop = _Uncompensated(ref, base_motion, rate)

@@ -33,6 +33,7 @@ from tentacle.driver.ruckig_input import OK, TimingSpace, ruckig_input_in
 from tentacle.driver.timing import DEFAULT_SPACE
 from tentacle.driver.transmission import Transmission, ticks_from_angle
 from tentacle.ik.branches import branch_of  # noqa: F401  (re-exported by driver)
+from tentacle.ik.damped import damping_at, solve_damped
 
 log = logging.getLogger(__name__)
 
@@ -41,6 +42,14 @@ LEVELS = (5, 4, 3, 2, 0)
 SNAP_RAD = 1e-9
 #: A moving reference's own filter may use this many times the bounds it was timed under.
 REFERENCE_MARGIN = 1.15
+#: The split filter's axes pursue their targets each on its own (no time synchronisation):
+#: with time synchronisation, an axis that needs a long catch-up stretched every other
+#: axis's profile to its duration, and against a target that moves each cycle the stretched
+#: axes slowed away from theirs (the reference filter left the plan by 0.8 rad after a
+#: short pause).
+SPLIT_SYNC = ruckig.Synchronization.Time
+#: metres: the tool error one unit of direction error is worth in the damped solution
+DAMPED_DIRECTION_M = 0.1
 #: Fields of one cycle's record (structured dtype of ``TrackingResult.records``).
 RECORD_DTYPE = np.dtype([
     ("time_s", "f8"),
@@ -86,6 +95,21 @@ class TrackSettings:
         limits it made the level-5 error worse in every synthetic-hand case we tried.
     feedforward_time_constant_s : float, seconds
     jump_rad : float, radians, a target step above which the feed-forward is reset
+    damping_m : float or None, metres per radian: following a moving reference (handheld
+        execution), when the exact solution nearest the reference's configuration is more
+        than ``exact_correction_rad`` from it and more than ``jump_rad`` from the damped
+        least-squares one about it (``ik.damped``; near a singular configuration or where
+        the range changes), the damped one is the target: a bounded correction with a small
+        tool error instead of a jump the servos cannot follow. None: always the exact one
+        (the first pass, kept to compare)
+        At a level below 5 (the pose just out of reach, e.g. where the plan crosses a
+        singular configuration), the damped one is the target when it comes within
+        ``damped_hold_m`` of the pose: the reference is then held, and its clock runs on.
+    exact_correction_rad : float, radians (largest joint): an exact correction up to this
+        is always taken (the filter follows it within about half a second)
+    damped_iterations : int, Gauss-Newton steps of the damped solution a cycle (warm-started)
+    damped_hold_m : float, metres: the largest error, ``|dp|^2 + (0.1 m)^2 |dd|^2`` under
+        the root, at which a damped target below level 5 still holds the reference
     guidance : GuidanceSettings
     """
 
@@ -96,6 +120,10 @@ class TrackSettings:
     velocity_feedforward: bool = False
     feedforward_time_constant_s: float = 0.1
     jump_rad: float = 0.05
+    damping_m: float | None = 0.01
+    exact_correction_rad: float = 0.1
+    damped_iterations: int = 3
+    damped_hold_m: float = 0.001
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
 
     def __post_init__(self):
@@ -108,6 +136,10 @@ class TrackSettings:
             raise ValueError("candidates_per_range must be >= 0")
         if not self.feedforward_time_constant_s > 0.0:
             raise ValueError("feedforward_time_constant_s must be positive")
+        if self.damping_m is not None and not (math.isfinite(self.damping_m) and self.damping_m > 0.0):
+            raise ValueError(f"damping_m must be positive or None, got {self.damping_m!r}")
+        if self.damped_iterations < 1:
+            raise ValueError("damped_iterations must be >= 1")
 
 
 @dataclass(frozen=True)
@@ -344,8 +376,9 @@ class TrackingStep:
     """
 
     def __init__(self, arm, rate_hz, limits, settings, checker, q0, space=DEFAULT_SPACE,
-                 reference_limits=None):
+                 reference_limits=None, filter_reference: bool = False, contact=None):
         self.arm = arm
+        self.contact = contact  # the checker without its margin (None: the checker itself)
         self.dt = 1.0 / rate_hz
         self.limits = limits
         self.s = settings
@@ -367,10 +400,12 @@ class TrackingStep:
         self.out = ruckig.OutputParameter(6)
         self.qmax = np.array(limits.position_rad)
         self.split = None if reference_limits is None else _SplitFilter(
-            TimingSpace.of(reference_limits, space), self.space, self.dt)
+            TimingSpace.of(reference_limits, space), self.space, self.dt, filter_reference)
         self.q_near = None  # this cycle's configuration to stay near (None: the previous target)
         self.q_cmd_prev = None  # the last command (the split filter's safety stop holds it)
         self.stopped = False  # this cycle's command is a safety stop (the filters were reset to rest)
+        self.damped_corr = np.zeros(6)  # the last damped target minus its reference configuration
+        self.damped = False  # this cycle's target is the damped solution
 
     def _solve(self, p, d):
         r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
@@ -403,10 +438,15 @@ class TrackingStep:
         along = self.q_near is not None
         cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
                                   self.s.candidates_per_range, full=first, fine=along)
+        q_d, close = self._damped(result, q_ref) if along and not first else (None, False)
+        self.damped = q_d is not None and (result.level == 5 or close)
+        if self.damped:
+            cands = [(q_d, self.branch_prev or cands[0][1])] + cands
         if first:  # first cycle: nearest to the initial guess, any branch
             cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
         if self.checker is None or self.checker.is_valid_many(cands[0][0][None], T)[0]:
             return cands[0], 0, kept
+        self.damped = False  # the first candidate collides: the exact ones follow
         if not first:
             cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
                                       self.s.candidates_per_range, full=True, fine=along)
@@ -415,6 +455,23 @@ class TrackingStep:
         if ok.any():
             return cands[1 + int(np.argmax(ok))], 1 + int(np.argmax(ok)), kept
         return None, 1 + len(Q), kept
+
+    def _damped(self, result, q_ref):
+        """The damped least-squares solution about ``q_ref`` of the requested pose, warm-started
+        from the last cycle's correction, and whether it comes within ``damped_hold_m`` of
+        the pose; (None, False) when off."""
+        if self.s.damping_m is None:
+            return None, False
+        p, d = result.requested_position, result.requested_direction
+        lam = damping_at(self.arm, q_ref, damping_m=self.s.damping_m, direction_m=DAMPED_DIRECTION_M)
+        q = solve_damped(self.arm, p, d, q_ref,
+                         q_start=np.clip(q_ref + self.damped_corr, -self.qmax, self.qmax),
+                         damping_m=lam, direction_m=DAMPED_DIRECTION_M,
+                         iterations=self.s.damped_iterations)
+        self.damped_corr = q - q_ref
+        p_q, d_q = self.arm.fk(q)
+        err2 = float(np.sum((p_q - p) ** 2) + DAMPED_DIRECTION_M ** 2 * np.sum((d_q - d) ** 2))
+        return q, err2 <= self.s.damped_hold_m ** 2
 
     def _feedforward(self, q_t, held: bool) -> None:
         """Update the target's low-passed joint velocity (reset on a jump or a held cycle)."""
@@ -429,10 +486,19 @@ class TrackingStep:
                 self.ff += a * (step / self.dt - self.ff)
 
     def _escaping(self, q_cmd, T) -> bool:
-        """The command may be sent: it is free with the base at ``T``, or the last command is
-        not (the hand pushed the arm in: moving toward a free target is the way out)."""
-        ok = self.checker.is_valid_many(np.array([q_cmd, self.q_cmd_prev]), T)
-        return bool(ok[0] or not ok[1])
+        """The command may be sent with the base at ``T``: it is free (keeping the checker's
+        margin); or the last command is not, and this one does not touch (``contact``, the
+        checker without its margin: the arm moves on toward its free target inside the
+        margin, never into contact); or the last command touches (the hand pushed the arm
+        in: moving toward a free target is the way out)."""
+        Q = np.array([q_cmd, self.q_cmd_prev])
+        ok = self.checker.is_valid_many(Q, T)
+        if ok[0] or self.contact is None:
+            return bool(ok[0] or not ok[1])
+        if ok[1]:
+            return False
+        touch = ~self.contact.is_valid_many(Q, T)
+        return bool(touch[1] or not touch[0])
 
     def _reference_feedforward(self, q_t, held: bool, qd_near, qdd_near) -> None:
         """A moving reference's feed-forward: its own joint velocity and acceleration, plus
@@ -468,7 +534,7 @@ class TrackingStep:
         """
         t_start = time.perf_counter()
         cpu_start = time.thread_time()
-        self.stopped = False
+        self.stopped = self.damped = False
         T_aim = T if T_aim is None else T_aim
         p, d = pose_base_from_world(T_aim, p_world, d_world)
         self.q_near = None if q_near is None else np.asarray(q_near, dtype=float)
@@ -549,13 +615,21 @@ def _update_relaxed(otg, inp, out):
 
 
 class _SplitFilter:
-    """Two online ruckigs whose sum is the command: one follows a moving reference's own
-    state (its position, velocity and acceleration, feasible under ``reference`` bounds as
-    it was timed there), the other the correction ``q_t - q_ref`` under what is left of the
-    full bounds. Both run in the same linear timing space, so the sum keeps every axis
-    within the full bounds, and a reference followed exactly adds no lag of its own."""
+    """The command as the sum of a moving reference's own state and a correction: the
+    correction ``q_t - q_ref`` follows through an online ruckig under what the reference
+    leaves of the full bounds. Both parts live in the same linear timing space, so the sum
+    keeps every axis within the full bounds, and the reference adds no lag of its own.
 
-    def __init__(self, reference: TimingSpace, full: TimingSpace, dt: float):
+    The reference part is the reference's state itself (``filter_reference=False``, the
+    default): it was timed under the reference bounds, and the reference clock's ramps stay
+    within the headroom this class leaves it (``jerk_room``, see ``driver.handheld``).
+    ``filter_reference=True`` is the first pass, kept to compare: a second online ruckig
+    chased the reference's state. Against a target that moves on every cycle, ruckig takes
+    the target as a fixed state to reach with its velocity: a target just missed was
+    reached by a detour of seconds, and that filter left the plan by up to 0.8 rad after a
+    short change of the clock's speed."""
+
+    def __init__(self, reference: TimingSpace, full: TimingSpace, dt: float, filter_reference: bool = False):
         if reference.name != full.name or not np.array_equal(reference.matrix, full.matrix):
             raise DriverError("the reference's timing space differs from the loop's", fault="trajectory")
         rest = [np.asarray(f, float) - np.asarray(r, float) for f, r in
@@ -564,25 +638,27 @@ class _SplitFilter:
         if min(float(np.min(x)) for x in rest) <= 0.0:
             raise DriverError("the reference uses the full limits: time it under scaled limits to leave "
                               "the correction headroom", fault="trajectory")
-        # the reference filter gets some headroom over the bounds the reference was timed
-        # under: a time-optimal reference followed at exactly its own bounds cannot recover
-        # from the least rounding error
+        # the reference gets some headroom over the bounds it was timed under: for the
+        # clock's ramps (and, filtered, so that a time-optimal reference followed at exactly
+        # its own bounds can recover from the least rounding error)
         grown = [np.minimum(REFERENCE_MARGIN * np.asarray(r, float), r + 0.5 * x) for r, x in
                  zip((reference.velocity, reference.acceleration, reference.jerk), rest)]
         self.ref_space = TimingSpace(full.name, full.matrix, *grown)
-        #: per axis, the jerk the reference filter may follow beyond the reference's own bound
+        #: per axis, the jerk the reference may have beyond its own bound (the clock's ramps)
         self.jerk_room = grown[2] - np.asarray(reference.jerk, float)
         self.corr_space = TimingSpace(full.name, full.matrix,
                                       *(np.asarray(f, float) - g for f, g in
                                         zip((full.velocity, full.acceleration, full.jerk), grown)))
+        self.filter_reference = filter_reference
         self.otg = (ruckig.Ruckig(6, dt), ruckig.Ruckig(6, dt))
         self.out = (ruckig.OutputParameter(6), ruckig.OutputParameter(6))
         self.inp = None
 
     def stop(self, q_cmd, q_ref) -> None:
-        """Both filters at rest, summing to ``q_cmd`` (the reference part on ``q_ref``)."""
-        self.inp = (ruckig_input_in(self.ref_space, q_ref, q_target=q_ref),
-                    ruckig_input_in(self.corr_space, q_cmd - q_ref, q_target=q_cmd - q_ref))
+        """Both parts at rest, summing to ``q_cmd`` (the reference part on ``q_ref``)."""
+        self.inp = (ruckig_input_in(self.ref_space, q_ref, q_target=q_ref, synchronization=SPLIT_SYNC),
+                    ruckig_input_in(self.corr_space, q_cmd - q_ref, q_target=q_cmd - q_ref,
+                                    synchronization=SPLIT_SYNC))
 
     def step(self, q_ref, qd_ref, qdd_ref, q_t, corr_rate, q_prev, t: float):
         sp_r, sp_c = self.ref_space, self.corr_space
@@ -592,8 +668,8 @@ class _SplitFilter:
         corr_rate = np.where(np.abs(corr_rate) < SNAP_RAD, 0.0, corr_rate)
         if self.inp is None:
             start = q_ref if q_prev is None else q_prev
-            self.inp = (ruckig_input_in(sp_r, q_ref, q_target=q_ref),
-                        ruckig_input_in(sp_c, start - q_ref, q_target=corr))
+            self.inp = (ruckig_input_in(sp_r, q_ref, q_target=q_ref, synchronization=SPLIT_SYNC),
+                        ruckig_input_in(sp_c, start - q_ref, q_target=corr, synchronization=SPLIT_SYNC))
         ir, ic = self.inp
         ir.target_position = list(sp_r.from_joint(q_ref))
         ir.target_velocity = list(np.clip(sp_r.from_joint(qd_ref), -sp_r.velocity, sp_r.velocity))
@@ -601,7 +677,10 @@ class _SplitFilter:
         ic.target_position = list(sp_c.from_joint(corr))
         ic.target_velocity = list(np.clip(sp_c.from_joint(corr_rate), -0.9 * sp_c.velocity, 0.9 * sp_c.velocity))
         x = np.zeros((3, 6))
-        for otg, inp, out, sp in zip(self.otg, self.inp, self.out, (sp_r, sp_c)):
+        for k, (otg, inp, out, sp) in enumerate(zip(self.otg, self.inp, self.out, (sp_r, sp_c))):
+            if k == 0 and not self.filter_reference:
+                x += [np.asarray(q_ref, float), np.asarray(qd_ref, float), np.asarray(qdd_ref, float)]
+                continue
             res = _update_relaxed(otg, inp, out)
             if res is None:
                 return np.full(6, np.nan), np.zeros(6), np.zeros(6)  # the step holds and stops

@@ -175,6 +175,8 @@ class CollisionChecker:
                 or not 0.0 <= sync_fraction <= 1.0):
             raise ValueError(f"sync_fraction must be a number in [0, 1], got {sync_fraction!r}")
         self.clearance_m = check_clearance(clearance_m)
+        self._build = dict(model=model, radius_m=radius_m, link_meshes=link_meshes, backend=backend,
+                           precheck_rad=precheck_rad, sync_fraction=sync_fraction)
         self.scene = scene
         self.arm = arm
         self.model = model
@@ -192,6 +194,11 @@ class CollisionChecker:
                                    self.precheck_rad, sync_fraction, self._counters)
         self._backend: CheckerBackend = importlib.import_module(
             _BACKEND_MODULES[backend]).build(self._setup)
+
+    def with_margin(self, clearance_m: float) -> "CollisionChecker":
+        """The same checker (scene, links, back-end) keeping ``clearance_m`` instead: e.g.
+        the contact test (0) beside a checker with a safety margin."""
+        return CollisionChecker(self.scene, self.arm, clearance_m=clearance_m, **self._build)
 
     # -- what the back-end says of itself ----------------------------------------------------
     @property

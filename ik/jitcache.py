@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from tentacle.core import jitcache
 
-JIT_MODULES = ("poly", "planar", "kernel", "sweep", "degrade_search", "degrade")
+JIT_MODULES = ("poly", "planar", "kernel", "sweep", "degrade_search", "degrade", "damped")
 COLD_COMPILE_S = 40.0  # the whole group, once, on the 2-core development machine
 
 

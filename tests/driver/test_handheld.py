@@ -335,15 +335,15 @@ def test_no_free_retreat_leaves_the_aim_where_it_is(traj):
 @settings(max_examples=30, deadline=None)
 @given(f=st.floats(0.0, 1.0), u=st.floats(0.0, 1.0))
 def test_the_clock_ramps_no_faster_than_the_servos_can_follow(traj, f, u):
-    """The ramp rate is the largest (up to 1 / ramp_s, at least a quarter of it) at which the
-    acceleration and jerk the clock adds fit in the reference filter's headroom."""
+    """The ramp rate is the largest (up to 1 / ramp_s, at least a twentieth of it) at which
+    the acceleration and jerk the clock adds fit in the reference's headroom."""
     loop = compensated_loop(traj, CHECKER)
     _, qd, qdd = traj.sample(f * traj.duration_s)
     loop.plan_state, loop.u = (qd, qdd), u
     loop.speed = u * u * (3 - 2 * u)
     r = loop._ramp_rate()
     fastest = 1.0 / loop.s.ramp_s
-    assert 0.25 * fastest - 1e-12 <= r <= fastest + 1e-12
+    assert 0.05 * fastest - 1e-12 <= r <= fastest + 1e-12
     sp, split = loop.step.split.ref_space, loop.step.split
     v, a = np.abs(sp.from_joint(qd)), np.abs(sp.from_joint(qdd))
 
@@ -352,7 +352,7 @@ def test_the_clock_ramps_no_faster_than_the_servos_can_follow(traj, f, u):
         jerk = 6 * abs(1 - 2 * u) * rate ** 2 * v
         return np.all(acc <= sp.acceleration * (1 + 1e-9)) and np.all(jerk <= split.jerk_room * (1 + 1e-9))
 
-    if r > 0.25 * fastest * (1 + 1e-9):
+    if r > 0.05 * fastest * (1 + 1e-9):
         assert fits(r)  # within both bounds...
     if r < fastest * (1 - 1e-9):
         assert not fits(1.01 * r)  # ...and the largest that is
@@ -384,3 +384,65 @@ def test_a_safety_stop_stops_the_reference_clock(traj):
     for k in range(42, 400):
         loop.cycle(k / 200.0, rows)
     assert loop.speed == 1.0 and any("resume" in e for e in rows.cols["event"])
+
+
+def _brief_pause_at_full_speed(traj, filter_reference: bool):
+    """A still hand; the reference clock is forced to slow for 20 cycles (the step reports
+    level 4) at full speed, then runs on: the command against the plan's state."""
+    from tentacle.driver.handheld import _Compensated, _Rows
+
+    s = HandheldSettings()
+    step = TrackingStep(ARM, 200.0, LIMITS, s.track, CHECKER, traj.waypoints[0], traj.space,
+                        reference_limits=traj.limits, filter_reference=filter_reference)
+    loop = _Compensated(WorldReference.of(traj, T_PLAN, ARM), motion(still), step, s, None, traj.limits, 200.0)
+    real_step = loop.step.step
+
+    def level4_step(t, T, p, d, rec, **kw):
+        real_step(t, T, p, d, rec, **kw)
+        if 0.3 <= t < 0.4:
+            rec["level"], loop.step.damped = 4, False
+
+    loop.step.step = level4_step
+    rows = _Rows()
+    k = 0
+    while not loop.done and k < 4000:
+        loop.cycle(k / 200.0, rows)
+        k += 1
+    lg = rows.log()
+    return np.max(np.abs(lg.q - traj.sample(lg.ref_time_s)[0])), loop
+
+
+def test_the_command_stays_on_the_plan_through_a_change_of_the_clock(traj):
+    """With nothing to correct, the command is the plan's state at the reference time, also
+    while the clock slows and speeds up again (the reference part is the reference's own
+    state; the first pass chased it with a second online ruckig, which is kept selectable)."""
+    dev, loop = _brief_pause_at_full_speed(traj, filter_reference=False)
+    assert any(e.kind == "level" for e in loop.events)
+    assert dev < 1e-3  # the correction filter's rest state: rounding only
+
+
+class _Gap:
+    """A checker whose clearance is q[0] metres: valid when it exceeds ``margin_m``."""
+
+    def __init__(self, margin_m):
+        self.margin_m = margin_m
+
+    def is_valid_many(self, Q, T_world_base):
+        return np.atleast_2d(Q)[:, 0] > self.margin_m
+
+
+@pytest.mark.parametrize("prev, cmd, sent", [
+    (0.005, 0.004, True),    # free with the margin
+    (0.005, 0.001, False),   # from free into the margin: stop
+    (0.0015, 0.001, True),   # inside the margin, no contact: on toward the free target
+    (0.0015, -0.001, False),  # inside the margin into contact: stop
+    (-0.002, -0.001, True),  # pushed into contact by the hand: the way out
+])
+def test_a_command_may_move_inside_the_margin_but_never_into_contact(prev, cmd, sent):
+    step = TrackingStep(ARM, 200.0, LIMITS, HandheldSettings().track, _Gap(0.002), QA,
+                        contact=_Gap(0.0))
+    step.q_cmd_prev = np.r_[prev, QA[1:]]
+    assert step._escaping(np.r_[cmd, QA[1:]], T_PLAN) is sent
+    # without a contact test, the first pass's rule: inside the margin counts as contact
+    step.contact = None
+    assert step._escaping(np.r_[cmd, QA[1:]], T_PLAN) is (cmd > 0.002 or prev <= 0.002)

@@ -259,3 +259,20 @@ def test_clearance_many_is_clearance_of_each_row(scene, mesh_scene):
         many = chk.clearance_many(Q)
         assert many.shape == (40,) and np.any(many == 0.0) and np.any(many > 0.0)
         np.testing.assert_array_equal(many, [chk.clearance(q) for q in Q])
+
+
+@pytest.mark.parametrize("backend", ["compiled", "fcl"])
+def test_with_margin_is_the_same_checker_with_another_margin(scene, margin_checkers, backend):
+    rng = np.random.default_rng(5)
+    Q = random_states(rng, ARM, 300, 0.95)
+    T = np.eye(4)
+    T[:3, 3] = scene.base_position
+    T[:3, 3] += [0.004, -0.003, 0.002]  # a moved base, as handheld execution checks
+    built = {m: CollisionChecker(scene, ARM, backend=backend, clearance_m=m) for m in (0.0, 0.004)}
+    for m, ref in built.items():
+        twin = margin_checkers[backend].with_margin(m)
+        assert twin.backend == backend and twin.clearance_m == m and twin.model == "capsules"
+        np.testing.assert_array_equal(twin.is_valid_many(Q), ref.is_valid_many(Q))
+        np.testing.assert_array_equal(twin.is_valid_many(Q, T_world_base=T), ref.is_valid_many(Q, T_world_base=T))
+    # the margin matters on these states (the comparison is not of two all-valid answers)
+    assert np.any(built[0.0].is_valid_many(Q) != built[0.004].is_valid_many(Q))
