@@ -81,11 +81,13 @@ def collisions(result, motion, fcl) -> int:
     return n
 
 
-#: The modes each trial runs in: the default compensation, the same aiming from the hand's
-#: pose with its tremor filtered out (``tremor_cutoff_hz``), and the joint path streamed as
-#: planned (the baseline).
+#: The modes each trial runs in: the default compensation; the same with the reference
+#: clock's speed kept at 1 whatever the tool error (``slow_above_m=None``, the first pass's
+#: clock); the same aiming from the hand's pose with its tremor filtered out
+#: (``tremor_cutoff_hz``); and the joint path streamed as planned (the baseline).
 MODES = {
     "compensated": HandheldSettings(),
+    "comp-full-speed": HandheldSettings(slow_above_m=None),
     "comp-filtered": HandheldSettings(tremor_cutoff_hz=1.5),
     "uncompensated": HandheldSettings(compensate=False),
 }

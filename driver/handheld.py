@@ -71,6 +71,9 @@ GUIDANCE_TESTS_PER_CYCLE = 3
 #: reference is given: the first pass's floor of a quarter let the jerk exceed it threefold
 #: at the plan's top speed.
 MIN_RAMP_FRACTION = 0.05
+#: seconds: the low-pass of the tool error the clock's speed bound follows (about 2 Hz,
+#: below the 8-12 Hz tremor, which no speed of the clock lets the servos follow)
+ERROR_TIME_CONSTANT_S = 0.08
 #: Two consecutive waypoints closer than this (radians) with time between them are a dwell.
 DWELL_TOL_RAD = 1e-12
 
@@ -126,11 +129,20 @@ class HandheldSettings:
         leaving the tremor, which the servos cannot follow; collisions are still checked
         where the base is. None (the default): aim from the raw pose. ``benchmarks.handheld``
         measures both; the filter has not yet shown a gain across the families
+    slow_above_m : float or None, metres: while the tool is further than this from the
+        reference, the reference clock's speed bound falls (to ``min_speed_cap`` at the
+        ramp's rate), and the correction gets what the slower reference leaves of the
+        servos' bounds (at a bound ``c`` the reference moves ``c`` times as fast, ``c^2`` as
+        hard and ``c^3`` as jerkily as timed). None: the bound stays 1 (the first pass)
+    resume_below_m : float, metres: below this error the bound rises again, as fast as the
+        correction's own motion fits within the smaller bounds it then gets
+    min_speed_cap : float, in (0, 1]: the lowest bound of the clock's speed from the error
+        (a reference the hand leaves unreachable still pauses)
     """
 
     compensate: bool = True
     track: TrackSettings = field(default_factory=lambda: TrackSettings(
-        velocity_feedforward=True, guidance=GuidanceSettings(tests_per_cycle=GUIDANCE_TESTS_PER_CYCLE)))
+        guidance=GuidanceSettings(tests_per_cycle=GUIDANCE_TESTS_PER_CYCLE)))
     ramp_s: float = 0.25
     replan_after_s: float = 1.0
     max_replans: int = 3
@@ -143,6 +155,9 @@ class HandheldSettings:
     max_start_offset_rad: float = math.radians(10.0)
     min_motion_rate_hz: float = 50.0
     tremor_cutoff_hz: float | None = None
+    slow_above_m: float | None = 0.0015
+    resume_below_m: float = 0.00075
+    min_speed_cap: float = 0.2
 
     def __post_init__(self):
         for name in ("ramp_s", "replan_after_s", "max_retreat_m", "retreat_return_m_s", "max_duration_factor", "max_wait_s",
@@ -150,6 +165,12 @@ class HandheldSettings:
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0.0):
                 raise DriverInputError(f"{name} must be positive, got {v!r}")
+        if self.slow_above_m is not None and not (math.isfinite(self.slow_above_m) and self.slow_above_m > 0.0):
+            raise DriverInputError(f"slow_above_m must be positive or None, got {self.slow_above_m!r}")
+        if not (0.0 <= self.resume_below_m <= (self.slow_above_m or math.inf)):
+            raise DriverInputError("resume_below_m must lie in [0, slow_above_m]")
+        if not (0.0 < self.min_speed_cap <= 1.0):
+            raise DriverInputError(f"min_speed_cap must lie in (0, 1], got {self.min_speed_cap!r}")
         c = self.tremor_cutoff_hz
         if c is not None and not (math.isfinite(c) and c > 0.0):
             raise DriverInputError(f"tremor_cutoff_hz must be positive or None, got {c!r}")
@@ -492,6 +513,11 @@ class _Rows:
                       a["direction_error_rad"], tuple(c["event"]))
 
 
+def _smoothstep_inverse(speed: float) -> float:
+    """The u in [0, 1] with 3 u^2 - 2 u^3 = ``speed``."""
+    return 0.5 - math.sin(math.asin(1.0 - 2.0 * min(max(speed, 0.0), 1.0)) / 3.0)
+
+
 def _tool_error(arm, q, T, p_world, d_world) -> tuple[float, float]:
     p, d = arm.fk(q)
     return (float(np.linalg.norm(apply_transform(T, p) - p_world)),
@@ -517,6 +543,8 @@ class _Compensated:
         self.speed = 1.0
         self.go = True  # the last cycle held the reference: the clock may run
         self.u = 1.0  # the clock's ramp parameter (speed = smoothstep(u))
+        self.cap = 1.0  # the clock's speed bound from the tool error (slow_above_m)
+        self.slow_error_m = 0.0  # the tool error, low-passed (ERROR_TIME_CONSTANT_S)
         self.accel = 0.0  # the clock speed's rate, 1/s
         self.plan_state = None  # (qd, qdd) of the plan at the last reference time
         self.paused_s = 0.0
@@ -560,13 +588,14 @@ class _Compensated:
         self.records.append(rec)
         self._retreat(t, T, T_aim, p, d, q_plan, rec, ev)
         err_p, err_d = _tool_error(self.step.arm, np.array(rec["q"]), T, p, d)
+        self._speed_cap(float(rec["position_error_m"]))
         level = int(rec["level"])
         if level != self.level:
             if self.level is not None:
                 ev.append(self._event(t, "level", level))
             self.level = level
         # held: at level 5, or at a lower level by a damped target within a millimetre
-        ok = (level == 5 or self.step.damped) and not rec["held"]
+        ok = (level == 5 or self.step.holding) and not rec["held"]
         self.go = ok
         if self.step.stopped:
             # a safety stop put the reference's filter at rest on this cycle's reference
@@ -622,6 +651,28 @@ class _Compensated:
                     return r
         return None
 
+    def _speed_cap(self, error_m: float) -> None:
+        """Lower the clock's speed bound while the tool lags its reference by more than
+        ``slow_above_m`` (``error_m``: the command against the aim, base frame), raise it
+        below ``resume_below_m`` once the correction's motion fits the bounds it then gets;
+        and give the correction the headroom of the bound (the clock's speed while it is
+        still above a lowered bound)."""
+        split = self.step.split
+        if self.s.slow_above_m is None or split is None:
+            return
+        # the error's slow part: the tremor cannot be followed, and slowing would not help it
+        a = self.dt / (ERROR_TIME_CONSTANT_S + self.dt)
+        self.slow_error_m += a * (error_m - self.slow_error_m)
+        error_m = self.slow_error_m
+        step = self.dt / self.s.ramp_s
+        if error_m > self.s.slow_above_m:
+            self.cap = max(self.s.min_speed_cap, self.cap - step)
+        elif error_m < self.s.resume_below_m and self.cap < 1.0:
+            up = min(1.0, self.cap + step)
+            if split.fits(up):
+                self.cap = up
+        split.set_cap(max(self.cap, self.speed))
+
     def _clock(self, t: float, go: bool, ev: list) -> None:
         """Run the reference clock up toward full speed while the reference is held, down to
         a pause when it is not; smoothly (smoothstep, over ``ramp_s`` at the fastest), and
@@ -630,10 +681,11 @@ class _Compensated:
         ``speed^2 qdd`` leaves of the reference filter's bound, and the jerk it adds,
         ``speed'' qd``, in the filter's jerk headroom (:meth:`_ramp_rate`)."""
         was = self.speed
-        if go and self.u < 1.0:
-            self.u = min(1.0, self.u + self.dt * self._ramp_rate())
-        elif not go and self.u > 0.0:
-            self.u = max(0.0, self.u - self.dt * self._ramp_rate())
+        u_to = _smoothstep_inverse(self.cap) if go else 0.0
+        if self.u < u_to:
+            self.u = min(u_to, self.u + self.dt * self._ramp_rate())
+        elif self.u > u_to:
+            self.u = max(u_to, self.u - self.dt * self._ramp_rate())
         self.speed = self.u * self.u * (3.0 - 2.0 * self.u)
         self.accel = (self.speed - was) / self.dt  # the speed's rate, for the feed-forward
         if was > 0.0 and self.speed == 0.0:
@@ -651,10 +703,11 @@ class _Compensated:
             return fastest
         qd, qdd = self.plan_state
         sp = split.ref_space
+        bound_a = split.reference_bounds(max(self.cap, self.speed))[1]
         v, a = np.abs(sp.from_joint(qd)), np.abs(sp.from_joint(qdd))
         k = 6.0 * self.u * (1.0 - self.u)  # d speed / du of the smoothstep
         k2 = 6.0 * abs(1.0 - 2.0 * self.u)  # |d^2 speed / du^2|
-        room = np.maximum(sp.acceleration - self.speed ** 2 * a, 0.0)
+        room = np.maximum(bound_a - self.speed ** 2 * a, 0.0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # inf: no bound
             r_acc = np.where(k * v > 0.0, room / (k * v), np.inf)
             # the jerk the clock adds, speed'' qd, within the filter's jerk headroom over

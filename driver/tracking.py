@@ -42,12 +42,6 @@ LEVELS = (5, 4, 3, 2, 0)
 SNAP_RAD = 1e-9
 #: A moving reference's own filter may use this many times the bounds it was timed under.
 REFERENCE_MARGIN = 1.15
-#: The split filter's axes pursue their targets each on its own (no time synchronisation):
-#: with time synchronisation, an axis that needs a long catch-up stretched every other
-#: axis's profile to its duration, and against a target that moves each cycle the stretched
-#: axes slowed away from theirs (the reference filter left the plan by 0.8 rad after a
-#: short pause).
-SPLIT_SYNC = ruckig.Synchronization.Time
 #: metres: the tool error one unit of direction error is worth in the damped solution
 DAMPED_DIRECTION_M = 0.1
 #: Fields of one cycle's record (structured dtype of ``TrackingResult.records``).
@@ -91,25 +85,29 @@ class TrackSettings:
     velocity_feedforward : bool
         Give ruckig the target's joint velocity (finite differences, low-passed with
         ``feedforward_time_constant_s`` and clipped to 90 % of the limits) rather than zero,
-        so slow drift is followed without lag. Off by default: with the servo-derived
-        limits it made the level-5 error worse in every synthetic-hand case we tried.
+        so slow drift is followed without lag (following a moving reference: the rate of the
+        correction). Off by default: with the servo-derived limits it made the level-5 error
+        worse in every synthetic-hand case we tried, in handheld execution too (the
+        low-passed rate of a target jittering with the tremor lags and overshoots).
     feedforward_time_constant_s : float, seconds
     jump_rad : float, radians, a target step above which the feed-forward is reset
     damping_m : float or None, metres per radian: following a moving reference (handheld
-        execution), when the exact solution nearest the reference's configuration is more
-        than ``exact_correction_rad`` from it and more than ``jump_rad`` from the damped
-        least-squares one about it (``ik.damped``; near a singular configuration or where
-        the range changes), the damped one is the target: a bounded correction with a small
-        tool error instead of a jump the servos cannot follow. None: always the exact one
-        (the first pass, kept to compare)
-        At a level below 5 (the pose just out of reach, e.g. where the plan crosses a
-        singular configuration), the damped one is the target when it comes within
-        ``damped_hold_m`` of the pose: the reference is then held, and its clock runs on.
-    exact_correction_rad : float, radians (largest joint): an exact correction up to this
-        is always taken (the filter follows it within about half a second)
+        execution), the target may be the damped least-squares solution about the
+        reference's configuration (``ik.damped``, warm-started each cycle), with at most
+        this damping near a singular configuration (``ik.damped.damping_at``): exact to
+        within micrometres elsewhere, and a bounded correction near one, where the exact
+        solution nearest the plan can jump by a radian for a millimetre of hand. It is the
+        target when it comes within ``damped_hold_m`` of the pose, or when the exact (or, below
+        level 5, the degraded) candidate is more than ``jump_rad`` from it and it comes
+        within ``damped_max_m``; when it collides, the exact candidates follow. Below level 5
+        (the pose just out of reach, e.g. where the plan crosses a singular configuration)
+        it holds the reference only within ``damped_hold_m``. None: always the exact
+        solution nearest the reference's configuration (the first pass, kept to compare)
     damped_iterations : int, Gauss-Newton steps of the damped solution a cycle (warm-started)
     damped_hold_m : float, metres: the largest error, ``|dp|^2 + (0.1 m)^2 |dd|^2`` under
         the root, at which a damped target below level 5 still holds the reference
+    damped_max_m : float, metres: a damped target further off its pose than this is not
+        taken in place of an exact (or degraded) one that is a jump away
     guidance : GuidanceSettings
     """
 
@@ -121,9 +119,9 @@ class TrackSettings:
     feedforward_time_constant_s: float = 0.1
     jump_rad: float = 0.05
     damping_m: float | None = 0.01
-    exact_correction_rad: float = 0.1
     damped_iterations: int = 3
     damped_hold_m: float = 0.001
+    damped_max_m: float = 0.01
     guidance: GuidanceSettings = field(default_factory=GuidanceSettings)
 
     def __post_init__(self):
@@ -406,6 +404,7 @@ class TrackingStep:
         self.stopped = False  # this cycle's command is a safety stop (the filters were reset to rest)
         self.damped_corr = np.zeros(6)  # the last damped target minus its reference configuration
         self.damped = False  # this cycle's target is the damped solution
+        self.holding = False  # ...and it holds the reference (level 5, or within damped_hold_m)
 
     def _solve(self, p, d):
         r = ik.solve(self.arm, p, d, degrade_to=self.s.degrade_to, warm_start=self.prev_result,
@@ -438,15 +437,22 @@ class TrackingStep:
         along = self.q_near is not None
         cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
                                   self.s.candidates_per_range, full=first, fine=along)
-        q_d, close = self._damped(result, q_ref) if along and not first else (None, False)
-        self.damped = q_d is not None and (result.level == 5 or close)
+        q_d, err = self._damped(result, q_ref) if along and not first else (None, math.inf)
+        close = err <= self.s.damped_hold_m
+        # the damped target also where the exact (or degraded) one is a jump away, unless it
+        # is far off the pose itself (a local minimum, e.g. after the hand was out of reach)
+        jump = q_d is not None and float(np.max(np.abs(cands[0][0] - q_d))) > self.s.jump_rad
+        self.damped = q_d is not None and (close or (jump and err <= self.s.damped_max_m))
+        self.holding = self.damped and (result.level == 5 or close)
         if self.damped:
             cands = [(q_d, self.branch_prev or cands[0][1])] + cands
+        elif q_d is not None:
+            self.damped_corr = cands[0][0] - q_ref  # the next damped solve starts from the exact one
         if first:  # first cycle: nearest to the initial guess, any branch
             cands.sort(key=lambda c: float(np.linalg.norm(c[0] - q_ref)))
         if self.checker is None or self.checker.is_valid_many(cands[0][0][None], T)[0]:
             return cands[0], 0, kept
-        self.damped = False  # the first candidate collides: the exact ones follow
+        self.damped = self.holding = False  # the first candidate collides: the exact ones follow
         if not first:
             cands, kept = _candidates(self.arm, result, q_ref, self.branch_prev,
                                       self.s.candidates_per_range, full=True, fine=along)
@@ -458,10 +464,10 @@ class TrackingStep:
 
     def _damped(self, result, q_ref):
         """The damped least-squares solution about ``q_ref`` of the requested pose, warm-started
-        from the last cycle's correction, and whether it comes within ``damped_hold_m`` of
-        the pose; (None, False) when off."""
+        from the last cycle's correction, and its error (metres, ``|dp|^2 + (0.1 m)^2 |dd|^2``
+        under the root); (None, inf) when off."""
         if self.s.damping_m is None:
-            return None, False
+            return None, math.inf
         p, d = result.requested_position, result.requested_direction
         lam = damping_at(self.arm, q_ref, damping_m=self.s.damping_m, direction_m=DAMPED_DIRECTION_M)
         q = solve_damped(self.arm, p, d, q_ref,
@@ -470,8 +476,7 @@ class TrackingStep:
                          iterations=self.s.damped_iterations)
         self.damped_corr = q - q_ref
         p_q, d_q = self.arm.fk(q)
-        err2 = float(np.sum((p_q - p) ** 2) + DAMPED_DIRECTION_M ** 2 * np.sum((d_q - d) ** 2))
-        return q, err2 <= self.s.damped_hold_m ** 2
+        return q, math.sqrt(float(np.sum((p_q - p) ** 2) + DAMPED_DIRECTION_M ** 2 * np.sum((d_q - d) ** 2)))
 
     def _feedforward(self, q_t, held: bool) -> None:
         """Update the target's low-passed joint velocity (reset on a jump or a held cycle)."""
@@ -534,7 +539,7 @@ class TrackingStep:
         """
         t_start = time.perf_counter()
         cpu_start = time.thread_time()
-        self.stopped = self.damped = False
+        self.stopped = self.damped = self.holding = False
         T_aim = T if T_aim is None else T_aim
         p, d = pose_base_from_world(T_aim, p_world, d_world)
         self.q_near = None if q_near is None else np.asarray(q_near, dtype=float)
@@ -557,7 +562,8 @@ class TrackingStep:
         else:
             self._feedforward(q_t, held)
         if self.split is not None and self.q_near is not None and qd_near is not None:
-            q_cmd, qd, qdd = self.split.step(self.q_near, qd_near, qdd_near, q_t, self.corr_rate,
+            q_cmd, qd, qdd = self.split.step(self.q_near, qd_near, qdd_near, q_t,
+                                             self.corr_rate if self.s.velocity_feedforward else np.zeros(6),
                                              self.q_prev, t)
             q_cmd = np.clip(q_cmd, -self.qmax, self.qmax)
             self.approach_end_s = t if self.approach_end_s is None else self.approach_end_s
@@ -627,7 +633,10 @@ class _SplitFilter:
     chased the reference's state. Against a target that moves on every cycle, ruckig takes
     the target as a fixed state to reach with its velocity: a target just missed was
     reached by a detour of seconds, and that filter left the plan by up to 0.8 rad after a
-    short change of the clock's speed."""
+    short change of the clock's speed.
+
+    While the reference clock is bounded below full speed, :meth:`set_cap` gives the
+    correction what the slower reference leaves (:meth:`correction_bounds`)."""
 
     def __init__(self, reference: TimingSpace, full: TimingSpace, dt: float, filter_reference: bool = False):
         if reference.name != full.name or not np.array_equal(reference.matrix, full.matrix):
@@ -649,16 +658,48 @@ class _SplitFilter:
         self.corr_space = TimingSpace(full.name, full.matrix,
                                       *(np.asarray(f, float) - g for f, g in
                                         zip((full.velocity, full.acceleration, full.jerk), grown)))
+        self._full = [np.asarray(f, float) for f in (full.velocity, full.acceleration, full.jerk)]
+        self._own = [np.asarray(r, float) for r in (reference.velocity, reference.acceleration, reference.jerk)]
+        self._reserve = [g - r for g, r in zip(grown, self._own)]  # the clock's ramps
+        self.cap = 1.0  # the reference clock's speed bound the correction's bounds are for
         self.filter_reference = filter_reference
         self.otg = (ruckig.Ruckig(6, dt), ruckig.Ruckig(6, dt))
         self.out = (ruckig.OutputParameter(6), ruckig.OutputParameter(6))
         self.inp = None
 
+    def correction_bounds(self, cap: float) -> list:
+        """The correction's velocity, acceleration and jerk bounds (timing space, per axis)
+        while the reference clock runs no faster than ``cap`` (<= 1): the reference then
+        moves at most ``cap`` times as fast, ``cap^2`` as hard and ``cap^3`` as jerkily as
+        it was timed, plus the reserve for the clock's ramps; the correction gets the rest."""
+        return [f - (cap ** k * o + r) for k, (f, o, r) in enumerate(zip(self._full, self._own, self._reserve), 1)]
+
+    def reference_bounds(self, cap: float) -> list:
+        """What the reference may use (timing space, per axis) while its clock runs no
+        faster than ``cap``: the complement of :meth:`correction_bounds`."""
+        return [cap ** k * o + r for k, (o, r) in enumerate(zip(self._own, self._reserve), 1)]
+
+    def set_cap(self, cap: float) -> None:
+        """Give the correction the bounds of :meth:`correction_bounds` at ``cap``."""
+        self.cap = float(cap)
+        if self.inp is not None:
+            v, a, j = self.correction_bounds(self.cap)
+            ic = self.inp[1]
+            ic.max_velocity, ic.max_acceleration, ic.max_jerk = list(v), list(a), list(j)
+
+    def fits(self, cap: float) -> bool:
+        """Whether the correction's state is within its bounds at ``cap`` (the cap may rise)."""
+        if self.inp is None:
+            return True
+        v, a, _ = self.correction_bounds(cap)
+        ic = self.inp[1]
+        return bool(np.all(np.abs(ic.current_velocity) <= v) and np.all(np.abs(ic.current_acceleration) <= a))
+
     def stop(self, q_cmd, q_ref) -> None:
         """Both parts at rest, summing to ``q_cmd`` (the reference part on ``q_ref``)."""
-        self.inp = (ruckig_input_in(self.ref_space, q_ref, q_target=q_ref, synchronization=SPLIT_SYNC),
-                    ruckig_input_in(self.corr_space, q_cmd - q_ref, q_target=q_cmd - q_ref,
-                                    synchronization=SPLIT_SYNC))
+        self.inp = (ruckig_input_in(self.ref_space, q_ref, q_target=q_ref),
+                    ruckig_input_in(self.corr_space, q_cmd - q_ref, q_target=q_cmd - q_ref))
+        self.set_cap(self.cap)
 
     def step(self, q_ref, qd_ref, qdd_ref, q_t, corr_rate, q_prev, t: float):
         sp_r, sp_c = self.ref_space, self.corr_space
@@ -668,14 +709,16 @@ class _SplitFilter:
         corr_rate = np.where(np.abs(corr_rate) < SNAP_RAD, 0.0, corr_rate)
         if self.inp is None:
             start = q_ref if q_prev is None else q_prev
-            self.inp = (ruckig_input_in(sp_r, q_ref, q_target=q_ref, synchronization=SPLIT_SYNC),
-                        ruckig_input_in(sp_c, start - q_ref, q_target=corr, synchronization=SPLIT_SYNC))
+            self.inp = (ruckig_input_in(sp_r, q_ref, q_target=q_ref),
+                        ruckig_input_in(sp_c, start - q_ref, q_target=corr))
+            self.set_cap(self.cap)
         ir, ic = self.inp
         ir.target_position = list(sp_r.from_joint(q_ref))
         ir.target_velocity = list(np.clip(sp_r.from_joint(qd_ref), -sp_r.velocity, sp_r.velocity))
         ir.target_acceleration = list(np.clip(sp_r.from_joint(qdd_ref), -sp_r.acceleration, sp_r.acceleration))
         ic.target_position = list(sp_c.from_joint(corr))
-        ic.target_velocity = list(np.clip(sp_c.from_joint(corr_rate), -0.9 * sp_c.velocity, 0.9 * sp_c.velocity))
+        vc = np.array(ic.max_velocity)
+        ic.target_velocity = list(np.clip(sp_c.from_joint(corr_rate), -0.9 * vc, 0.9 * vc))
         x = np.zeros((3, 6))
         for k, (otg, inp, out, sp) in enumerate(zip(self.otg, self.inp, self.out, (sp_r, sp_c))):
             if k == 0 and not self.filter_reference:

@@ -400,7 +400,7 @@ def _brief_pause_at_full_speed(traj, filter_reference: bool):
     def level4_step(t, T, p, d, rec, **kw):
         real_step(t, T, p, d, rec, **kw)
         if 0.3 <= t < 0.4:
-            rec["level"], loop.step.damped = 4, False
+            rec["level"], loop.step.holding = 4, False
 
     loop.step.step = level4_step
     rows = _Rows()
@@ -446,3 +446,55 @@ def test_a_command_may_move_inside_the_margin_but_never_into_contact(prev, cmd, 
     # without a contact test, the first pass's rule: inside the margin counts as contact
     step.contact = None
     assert step._escaping(np.r_[cmd, QA[1:]], T_PLAN) is (cmd > 0.002 or prev <= 0.002)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.0, 1.0))
+def test_the_speed_cap_splits_the_bounds_between_reference_and_correction(cap):
+    from tentacle.driver.ruckig_input import TimingSpace
+    from tentacle.driver.tracking import _SplitFilter
+
+    full, ref = TimingSpace.of(LIMITS, "motor"), TimingSpace.of(SLOW, "motor")
+    split = _SplitFilter(ref, full, 1 / 200.0)
+    c, r = split.correction_bounds(cap), split.reference_bounds(cap)
+    for k, f in enumerate((full.velocity, full.acceleration, full.jerk)):
+        np.testing.assert_allclose(c[k] + r[k], f, rtol=1e-12)  # the two parts share the bounds
+        assert np.all(c[k] > 0.0)
+    # at full speed, the static split; slower, the reference needs cap^k of its own bounds
+    for k, (cs, rs) in enumerate(zip((split.corr_space.velocity, split.corr_space.acceleration, split.corr_space.jerk),
+                                     (ref.velocity, ref.acceleration, ref.jerk))):
+        np.testing.assert_allclose(split.correction_bounds(1.0)[k], cs, rtol=1e-12)
+        np.testing.assert_allclose(r[k] - split.reference_bounds(0.0)[k], cap ** (k + 1) * np.asarray(rs), rtol=1e-9, atol=1e-12)
+
+
+def test_a_lagging_tool_slows_the_clock_and_the_command_keeps_the_bounds(traj):
+    """The hand jumps 5 mm at 0.2 s: the tool lags, the clock's speed bound falls and the
+    correction gets the headroom; the clock never runs faster than its bound, the bound
+    comes back to 1 once the tool is on its path again, and the command's motor velocity
+    and acceleration stay within the servos' bounds throughout."""
+    from tentacle.driver.handheld import _Compensated, _Rows
+    from tentacle.driver.ruckig_input import TimingSpace
+
+    def jump(t):
+        return 0.005 * np.clip((t - 0.2) / 0.05, 0.0, 1.0)[:, None] * np.array([[1.0, -0.6, 0.3]])
+
+    s = HandheldSettings()
+    step = TrackingStep(ARM, 200.0, LIMITS, s.track, CHECKER, traj.waypoints[0], traj.space,
+                        reference_limits=traj.limits)
+    loop = _Compensated(WorldReference.of(traj, T_PLAN, ARM), motion(jump), step, s, None, traj.limits, 200.0)
+    rows, caps, given, speeds = _Rows(), [], [], []
+    for k in range(1200):
+        loop.cycle(k / 200.0, rows)
+        caps.append(loop.cap)
+        given.append(loop.step.split.cap)  # what the correction's bounds assume of the clock
+        speeds.append(loop.speed)
+        if loop.done and k > 400:
+            break
+    caps, given, speeds = np.array(caps), np.array(given), np.array(speeds)
+    assert caps.min() < 0.9 and caps[-1] == 1.0
+    # each cycle's reference ran no faster than the bound its correction was given
+    assert np.all(speeds[1:] <= given[:-1] + 1e-12)
+    sp = TimingSpace.of(LIMITS, "motor")
+    recs = np.array(loop.records)
+    assert np.all(np.abs(recs["qd"] @ sp.matrix.T) <= sp.velocity * (1 + 1e-6))
+    assert np.all(np.abs(recs["qdd"] @ sp.matrix.T) <= sp.acceleration * (1 + 1e-6))
