@@ -128,7 +128,8 @@ class HandheldSettings:
         this (:class:`driver.basefilter.BasePoseFilter`), compensating drift and reaching and
         leaving the tremor, which the servos cannot follow; collisions are still checked
         where the base is. None (the default): aim from the raw pose. ``benchmarks.handheld``
-        measures both; the filter has not yet shown a gain across the families
+        measures both; the filter's gain across the families is within what the trials
+        vary by
     slow_above_m : float or None, metres: while the tool is further than this from the
         reference, the reference clock's speed bound falls (to ``min_speed_cap`` at the
         ramp's rate), and the correction gets what the slower reference leaves of the
@@ -594,7 +595,7 @@ class _Compensated:
             if self.level is not None:
                 ev.append(self._event(t, "level", level))
             self.level = level
-        # held: at level 5, or at a lower level by a damped target within a millimetre
+        # held: at level 5, or below it by a damped target within damped_hold_m of the pose
         ok = (level == 5 or self.step.holding) and not rec["held"]
         self.go = ok
         if self.step.stopped:
@@ -674,12 +675,13 @@ class _Compensated:
         split.set_cap(max(self.cap, self.speed))
 
     def _clock(self, t: float, go: bool, ev: list) -> None:
-        """Run the reference clock up toward full speed while the reference is held, down to
-        a pause when it is not; smoothly (smoothstep, over ``ramp_s`` at the fastest), and
-        no faster than keeps the slowed reference a state the servos can follow: the
-        acceleration the clock adds, ``speed' qd``, fits in what the plan's own
-        ``speed^2 qdd`` leaves of the reference filter's bound, and the jerk it adds,
-        ``speed'' qd``, in the filter's jerk headroom (:meth:`_ramp_rate`)."""
+        """Run the reference clock up toward its speed bound (``cap``, 1 unless the tool
+        lags) while the reference is held, down to a pause when it is not; smoothly
+        (smoothstep, over ``ramp_s`` at the fastest), and no faster than keeps the slowed
+        reference a state the servos can follow: the acceleration the clock adds,
+        ``speed' qd``, fits in what the plan's own ``speed^2 qdd`` leaves of the reference's
+        bound at the cap, and the jerk it adds, ``speed'' qd``, in the reference's jerk
+        reserve (:meth:`_ramp_rate`)."""
         was = self.speed
         u_to = _smoothstep_inverse(self.cap) if go else 0.0
         if self.u < u_to:
@@ -710,7 +712,7 @@ class _Compensated:
         room = np.maximum(bound_a - self.speed ** 2 * a, 0.0)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # inf: no bound
             r_acc = np.where(k * v > 0.0, room / (k * v), np.inf)
-            # the jerk the clock adds, speed'' qd, within the filter's jerk headroom over
+            # the jerk the clock adds, speed'' qd, within the reference's jerk reserve over
             # the plan's own bound
             r_jerk = np.where(k2 * v > 0.0, np.sqrt(split.jerk_room / (k2 * v)), np.inf)
         r = float(min(np.min(r_acc), np.min(r_jerk)))

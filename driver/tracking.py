@@ -33,7 +33,7 @@ from tentacle.driver.ruckig_input import OK, TimingSpace, ruckig_input_in
 from tentacle.driver.timing import DEFAULT_SPACE
 from tentacle.driver.transmission import Transmission, ticks_from_angle
 from tentacle.ik.branches import branch_of  # noqa: F401  (re-exported by driver)
-from tentacle.ik.damped import damping_at, solve_damped
+from tentacle.ik.damped import damping_at, solve_damped, warm
 
 log = logging.getLogger(__name__)
 
@@ -399,6 +399,8 @@ class TrackingStep:
         self.qmax = np.array(limits.position_rad)
         self.split = None if reference_limits is None else _SplitFilter(
             TimingSpace.of(reference_limits, space), self.space, self.dt, filter_reference)
+        if self.split is not None and settings.damping_m is not None:
+            warm(arm)  # before the loop: loading the damped solve's kernels takes 0.2 s
         self.q_near = None  # this cycle's configuration to stay near (None: the previous target)
         self.q_cmd_prev = None  # the last command (the split filter's safety stop holds it)
         self.stopped = False  # this cycle's command is a safety stop (the filters were reset to rest)

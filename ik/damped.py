@@ -20,11 +20,13 @@ configuration: a control cycle evaluates a few.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
-from tentacle.ik.arm import Arm
+if TYPE_CHECKING:  # the kernels take the arm's arrays; nothing of ik.arm is compiled in
+    from tentacle.ik.arm import Arm
 
 
 def jacobian(arm: Arm, q) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -97,6 +99,14 @@ def solve_damped(arm: Arm, position, direction, q_ref, *, q_start=None, damping_
     return _solve(arm.lengths_array, arm.limits_array, np.asarray(position, dtype=float),
                   np.asarray(direction, dtype=float), q_ref, q0.copy(), float(damping_m),
                   float(direction_m), int(iterations))
+
+
+def warm(arm: Arm) -> None:
+    """Load (or, with a cold cache, compile) the kernels now: their first call from the
+    numba cache takes about 0.2 s, which a control loop must not spend in a cycle."""
+    q = np.zeros(6)
+    p, d = arm.fk(q)
+    solve_damped(arm, p, d, q, damping_m=damping_at(arm, q), iterations=1)
 
 
 # -- compiled kernels ----------------------------------------------------------------------------

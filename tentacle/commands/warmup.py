@@ -37,6 +37,9 @@ def _warm_ik(arm) -> None:
     P = np.array([p for p, _ in poses])
     D = np.array([d for _, d in poses])
     ik.solve_many(arm, P, D)
+    from tentacle.ik import damped
+
+    damped.warm(arm)  # handheld execution's correction
 
 
 def _warm_scene_and_plan(arm) -> None:
