@@ -90,7 +90,9 @@ class TrackSettings:
         worse in every synthetic-hand case we tried, in handheld execution too (the
         low-passed rate of a target jittering with the tremor lags and overshoots).
     feedforward_time_constant_s : float, seconds
-    jump_rad : float, radians, a target step above which the feed-forward is reset
+    jump_rad : float, radians, a target step above which the feed-forward is reset; and,
+        following a moving reference, how far an exact candidate may lie from the damped one
+        before it counts as a jump (``damping_m``)
     damping_m : float or None, metres per radian: following a moving reference (handheld
         execution), the target may be the damped least-squares solution about the
         reference's configuration (``ik.damped``, warm-started each cycle), with at most
@@ -715,17 +717,20 @@ class _SplitFilter:
                         ruckig_input_in(sp_c, start - q_ref, q_target=corr))
             self.set_cap(self.cap)
         ir, ic = self.inp
-        ir.target_position = list(sp_r.from_joint(q_ref))
-        ir.target_velocity = list(np.clip(sp_r.from_joint(qd_ref), -sp_r.velocity, sp_r.velocity))
-        ir.target_acceleration = list(np.clip(sp_r.from_joint(qdd_ref), -sp_r.acceleration, sp_r.acceleration))
         ic.target_position = list(sp_c.from_joint(corr))
         vc = np.array(ic.max_velocity)
         ic.target_velocity = list(np.clip(sp_c.from_joint(corr_rate), -0.9 * vc, 0.9 * vc))
-        x = np.zeros((3, 6))
-        for k, (otg, inp, out, sp) in enumerate(zip(self.otg, self.inp, self.out, (sp_r, sp_c))):
-            if k == 0 and not self.filter_reference:
-                x += [np.asarray(q_ref, float), np.asarray(qd_ref, float), np.asarray(qdd_ref, float)]
-                continue
+        if self.filter_reference:  # the first pass: the reference's state chased by its own ruckig
+            ir.target_position = list(sp_r.from_joint(q_ref))
+            ir.target_velocity = list(np.clip(sp_r.from_joint(qd_ref), -sp_r.velocity, sp_r.velocity))
+            ir.target_acceleration = list(np.clip(sp_r.from_joint(qdd_ref), -sp_r.acceleration,
+                                                  sp_r.acceleration))
+            parts = ((self.otg[0], ir, self.out[0], sp_r), (self.otg[1], ic, self.out[1], sp_c))
+            x = np.zeros((3, 6))
+        else:  # the reference's own state, as it is
+            parts = ((self.otg[1], ic, self.out[1], sp_c),)
+            x = np.array([q_ref, qd_ref, qdd_ref], dtype=float)
+        for otg, inp, out, sp in parts:
             res = _update_relaxed(otg, inp, out)
             if res is None:
                 return np.full(6, np.nan), np.zeros(6), np.zeros(6)  # the step holds and stops
