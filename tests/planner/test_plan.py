@@ -58,7 +58,9 @@ def test_ranges_serve_when_every_midpoint_collides(arm, reachable_pose, planner)
         assert r.status is PlanStatus.NO_GOAL
         assert all(c.reason == "in collision" for c in r.candidates)
         assert r.reason
-    r = plan(scene, "t", planner=planner, strategy="all-ranges", time_limit_s=0.5,
+    # 2 s: FMT timed out at 0.5 s once under make test's load (alone the test takes 3 s
+    # for all five planners); the first solution ends the query
+    r = plan(scene, "t", planner=planner, strategy="all-ranges", time_limit_s=2.0,
              checker=checker, arm=arm, rng=np.random.default_rng(0),
              settings=PlanSettings(simplify_time_s=0.02, stop_at_first_solution=True))
     assert_valid_plan(r, checker, arm)
